@@ -1,0 +1,69 @@
+"""Crash-safe output: writers fill a hidden staging folder, finished files are renamed into place."""
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+__all__ = ["staging_dir", "publish", "check_name", "check_out_dir", "ExportError"]
+
+_STAGING_PREFIX = ".islandkit-staging-"
+
+
+class ExportError(RuntimeError):
+    """A failure while writing files (disk full, permissions, a missing package)."""
+
+
+def check_name(name: str) -> None:
+    """Raise ValueError unless ``name`` is a plain file stem (no folders, no NUL, not empty)."""
+    if not isinstance(name, str) or not name or name.strip() != name:
+        raise ValueError(f"name {name!r}: must be a non-empty file stem without leading or trailing spaces")
+    if "/" in name or "\\" in name or "\0" in name or name in (".", "..") or name.startswith("."):
+        raise ValueError(f"name {name!r}: must be a plain file stem without '/', '\\', NUL or a leading '.'")
+
+
+def check_out_dir(out_dir: Path) -> None:
+    """Raise ValueError if ``out_dir`` exists but is not a folder (nothing could be written there)."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"output folder {str(out_dir)!r} is a file; give a folder (it is created if missing)")
+
+
+@contextmanager
+def staging_dir(out_dir: Path) -> Iterator[Path]:
+    """A fresh hidden folder inside ``out_dir`` (same file system, so renames are atomic).
+
+    It is removed on the way out, whatever happens; files already published are kept.
+    """
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=_STAGING_PREFIX, dir=out_dir))
+    except OSError as exc:
+        raise ExportError(f"cannot write to output folder {str(out_dir)!r}: {exc.strerror or exc}") from None
+    try:
+        yield stage
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def publish(stage: Path, staged_files: list[Path], out_dir: Path) -> list[Path]:
+    """Move finished files from ``stage`` to the same relative place in ``out_dir``.
+
+    Each move is one ``os.replace``: a reader sees the old complete file or the new complete file,
+    never a mix, and an existing file is only replaced by a finished successor.
+    """
+    final: list[Path] = []
+    for staged in staged_files:
+        relative = staged.relative_to(stage)
+        target = out_dir / relative
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            with open(staged, "rb+") as fh:  # the bytes reach the disk before the name points at them
+                os.fsync(fh.fileno())
+            os.replace(staged, target)
+        except OSError as exc:
+            raise ExportError(f"cannot write {str(target)!r}: {exc.strerror or exc}") from None
+        final.append(target)
+    return final

@@ -1,0 +1,68 @@
+"""The biome table (names, colours, elevation/moisture bands) and the per-cell classifier of the seed (5.7)."""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["Biome", "BIOMES", "FRESHWATER_COLOR", "ELEVATION_BANDS", "MOISTURE_BANDS", "classify", "hex_to_rgb"]
+
+
+class Biome(NamedTuple):
+    id: int
+    name: str
+    color: str  # "#rrggbb", sRGB
+
+
+#: Every biome, indexed by id. Colours are the seed's (its ``biome_color``).
+BIOMES: tuple[Biome, ...] = (
+    Biome(0, "ocean", "#2b5f8a"),
+    Biome(1, "desert", "#e0c68a"),
+    Biome(2, "grassland", "#9ccc65"),
+    Biome(3, "temperate forest", "#2e7d32"),
+    Biome(4, "alpine", "#a1887f"),
+    Biome(5, "snow", "#fafafa"),
+    Biome(6, "bare rock", "#757575"),
+)
+
+#: Colour the texture uses for freshwater cells when asked to show them.
+FRESHWATER_COLOR = "#4fa3d9"
+
+#: Elevation bands: low is ``e < 0.33``, mid ``0.33 <= e < 0.66``, high ``e >= 0.66``.
+ELEVATION_BANDS = (0.33, 0.66)
+#: Moisture bands: dry is ``m <= 0.3``, moist ``0.3 < m <= 0.6``, wet ``m > 0.6``.
+MOISTURE_BANDS = (0.3, 0.6)
+
+# _BAND_TO_BIOME[elevation band][moisture band]: the seed's rules, one row per elevation band,
+# columns dry / moist / wet. The seed shades mid-elevation forest and grassland a little darker;
+# here they are the same biome as below them.
+_BAND_TO_BIOME = np.array(
+    [
+        [1, 2, 3],  # low:  desert, grassland, temperate forest
+        [4, 2, 3],  # mid:  alpine, grassland, temperate forest
+        [6, 5, 5],  # high: bare rock, snow, snow
+    ],
+    dtype=np.uint8,
+)
+
+
+def classify(is_land: np.ndarray, elevation: np.ndarray, moisture: np.ndarray) -> np.ndarray:
+    """Biome id of every cell: ocean at sea, the band table on land.
+
+    Parameters
+    ----------
+    is_land : (n,) bool
+    elevation, moisture : (n,) float64
+
+    Returns
+    -------
+    biome : (n,) uint8, ids into :data:`BIOMES`
+    """
+    e_band = np.digitize(elevation, ELEVATION_BANDS, right=False)
+    m_band = np.digitize(moisture, MOISTURE_BANDS, right=True)
+    return np.where(is_land, _BAND_TO_BIOME[e_band, m_band], np.uint8(0)).astype(np.uint8)
+
+
+def hex_to_rgb(color: str) -> tuple[int, int, int]:
+    """``"#2b5f8a"`` -> ``(43, 95, 138)``."""
+    return tuple(int(color[k : k + 2], 16) for k in (1, 3, 5))  # type: ignore[return-value]

@@ -1,0 +1,93 @@
+"""Land and elevation per cell: radial falloff plus Perlin noise for the coast, distance to the sea for height."""
+from __future__ import annotations
+
+import noise
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .config import LandConfig
+
+__all__ = ["noise_offsets", "land_mask", "elevation"]
+
+# pnoise2 repeats every 1024 noise units by default; offsets are drawn inside one period.
+_NOISE_PERIOD = 1024
+
+
+def noise_offsets(rng: np.random.Generator) -> tuple[float, float, int]:
+    """Seed-derived shift into the Perlin field and a permutation ``base``.
+
+    ``base`` alone has 256 values, so distinct seeds would repeat coastlines; the continuous
+    offset makes every seed read a different window of the field.
+    """
+    ox, oy = rng.uniform(0.0, _NOISE_PERIOD, size=2)
+    return float(ox), float(oy), int(rng.integers(0, 256))
+
+
+def land_mask(sites: np.ndarray, size: float, land: LandConfig, offsets: tuple[float, float, int]) -> np.ndarray:
+    """Which sites are land: ``1 - d**falloff + amplitude * perlin > threshold`` (seed, section 7.3).
+
+    Parameters
+    ----------
+    sites : (n, 2) float64, canvas units
+    offsets : from :func:`noise_offsets`
+
+    Returns
+    -------
+    is_land : (n,) bool
+    """
+    ox, oy, base = offsets
+    half = 0.5 * size
+    d = np.hypot(sites[:, 0] - half, sites[:, 1] - half) / half
+    shape = 1.0 - d**land.falloff
+    nx = sites[:, 0] / land.noise_scale + ox
+    ny = sites[:, 1] / land.noise_scale + oy
+    # pnoise2 is a scalar C function (about 0.4 us a call): one call per cell is cheap enough.
+    perlin = np.fromiter(
+        (
+            noise.pnoise2(x, y, octaves=land.octaves, persistence=land.persistence,
+                          lacunarity=land.lacunarity, base=base)
+            for x, y in zip(nx.tolist(), ny.tolist())
+        ),
+        dtype=np.float64,
+        count=len(sites),
+    )
+    return shape + land.noise_amplitude * perlin > land.threshold
+
+
+def elevation(sites: np.ndarray, is_land: np.ndarray, size: float) -> np.ndarray:
+    """Height per cell from the distance to the other side of the coast (seed, section 5.4).
+
+    Land cells get ``d / d_max`` with ``d`` the distance to the nearest sea site: near 0 on the coast,
+    1 at the point farthest inland. Sea cells get ``-d / d_max`` with ``d`` the distance to the nearest
+    land site: a sea floor in ``[-1, 0)`` that deepens away from the coast.
+
+    With no sea at all, the canvas border stands in for the sea (the ocean beyond the map); with no
+    land at all, the sea floor is flat at -1.
+
+    Returns
+    -------
+    elevation : (n,) float64 in [-1, 1], > 0 on land, < 0 at sea
+    """
+    n = len(sites)
+    result = np.zeros(n)
+    land_idx = np.flatnonzero(is_land)
+    sea_idx = np.flatnonzero(~is_land)
+    if len(land_idx) == 0:
+        result[:] = -1.0
+        return result
+    if len(sea_idx) == 0:
+        x, y = sites[:, 0], sites[:, 1]
+        d = np.minimum.reduce([x, y, size - x, size - y])
+        result[:] = _normalised(d)
+        return result
+    d_land, _ = cKDTree(sites[sea_idx]).query(sites[land_idx])
+    d_sea, _ = cKDTree(sites[land_idx]).query(sites[sea_idx])
+    result[land_idx] = _normalised(d_land)
+    result[sea_idx] = -_normalised(d_sea)
+    return result
+
+
+def _normalised(d: np.ndarray) -> np.ndarray:
+    # Distances between distinct sites are > 0, so d / d.max() is in (0, 1]; the floor guards
+    # against a single site sitting on the border in the all-land case.
+    return d / max(float(d.max()), 1e-12)

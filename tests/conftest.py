@@ -1,0 +1,28 @@
+"""Shared fixtures: a few small islands, generated once per test session."""
+from __future__ import annotations
+
+import pytest
+
+import islandkit
+
+
+@pytest.fixture(scope="session")
+def small_island() -> islandkit.Island:
+    """Seed 7, 600 cells, 10 Lloyd iterations: quick, with land, sea and freshwater."""
+    return islandkit.generate(seed=7, cells=600, lloyd=10)
+
+
+@pytest.fixture(scope="session")
+def default_island() -> islandkit.Island:
+    """Seed 7 at 2000 cells with the default 50 Lloyd iterations (the samples' island)."""
+    return islandkit.generate(seed=7, cells=2000)
+
+
+@pytest.fixture(scope="session")
+def no_land_island() -> islandkit.Island:
+    return islandkit.generate(seed=3, cells=200, lloyd=5, threshold=5.0)
+
+
+@pytest.fixture(scope="session")
+def all_land_island() -> islandkit.Island:
+    return islandkit.generate(seed=3, cells=200, lloyd=5, threshold=-5.0)

@@ -24,6 +24,7 @@ __all__ = [
     "available_formats",
     "register_format",
     "resolve_formats",
+    "check_target",
     "Format",
     "ExportOptions",
     "ExportError",
@@ -104,6 +105,16 @@ def resolve_formats(formats: Iterable[str]) -> list[str]:
     return result
 
 
+def check_target(out_dir: str | Path, name: str) -> None:
+    """Raise :class:`ExportOptionError` unless ``name`` is a plain file stem and ``out_dir`` is a
+    folder or does not exist yet. Called before any work, so a bad target costs nothing."""
+    try:
+        check_name(name)
+        check_out_dir(Path(out_dir))
+    except ValueError as exc:
+        raise ExportOptionError(str(exc)) from None
+
+
 def export(island: Any, fmt: str, out_dir: str | Path = ".", name: str | None = None, **options: Any) -> list[Path]:
     """Write ``island`` in one format (or ``"all"``) and return every file written.
 
@@ -136,11 +147,7 @@ def export_many(
     options = options or ExportOptions()
     name = f"island_{island.seed}" if name is None else name
     out_dir = Path(out_dir)
-    try:
-        check_name(name)
-        check_out_dir(out_dir)
-    except ValueError as exc:
-        raise ExportOptionError(str(exc)) from None
+    check_target(out_dir, name)
     writers = [(fmt, _FORMATS[fmt].load()) for fmt in names]
     with staging_dir(out_dir) as stage:
         staged: list[Path] = []

@@ -190,8 +190,14 @@ class IslandConfig:
                 raise ConfigError(
                     f"{source}: unknown key {group}.{bad[0]!r}; allowed in [{group}]: {', '.join(names)}"
                 )
-            kwargs[group] = group_cls(**section)
-        return cls(**kwargs)
+            try:
+                kwargs[group] = group_cls(**section)
+            except ConfigError as exc:
+                raise ConfigError(f"{source}: {exc}") from None
+        try:
+            return cls(**kwargs)
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: {exc}") from None
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "IslandConfig":

@@ -1,0 +1,70 @@
+"""Progress on stderr for the command line: a tqdm bar on a terminal, plain stage lines otherwise."""
+from __future__ import annotations
+
+import sys
+import time
+from typing import TextIO
+
+__all__ = ["StderrProgress"]
+
+# Runs shorter than this print nothing: a progress line for a blink of work is noise.
+_QUIET_FOR_SECONDS = 1.0
+
+
+class StderrProgress:
+    """A ``progress(stage, done, total)`` callback that reports to a stream.
+
+    On a terminal, stages with many steps (Lloyd iterations) get a tqdm bar; elsewhere (logs, CI,
+    pipes), one line per finished stage once the run has taken longer than a second. ``quiet``
+    silences everything; ``timings`` collects each stage's wall time for ``--verbose``.
+    """
+
+    def __init__(self, stream: TextIO | None = None, *, quiet: bool = False) -> None:
+        self.stream = stream or sys.stderr
+        self.quiet = quiet
+        self.is_terminal = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.start = time.perf_counter()
+        self._stage_start = self.start
+        self._bar = None
+        self._bar_stage: str | None = None
+        self.timings: dict[str, float] = {}
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        now = time.perf_counter()
+        if self.quiet:
+            if done >= total:
+                self._finish_stage(stage, now)
+            return
+        if total > 1 and self.is_terminal:
+            self._update_bar(stage, done, total)
+        if done >= total:
+            self._close_bar()
+            elapsed_stage = self._finish_stage(stage, now)
+            if now - self.start > _QUIET_FOR_SECONDS and not (total > 1 and self.is_terminal):
+                print(f"islandkit: {stage} done in {elapsed_stage:.2f} s ({now - self.start:.1f} s elapsed)",
+                      file=self.stream, flush=True)
+
+    def _finish_stage(self, stage: str, now: float) -> float:
+        elapsed = now - self._stage_start
+        self.timings[stage] = self.timings.get(stage, 0.0) + elapsed
+        self._stage_start = now
+        return elapsed
+
+    def _update_bar(self, stage: str, done: int, total: int) -> None:
+        if self._bar_stage != stage:
+            self._close_bar()
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=f"islandkit: {stage}", unit="step", file=self.stream, leave=False)
+            self._bar_stage = stage
+        assert self._bar is not None
+        self._bar.update(done - self._bar.n)
+
+    def _close_bar(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+            self._bar_stage = None
+
+    def close(self) -> None:
+        self._close_bar()

@@ -1,0 +1,62 @@
+"""The islandkit command, called in-process: help, version, summaries and exit codes."""
+from __future__ import annotations
+
+import pytest
+
+import islandkit
+from islandkit.cli import main
+
+
+def test_version(capsys):
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"islandkit {islandkit.__version__}"
+
+
+def test_help_lists_the_commands(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "generate" in out and "export" in out
+
+
+def test_generate_prints_a_summary(capsys):
+    assert main(["generate", "--seed", "7", "--cells", "300", "--lloyd", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "seed 7, 300 cells" in out and "land" in out and "temperate forest" in out and "lloyd" in out
+    assert len(out.splitlines()) <= 24, "one screen"
+
+
+def test_generate_reads_a_config_file_and_flags_override_it(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("seed = 3\n[sites]\ncells = 250\nlloyd_iterations = 2\n")
+    assert main(["generate", "--config", str(cfg), "--cells", "200", "--set", "fraction=0.5"]) == 0
+    assert "seed 3, 200 cells" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["generate", "--cells", "3"], "sites.cells = 3"),
+        (["generate", "--cells", "-10"], "sites.cells = -10"),
+        (["generate", "--cells", "ten"], "--cells: invalid int value"),
+        (["generate", "--lloyd", "-1"], "sites.lloyd_iterations"),
+        (["generate", "--canvas-size", "0"], "canvas.size"),
+        (["generate", "--canvas-size", "inf"], "canvas.size = inf"),
+        (["generate", "--threshold", "nan"], "land.threshold = nan"),
+        (["generate", "--set", "fraction=2"], "water.fraction = 2"),
+        (["generate", "--set", "colour=red"], "unknown setting 'colour'"),
+        (["generate", "--set", "novalue"], "expected KEY=VALUE"),
+        (["generate", "--config", "/nonexistent/island.toml"], "cannot read config file"),
+        (["generate", "--sampling", "grid"], "invalid choice"),
+        (["frobnicate"], "invalid choice"),
+    ],
+)
+def test_usage_and_config_errors_exit_2_with_one_line(argv, needle, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert needle in err
+    assert err.startswith("islandkit: error:") and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_no_command_prints_help_and_exits_2(capsys):
+    assert main([]) == 2
+    assert "generate" in capsys.readouterr().out

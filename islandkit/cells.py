@@ -104,8 +104,12 @@ def _keep_inside(sites: np.ndarray, size: float) -> np.ndarray:
 
 
 def _mirror_depth(n: int, size: float) -> float:
-    """How deep along each edge sites are mirrored: four mean site spacings."""
-    return 4.0 * size / np.sqrt(n)
+    """How deep along each edge sites are mirrored at first: two mean site spacings.
+
+    Enough for relaxed sites; the early Lloyd steps from uniform points sometimes need more, and
+    :func:`_triangulate_bounded` then doubles it.
+    """
+    return 2.0 * size / np.sqrt(n)
 
 
 def _triangulate_bounded(
@@ -126,7 +130,9 @@ def _triangulate_bounded(
     """
     n = len(sites)
     depth = _mirror_depth(n, size)
-    tol = 1e-7 * size
+    # A missing mirror image leaves a corner about a cell spacing outside; the nudge alone moves
+    # corners of cells hugging an edge by far less than 5 % of a spacing.
+    tol = 1e-7 * size if exact else 0.05 * size / np.sqrt(n)
     while True:
         points = _with_mirrors(sites, size, depth)
         if not exact:

@@ -1,0 +1,119 @@
+"""Times islandkit.generate against the seed report's pipeline, measured in the same run.
+
+Usage (from the repository root, with islandkit installed)::
+
+    python benchmarks/bench_generate.py [--repeat 3] [--sizes 1000 5000 20000] [--large 100000]
+                                        [--baseline ../shared/baseline/seed_reference.py]
+
+For every size it prints the median wall time of islandkit.generate (50 Lloyd iterations) and of
+the seed pipeline's generation (Lloyd + attributes) and whole run (+ its PNG), their ratios, and
+islandkit's Lloyd time divided by (iterations x one scipy Delaunay of the same final sites): the
+floor any exact Lloyd step built on scipy pays. ``--large`` times one generate at that size in a
+child process and reports its peak RSS.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import random
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import Delaunay
+
+import islandkit
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_BASELINE = ROOT.parent / "shared" / "baseline" / "seed_reference.py"
+
+
+def load_baseline(path: Path):
+    spec = importlib.util.spec_from_file_location("seed_reference", path)
+    module = importlib.util.module_from_spec(spec)
+    assert spec.loader is not None
+    spec.loader.exec_module(module)
+    return module
+
+
+def time_baseline(seed_ref, n: int, iterations: int) -> tuple[float, float]:
+    """(generation seconds, whole-run seconds) of the seed pipeline, as its main() runs it."""
+    random.seed(1)
+    t0 = time.perf_counter()
+    pts = np.array([[random.randint(0, seed_ref.SIZE), random.randint(0, seed_ref.SIZE)] for _ in range(n)], float)
+    vor = seed_ref.lloyd_relaxation(pts, iterations)
+    land, elev, moist, _ = seed_ref.assign_attributes(vor.points)
+    t1 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        seed_ref.plot_coloured_voronoi(vor, land, elev, moist, os.path.join(tmp, "seed.png"))
+    t2 = time.perf_counter()
+    return t1 - t0, t2 - t0
+
+
+def time_islandkit(n: int, iterations: int) -> tuple[float, float, float]:
+    """(generate seconds, Lloyd seconds, Delaunay floor seconds for the same sites)."""
+    t0 = time.perf_counter()
+    island = islandkit.generate(seed=1, cells=n, lloyd=iterations)
+    total = time.perf_counter() - t0
+    sites = np.array(island.sites)
+    floor = []
+    for _ in range(5):
+        s = time.perf_counter()
+        Delaunay(sites)
+        floor.append(time.perf_counter() - s)
+    return total, island.stage_seconds["lloyd"], iterations * statistics.median(floor)
+
+
+_LARGE_CHILD = """
+import json, resource, sys, time, islandkit
+n, it = int(sys.argv[1]), int(sys.argv[2])
+t = time.perf_counter()
+island = islandkit.generate(seed=1, cells=n, lloyd=it)
+total = time.perf_counter() - t
+print(json.dumps({"seconds": total, "stages": dict(island.stage_seconds),
+                  "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 5000, 20000])
+    ap.add_argument("--iterations", type=int, default=50)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--large", type=int, default=100_000, help="0 to skip")
+    ap.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE)
+    args = ap.parse_args()
+
+    seed_ref = load_baseline(args.baseline)
+    print(f"islandkit {islandkit.__version__}, numpy {np.__version__}, {os.cpu_count()} cpus, "
+          f"{args.iterations} Lloyd iterations, medians of {args.repeat} runs")
+    header = (f"{'cells':>7} {'islandkit s':>11} {'seed gen s':>10} {'seed all s':>10} "
+              f"{'speedup gen':>11} {'speedup all':>11} {'lloyd s':>8} {'floor s':>8} {'lloyd/floor':>11}")
+    print(header)
+    for n in args.sizes:
+        ours, lloyd, floor, base_gen, base_all = [], [], [], [], []
+        for _ in range(args.repeat):
+            t, l, f = time_islandkit(n, args.iterations)
+            ours.append(t), lloyd.append(l), floor.append(f)
+            g, a = time_baseline(seed_ref, n, args.iterations)
+            base_gen.append(g), base_all.append(a)
+        m = statistics.median
+        print(f"{n:>7} {m(ours):>11.3f} {m(base_gen):>10.3f} {m(base_all):>10.3f} "
+              f"{m(base_gen) / m(ours):>10.1f}x {m(base_all) / m(ours):>10.1f}x "
+              f"{m(lloyd):>8.3f} {m(floor):>8.3f} {m(lloyd) / m(floor):>11.2f}", flush=True)
+    if args.large:
+        out = subprocess.run([sys.executable, "-c", _LARGE_CHILD, str(args.large), str(args.iterations)],
+                             capture_output=True, text=True, check=True).stdout
+        r = json.loads(out)
+        stages = ", ".join(f"{k} {v:.2f}" for k, v in r["stages"].items())
+        print(f"{args.large} cells: generate {r['seconds']:.1f} s, peak RSS {r['peak_rss_mb']:.0f} MB ({stages})")
+
+
+if __name__ == "__main__":
+    main()

@@ -51,39 +51,69 @@ def sample_uniform(n: int, size: float, rng: np.random.Generator) -> np.ndarray:
 
 
 def sample_poisson_disk(n: int, size: float, rng: np.random.Generator) -> np.ndarray:
-    """``n`` blue-noise sites: no two closer than a radius chosen so that ``n`` fit comfortably.
+    """``n`` blue-noise sites: no two closer than a radius ``r`` chosen so that ``n`` fit easily.
 
-    Vectorised dart throwing: candidates arrive in batches; a candidate survives if it is at least
-    ``r`` from every accepted site and from every earlier candidate of its batch. Batches keep
-    coming until ``n`` sites are accepted; if the canvas saturates first, ``r`` shrinks by 5 %.
+    Parallel dart throwing on a background grid of squares ``r / sqrt(2)`` wide, so each square
+    holds at most one site and a conflict can only come from the 5 x 5 squares around it. The
+    squares are swept in nine phases (row and column modulo 3): squares of one phase are three
+    apart, so their candidates cannot conflict with each other and a whole phase is tested at
+    once. Each round throws one candidate into every empty square, phase by phase, until ``n``
+    sites are accepted. Every phase spans the whole canvas, so stopping part-way through a round
+    leaves no region favoured. Should the canvas saturate first, ``r`` shrinks by 5 %.
 
     Returns
     -------
     sites : (n, 2) float64
     """
-    # Random sequential addition of discs saturates near a packing density of 0.547; aiming at
-    # about 0.43 leaves room so the last sites do not take forever to find a gap.
-    radius = np.sqrt(0.43 * 4.0 * size * size / (np.pi * n))
-    accepted = np.empty((0, 2))
+    # Random sequential addition saturates at a disc packing density of about 0.547; aiming at 0.4
+    # reaches n sites after a modest number of rounds.
+    radius = float(np.sqrt(4.0 * 0.40 * size * size / (np.pi * n)))
     while True:
-        accepted = accepted[: 0]
-        misses = 0
-        while len(accepted) < n and misses < 8:
-            batch = rng.uniform(0.0, size, size=(max(256, 2 * (n - len(accepted))), 2))
-            if len(accepted):
-                dist, _ = cKDTree(accepted).query(batch, distance_upper_bound=radius)
-                batch = batch[~np.isfinite(dist)]
-            pairs = cKDTree(batch).query_pairs(radius, output_type="ndarray")
-            if len(pairs):
-                keep = np.ones(len(batch), dtype=bool)
-                keep[pairs.max(axis=1)] = False  # the later candidate of each close pair yields
-                batch = batch[keep]
-            take = batch[: n - len(accepted)]
-            misses = misses + 1 if len(take) < 0.02 * (n - len(accepted)) + 1 else 0
-            accepted = np.concatenate([accepted, take])
-        if len(accepted) == n:
-            return _keep_inside(spatially_ordered(accepted, size), size)
+        sites = _dart_throwing(n, size, radius, rng)
+        if sites is not None:
+            return _keep_inside(spatially_ordered(sites, size), size)
         radius *= 0.95
+
+
+def _dart_throwing(n: int, size: float, radius: float, rng: np.random.Generator) -> np.ndarray | None:
+    square = radius / np.sqrt(2.0)
+    g = int(np.ceil(size / square))
+    pad = 2
+    # owner[i + pad, j + pad] is the site in square (i, j) (column i along x), or -1.
+    owner = np.full((g + 2 * pad, g + 2 * pad), -1, dtype=np.int64)
+    xy = np.empty((n, 2))
+    count = 0
+    offsets = [(di, dj) for di in range(-2, 3) for dj in range(-2, 3) if (di, dj) != (0, 0)]
+    phases = [(a, b) for a in range(3) for b in range(3)]
+    idle_rounds = 0
+    while count < n:
+        accepted_this_round = 0
+        for a, b in phases:
+            free = owner[pad + a : pad + g : 3, pad + b : pad + g : 3] < 0
+            fi, fj = np.nonzero(free)
+            if len(fi) == 0:
+                continue
+            i, j = fi * 3 + a, fj * 3 + b
+            cand = (np.column_stack([i, j]) + rng.random((len(i), 2))) * square
+            ok = (cand[:, 0] < size) & (cand[:, 1] < size)
+            for di, dj in offsets:
+                other = owner[i + pad + di, j + pad + dj]
+                has = other >= 0
+                if not has.any():
+                    continue
+                d2 = ((cand[has] - xy[other[has]]) ** 2).sum(axis=1)
+                ok[np.flatnonzero(has)[d2 < radius * radius]] = False
+            take = np.flatnonzero(ok)[: n - count]
+            owner[i[take] + pad, j[take] + pad] = np.arange(count, count + len(take))
+            xy[count : count + len(take)] = cand[take]
+            count += len(take)
+            accepted_this_round += len(take)
+            if count == n:
+                return xy
+        idle_rounds = idle_rounds + 1 if accepted_this_round < max(1, n // 10000) else 0
+        if idle_rounds >= 3:
+            return None
+    return xy
 
 
 def spatially_ordered(sites: np.ndarray, size: float) -> np.ndarray:

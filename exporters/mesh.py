@@ -1,0 +1,492 @@
+"""The island as a closed 3D solid in metres (+Y up), shared by the glTF and USD writers.
+
+Two styles, both closed, consistently wound solids standing on a flat square base:
+
+- ``terraced``: every cell a flat-topped prism at its height. A vertical wall stands on each cell
+  edge whose two cells differ in height (each edge once, facing the lower cell); cells of equal
+  height share their edge directly. Where three cells meet at different heights, the wall between
+  the highest and the lowest gets a vertex at the middle height on that corner's vertical line, so
+  no vertex lies on another face's edge (no T-junctions: the walls meet edge to edge).
+- ``smooth``: one surface through the Voronoi corners, each corner at the mean height of the cells
+  around it and each cell's site at the cell's own height (a fan of triangles from the site), so a
+  cell's colour and id stay at its centre and its summit is its real height.
+
+Around the canvas border a skirt wall runs from the surface down to the base, a plane
+``BASE_MARGIN * height_scale`` below the deepest possible sea floor, closed by a bottom cap.
+
+Vertices are never shared between cells (each cell's top and each wall has its own copies), so
+per-vertex colour, cell id and flat normals are exact; :func:`weld` merges coincident positions
+to show the solid is watertight. Everything is built with whole-array numpy operations over CSR
+polygon lists, no per-cell Python loop.
+
+Frame: ``X = (x - size / 2) * meters_per_unit``, ``Y`` = height in metres,
+``Z = (y - size / 2) * meters_per_unit``. Seen from above (looking down -Y) X points right and Z
+down the screen, so the island appears exactly as on the PNG texture, not mirrored; this frame is
+right-handed and front faces are counter-clockwise seen from outside (glTF's rules).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from islandkit.biomes import FRESHWATER_COLOR, hex_to_rgb
+
+from .heights import elevation_to_metres
+
+__all__ = [
+    "IslandMesh",
+    "build_mesh",
+    "build_sea_surface",
+    "weld",
+    "srgb_to_linear",
+    "TOP",
+    "WALL",
+    "BASE",
+    "BASE_MARGIN",
+    "BASE_COLOR",
+    "SEA_COLOR",
+    "WALL_UV_INSET",
+]
+
+#: ``face_kind`` values.
+TOP, WALL, BASE = 0, 1, 2
+#: The base lies this fraction of ``height_scale`` below the deepest possible sea floor
+#: (elevation -1), so even the deepest border cell keeps a visible skirt.
+BASE_MARGIN = 0.02
+#: sRGB colour of the bottom cap (never seen from above; neutral dark soil).
+BASE_COLOR = "#4a4036"
+#: sRGB colour of the sea-level surface (its alpha is ``SEA_ALPHA``).
+SEA_COLOR = "#3d7fb5"
+SEA_ALPHA = 0.6
+#: Wall UVs are the wall's corners moved this fraction of the way towards the owning cell's site,
+#: so a wall samples its own cell's colour from the texture and never the neighbour's across the edge.
+WALL_UV_INSET = 0.25
+
+
+@dataclass(frozen=True, eq=False)
+class IslandMesh:
+    """A triangle mesh with per-vertex attributes and per-face cell ids.
+
+    Attributes
+    ----------
+    vertices : (v, 3) float64, metres, +Y up (see the module docstring for the frame)
+    faces : (f, 3) int64, counter-clockwise seen from outside (normals point out of the solid)
+    face_normals : (f, 3) float64, unit
+    vertex_normals : (v, 3) float64, unit; flat (the face normal) on terraces, walls and the base,
+        smoothed across cells on the ``smooth`` surface
+    vertex_colors : (v, 4) float32, **sRGB** in [0, 1] (the biome colours as written in the
+        biome table); use :attr:`vertex_colors_linear` where a format wants linear colour
+        (glTF ``COLOR_0``, USD ``displayColor``)
+    uv : (v, 2) float64, ``u = x / size``, ``v = y / size``: texture space with the origin at the
+        top-left of the biome PNG (glTF convention; USD wants ``1 - v``)
+    face_cell : (f,) int64, the cell a face belongs to: tops and walls belong to the cell whose
+        prism they bound (a wall to the higher cell, a border skirt to its border cell);
+        ``-1`` for the bottom cap and the sea surface
+    vertex_cell : (v,) int64, the same per vertex (vertices are never shared between cells)
+    face_kind : (f,) int8, ``TOP``, ``WALL`` or ``BASE``
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_normals: np.ndarray
+    vertex_normals: np.ndarray
+    vertex_colors: np.ndarray
+    uv: np.ndarray
+    face_cell: np.ndarray
+    vertex_cell: np.ndarray
+    face_kind: np.ndarray
+
+    @property
+    def vertex_colors_linear(self) -> np.ndarray:
+        """(v, 4) float32: RGB converted from sRGB to linear, alpha unchanged."""
+        out = self.vertex_colors.copy()
+        out[:, :3] = srgb_to_linear(out[:, :3])
+        return out
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) float64: min and max corner of the axis-aligned box around the vertices."""
+        return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+
+    def to_trimesh(self):
+        """The mesh as a ``trimesh.Trimesh`` (``process=False``: vertices stay split per cell),
+        with the normals and 8-bit sRGB vertex colours attached."""
+        import trimesh
+
+        colors = np.round(self.vertex_colors * 255.0).astype(np.uint8)
+        return trimesh.Trimesh(
+            vertices=self.vertices,
+            faces=self.faces,
+            face_normals=self.face_normals,
+            vertex_normals=self.vertex_normals,
+            vertex_colors=colors,
+            process=False,
+            validate=False,
+        )
+
+
+def srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    """The sRGB transfer function inverted (IEC 61966-2-1), elementwise on values in [0, 1]."""
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def weld(mesh: IslandMesh):
+    """The mesh with exactly coincident vertices merged, as a ``trimesh.Trimesh``.
+
+    Split vertices are what make per-cell colours and flat shading exact, but they hide the
+    topology; welding them (exact equality: shared corners are copies of the same numbers) gives
+    the solid whose ``is_watertight``, ``is_winding_consistent`` and ``is_volume`` can be asked.
+    """
+    import trimesh
+
+    unique, inverse = np.unique(mesh.vertices, axis=0, return_inverse=True)
+    return trimesh.Trimesh(unique, inverse.reshape(-1)[mesh.faces], process=False, validate=False)
+
+
+# -- building ---------------------------------------------------------------------------------------
+
+
+def build_mesh(island, options) -> IslandMesh:
+    """The island solid in ``options.mesh_style`` (``terraced`` or ``smooth``).
+
+    Parameters
+    ----------
+    island : islandkit.Island
+    options : ExportOptions (``mesh_style``, ``height_scale``, ``depth_scale``,
+        ``meters_per_unit``, ``show_freshwater``)
+    """
+    height = elevation_to_metres(island.elevation, options)
+    base = -(options.depth_scale + BASE_MARGIN) * options.height_scale
+    colors = _cell_colors(island, options.show_freshwater)
+    if options.mesh_style == "terraced":
+        parts = [_terraced_tops(island, height), _terraced_walls(island, height, base)]
+    elif options.mesh_style == "smooth":
+        parts = [*_smooth_top_and_skirt(island, height, base)]
+    else:
+        raise ValueError(f"unknown mesh_style {options.mesh_style!r}")
+    parts.append(_bottom_cap(island, base))
+    return _assemble(island, options, parts, colors)
+
+
+def build_sea_surface(island, options) -> IslandMesh:
+    """A flat square at sea level (0 m) over the whole canvas: 4 vertices, 2 triangles, facing up.
+
+    Its ``vertex_colors`` are ``SEA_COLOR`` with alpha ``SEA_ALPHA``; its faces belong to no cell.
+    """
+    s = island.canvas_size
+    xy = np.array([[0.0, 0.0], [s, 0.0], [s, s], [0.0, s]])
+    part = _Part(
+        xy=xy,
+        y=np.zeros(4),
+        # Corners 0-1-2-3 run counter-clockwise in (x, y); reversed they face +Y (see _terraced_tops).
+        faces=np.array([[0, 2, 1], [0, 3, 2]], dtype=np.int64),
+        face_normals=np.tile([0.0, 1.0, 0.0], (2, 1)),
+        vertex_normals=np.tile([0.0, 1.0, 0.0], (4, 1)),
+        vertex_cell=np.full(4, -1, dtype=np.int64),
+        face_cell=np.full(2, -1, dtype=np.int64),
+        kind=TOP,
+        uv_xy=xy,
+    )
+    sea = np.array([*hex_to_rgb(SEA_COLOR)], dtype=np.float64) / 255.0
+    mesh = _assemble(island, options, [part], np.empty((0, 3)))
+    colors = np.tile(np.append(sea, SEA_ALPHA), (4, 1)).astype(np.float32)
+    return IslandMesh(**{**mesh.__dict__, "vertex_colors": colors})
+
+
+@dataclass
+class _Part:
+    """One piece of the mesh in canvas (x, y) plus height, before the pieces are concatenated."""
+
+    xy: np.ndarray  # (v, 2) canvas units
+    y: np.ndarray  # (v,) metres
+    faces: np.ndarray  # (f, 3) local vertex indices
+    face_normals: np.ndarray  # (f, 3) in the output frame (X, Y, Z)
+    vertex_normals: np.ndarray  # (v, 3)
+    vertex_cell: np.ndarray  # (v,)
+    face_cell: np.ndarray  # (f,)
+    kind: int
+    uv_xy: np.ndarray  # (v, 2) canvas point whose texture colour the vertex shows
+
+
+def _cell_colors(island, show_freshwater: bool) -> np.ndarray:
+    """(n, 3) float64 sRGB in [0, 1] per cell, the same colours the biome texture paints."""
+    palette = np.array([hex_to_rgb(c) for c in island.biome_colors], dtype=np.float64) / 255.0
+    rgb = palette[island.biome]
+    if show_freshwater:
+        rgb[island.is_freshwater] = np.array(hex_to_rgb(FRESHWATER_COLOR)) / 255.0
+    return rgb
+
+
+def _cell_of_corner_slot(island) -> np.ndarray:
+    """(k,) int64: the cell each entry of ``polygon_corners`` belongs to."""
+    return np.repeat(np.arange(island.n_cells), island.polygon_sizes)
+
+
+def _next_slot(island) -> np.ndarray:
+    """(k,) int64: for each entry of ``polygon_corners``, the index of the next corner of its cell."""
+    offsets = island.polygon_offsets
+    slot = np.arange(offsets[-1])
+    nxt = slot + 1
+    last = offsets[1:] - 1
+    nxt[last] = offsets[:-1]
+    return nxt
+
+
+def _terraced_tops(island, height: np.ndarray) -> _Part:
+    """Every cell's polygon at its height, fan-triangulated from its first corner."""
+    offsets, sizes = island.polygon_offsets, island.polygon_sizes
+    cell = _cell_of_corner_slot(island)
+    xy = island.corners[island.polygon_corners]
+    # Cells are convex, so the fan (0, j, j + 1) from the first corner covers each exactly.
+    n_tri = sizes - 2
+    tri_cell = np.repeat(np.arange(island.n_cells), n_tri)
+    j = np.arange(n_tri.sum()) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
+    first = offsets[tri_cell]
+    # Counter-clockwise in (x, y) (positive shoelace) is clockwise seen from +Y once y becomes Z,
+    # so each triangle is listed backwards to face up.
+    faces = np.column_stack([first, first + j + 1, first + j])
+    up = np.array([0.0, 1.0, 0.0])
+    return _Part(
+        xy=xy,
+        y=height[cell],
+        faces=faces,
+        face_normals=np.tile(up, (len(faces), 1)),
+        vertex_normals=np.tile(up, (len(xy), 1)),
+        vertex_cell=cell,
+        face_cell=tri_cell,
+        kind=TOP,
+        uv_xy=xy,
+    )
+
+
+def _corner_levels(island, height: np.ndarray, base: float):
+    """The distinct heights met at each corner's vertical line, as a sorted searchable list.
+
+    Heights are replaced by their rank among all distinct heights, so ``(corner, height)`` pairs
+    become exact integer keys that ``np.searchsorted`` can find.
+
+    Returns
+    -------
+    keys : (L,) int64, ascending ``corner * n_ranks + rank``
+    levels : (L,) float64, the height of each key
+    n_ranks : int
+    cell_rank : (n,) int64, the rank of every cell's height
+    base_rank : int, the rank of the base height (0: it is the lowest)
+    """
+    border = np.unique(island.edge_corners[island.edge_cells[:, 1] < 0])
+    values, inverse = np.unique(np.append(height, base), return_inverse=True)
+    cell_rank, base_rank = inverse[:-1], inverse[-1]
+    n_ranks = len(values)
+    corner = np.concatenate([island.polygon_corners, border])
+    ranks = np.concatenate([cell_rank[_cell_of_corner_slot(island)], np.full(len(border), base_rank)])
+    keys = np.unique(corner * n_ranks + ranks)
+    return keys, values[keys % n_ranks], n_ranks, cell_rank, base_rank
+
+
+def _terraced_walls(island, height: np.ndarray, base: float) -> _Part:
+    """Walls on every edge between cells of different height, and skirts on the canvas border."""
+    ec = island.edge_corners
+    a, b = island.edge_cells[:, 0], island.edge_cells[:, 1]
+    on_border = b < 0
+    hb = np.where(on_border, base, height[np.maximum(b, 0)])
+    ha = height[a]
+    keep = ha != hb
+    ec, a, b, ha, hb = ec[keep], a[keep], b[keep], ha[keep], hb[keep]
+    owner = np.where(ha > hb, a, b)  # the higher cell; on the border always a (base is lowest)
+
+    keys, levels, n_ranks, cell_rank, base_rank = _corner_levels(island, height, base)
+    rank_a = cell_rank[a]
+    rank_b = np.where(b < 0, base_rank, cell_rank[np.maximum(b, 0)])
+    rank_lo, rank_hi = np.minimum(rank_a, rank_b), np.maximum(rank_a, rank_b)
+    # Both cells of an edge touch both its corners, so both heights are levels of both corners.
+    chains = []
+    for c in (ec[:, 0], ec[:, 1]):
+        start = np.searchsorted(keys, c * n_ranks + rank_lo)
+        stop = np.searchsorted(keys, c * n_ranks + rank_hi) + 1
+        chains.append((start, stop))
+    return _walls(island, ec, owner, chains, levels)
+
+
+def _walls(island, ec: np.ndarray, owner: np.ndarray, chains, levels: np.ndarray) -> _Part:
+    """Vertical walls, one per edge ``ec[w] = (c0, c1)``, owned by cell ``owner[w]``.
+
+    Each wall's side at corner ``c0`` carries the heights ``levels[start0:stop0]`` (ascending,
+    bottom to top), its side at ``c1`` the heights ``levels[start1:stop1]``. The wall is the convex
+    polygon of both sides; it is triangulated without slivers of zero area as two fans: every
+    segment of side 0 to the bottom vertex of side 1, every segment of side 1 to the top of side 0
+    (the diagonal bottom-1 / top-0 splits the rectangle into those two triangles).
+    """
+    (s0, e0), (s1, e1) = chains
+    n0, n1 = e0 - s0, e1 - s1
+    per_wall = n0 + n1
+    w_first = np.cumsum(per_wall) - per_wall
+    n_walls = len(ec)
+
+    def chain_vertices(start, count, corner, first):
+        w = np.repeat(np.arange(n_walls), count)
+        k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        return w, k, levels[start[w] + k], corner[w], first[w] + k
+
+    w0, k0, y0, c0, idx0 = chain_vertices(s0, n0, ec[:, 0], w_first)
+    w1, k1, y1, c1, idx1 = chain_vertices(s1, n1, ec[:, 1], w_first + n0)
+    n_v = int(per_wall.sum())
+    y = np.empty(n_v)
+    corner = np.empty(n_v, dtype=np.int64)
+    vwall = np.empty(n_v, dtype=np.int64)
+    y[idx0], y[idx1] = y0, y1
+    corner[idx0], corner[idx1] = c0, c1
+    vwall[idx0], vwall[idx1] = w0, w1
+
+    seg0 = idx0[k0 < n0[w0] - 1]  # lower vertex of each segment of side 0
+    seg1 = idx1[k1 < n1[w1] - 1]
+    wall_of_seg0, wall_of_seg1 = vwall[seg0], vwall[seg1]
+    faces = np.concatenate(
+        [
+            np.column_stack([seg0, seg0 + 1, w_first[wall_of_seg0] + n0[wall_of_seg0]]),
+            np.column_stack([seg1, seg1 + 1, w_first[wall_of_seg1] + n0[wall_of_seg1] - 1]),
+        ]
+    )
+    face_wall = np.concatenate([wall_of_seg0, wall_of_seg1])
+
+    # Outward = horizontal, perpendicular to the edge, away from the owner's site. In the output
+    # frame (X, Y, Z) = (x, h, y) the perpendicular of d = (dx, dy) is (dy, 0, -dx).
+    p0, p1 = island.corners[ec[:, 0]], island.corners[ec[:, 1]]
+    d = p1 - p0
+    perp = np.column_stack([d[:, 1], -d[:, 0]])
+    towards_site = np.einsum("ij,ij->i", perp, island.sites[owner] - p0)
+    perp *= np.where(towards_site > 0, -1.0, 1.0)[:, None] / np.linalg.norm(d, axis=1)[:, None]
+    outward = np.column_stack([perp[:, 0], np.zeros(n_walls), perp[:, 1]])
+
+    xy = island.corners[corner]
+    pos = np.column_stack([xy[:, 0], y, xy[:, 1]])
+    tri = pos[faces]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    backwards = np.einsum("ij,ij->i", normal, outward[face_wall]) < 0
+    faces[backwards] = faces[backwards][:, ::-1]
+
+    uv_xy = xy + WALL_UV_INSET * (island.sites[owner[vwall]] - xy)
+    return _Part(
+        xy=xy,
+        y=y,
+        faces=faces,
+        face_normals=outward[face_wall],
+        vertex_normals=outward[vwall],
+        vertex_cell=owner[vwall],
+        face_cell=owner[face_wall],
+        kind=WALL,
+        uv_xy=uv_xy,
+    )
+
+
+def _smooth_top_and_skirt(island, height: np.ndarray, base: float) -> tuple[_Part, _Part]:
+    """The smooth surface (site fans to corners at their mean cell height) and its border skirt."""
+    n = island.n_cells
+    k = len(island.polygon_corners)
+    cell = _cell_of_corner_slot(island)
+    pc = island.polygon_corners
+    m = len(island.corners)
+    corner_height = np.bincount(pc, weights=height[cell], minlength=m) / np.maximum(
+        np.bincount(pc, minlength=m), 1
+    )
+    # Vertices: the k corner copies (cell by cell), then the n sites.
+    xy = np.concatenate([island.corners[pc], island.sites])
+    y = np.concatenate([corner_height[pc], height])
+    slot = np.arange(k)
+    faces = np.column_stack([k + cell, _next_slot(island), slot])  # backwards: faces +Y
+    pos = np.column_stack([xy[:, 0], y, xy[:, 1]])
+    tri = pos[faces]
+    area_normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    face_normals = _unit(area_normal)
+    # Smooth shading: every copy of a corner gets the area-weighted mean normal of all triangles
+    # around that corner, so the surface shades as one piece across cell borders.
+    key = np.concatenate([pc, m + np.arange(n)])  # one id per distinct surface point
+    touched = key[faces].ravel()
+    acc = np.column_stack(
+        [np.bincount(touched, weights=np.repeat(area_normal[:, c], 3), minlength=m + n) for c in range(3)]
+    )
+    vertex_normals = _unit(acc[key])
+    top = _Part(
+        xy=xy,
+        y=y,
+        faces=faces,
+        face_normals=face_normals,
+        vertex_normals=vertex_normals,
+        vertex_cell=np.concatenate([cell, np.arange(n)]),
+        face_cell=cell,
+        kind=TOP,
+        uv_xy=xy,
+    )
+    # Skirt: each border edge a quad from the surface down to the base (two levels per side).
+    border = island.edge_cells[:, 1] < 0
+    ec = island.edge_corners[border]
+    owner = island.edge_cells[border, 0]
+    nb = len(ec)
+    levels = np.empty(4 * nb)
+    levels[0::4], levels[1::4] = base, corner_height[ec[:, 0]]
+    levels[2::4], levels[3::4] = base, corner_height[ec[:, 1]]
+    start0 = 4 * np.arange(nb)
+    chains = [(start0, start0 + 2), (start0 + 2, start0 + 4)]
+    return top, _walls(island, ec, owner, chains, levels)
+
+
+def _bottom_cap(island, base: float) -> _Part:
+    """The square base: a fan from the canvas centre to the border corners, facing down."""
+    s = island.canvas_size
+    ring = np.unique(island.edge_corners[island.edge_cells[:, 1] < 0])
+    xy = island.corners[ring]
+    # Every border corner lies exactly on the canvas border, so the angle about the centre orders
+    # them along it, and consecutive ones are the ends of one border edge.
+    angle = np.arctan2(xy[:, 1] - s / 2, xy[:, 0] - s / 2)
+    xy = np.concatenate([xy[np.argsort(angle, kind="stable")], [[s / 2, s / 2]]])
+    r = len(xy) - 1
+    i = np.arange(r)
+    # Increasing angle in (x, y) is counter-clockwise there, i.e. faces +Y; this order faces -Y.
+    faces = np.column_stack([np.full(r, r), i, (i + 1) % r])
+    down = np.array([0.0, -1.0, 0.0])
+    return _Part(
+        xy=xy,
+        y=np.full(r + 1, base),
+        faces=faces,
+        face_normals=np.tile(down, (r, 1)),
+        vertex_normals=np.tile(down, (r + 1, 1)),
+        vertex_cell=np.full(r + 1, -1, dtype=np.int64),
+        face_cell=np.full(r, -1, dtype=np.int64),
+        kind=BASE,
+        uv_xy=xy,
+    )
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    length = np.linalg.norm(v, axis=1, keepdims=True)
+    return v / np.where(length > 0, length, 1.0)
+
+
+def _assemble(island, options, parts: list[_Part], cell_colors: np.ndarray) -> IslandMesh:
+    """Concatenate the parts, move them into the output frame and attach colours and UVs."""
+    s, mpu = island.canvas_size, options.meters_per_unit
+    counts = np.array([len(p.xy) for p in parts])
+    shift = np.cumsum(counts) - counts
+    xy = np.concatenate([p.xy for p in parts])
+    vertices = np.column_stack(
+        [(xy[:, 0] - s / 2) * mpu, np.concatenate([p.y for p in parts]), (xy[:, 1] - s / 2) * mpu]
+    )
+    faces = np.concatenate([p.faces + off for p, off in zip(parts, shift)]).astype(np.int64)
+    vertex_cell = np.concatenate([p.vertex_cell for p in parts]).astype(np.int64)
+    colors = np.ones((len(vertices), 4), dtype=np.float32)
+    base_rgb = np.array(hex_to_rgb(BASE_COLOR)) / 255.0
+    if len(cell_colors):
+        colors[:, :3] = np.where((vertex_cell >= 0)[:, None], cell_colors[np.maximum(vertex_cell, 0)], base_rgb)
+    uv = np.concatenate([p.uv_xy for p in parts]) / s
+    return IslandMesh(
+        vertices=vertices,
+        faces=faces,
+        face_normals=np.concatenate([p.face_normals for p in parts]).astype(np.float64),
+        vertex_normals=np.concatenate([p.vertex_normals for p in parts]).astype(np.float64),
+        vertex_colors=colors,
+        uv=uv,
+        face_cell=np.concatenate([p.face_cell for p in parts]).astype(np.int64),
+        vertex_cell=vertex_cell,
+        face_kind=np.concatenate([np.full(len(p.faces), p.kind, dtype=np.int8) for p in parts]),
+    )

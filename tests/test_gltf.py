@@ -1,0 +1,226 @@
+"""glTF export: a valid, self-describing, deterministic glTF 2.0 asset that loads back as the mesh in memory."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import struct
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+trimesh = pytest.importorskip("trimesh")
+
+import islandkit  # noqa: E402
+from exporters import gltf  # noqa: E402
+from exporters.mesh import build_mesh, build_sea_surface  # noqa: E402
+from exporters.options import ExportOptions  # noqa: E402
+from importers import blender_summary, godot_summary  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+VALIDATOR_SCRIPT = REPO / "tests" / "tools" / "validate_gltf.mjs"
+SMALL = dict(texture_size=256)
+
+
+def _read_glb(path: Path) -> tuple[dict, bytes]:
+    data = path.read_bytes()
+    magic, version, total = struct.unpack_from("<III", data, 0)
+    assert (magic, version, total) == (0x46546C67, 2, len(data))
+    json_len, json_type = struct.unpack_from("<II", data, 12)
+    assert json_type == 0x4E4F534A and json_len % 4 == 0
+    bin_len, bin_type = struct.unpack_from("<II", data, 20 + json_len)
+    assert bin_type == 0x004E4942 and bin_len % 4 == 0
+    assert 28 + json_len + bin_len == len(data)
+    return json.loads(data[20 : 20 + json_len]), data[28 + json_len :]
+
+
+def _accessor(doc: dict, blob: bytes, index: int) -> np.ndarray:
+    acc = doc["accessors"][index]
+    view = doc["bufferViews"][acc["bufferView"]]
+    dtype = {5126: np.float32, 5125: np.uint32}[acc["componentType"]]
+    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[acc["type"]]
+    flat = np.frombuffer(blob, dtype=dtype, count=acc["count"] * width, offset=view["byteOffset"])
+    return flat.reshape(acc["count"], width) if width > 1 else flat
+
+
+@pytest.fixture(scope="module")
+def exported(small_island, tmp_path_factory) -> dict[str, list[Path]]:
+    """The small island as glb (terraced), glb (smooth, with sea) and separate .gltf (with sea)."""
+    out = tmp_path_factory.mktemp("gltf")
+    variants = {
+        "terraced": ExportOptions(**SMALL),
+        "smooth_sea": ExportOptions(**SMALL, mesh_style="smooth", sea=True),
+        "separate": ExportOptions(**SMALL, sea=True, gltf_separate=True),
+    }
+    return {key: gltf.write(small_island, out, key, opts) for key, opts in variants.items()}
+
+
+# -- the validator ----------------------------------------------------------------------------------
+
+
+def _validator_report(path: Path) -> dict:
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("node is not installed, so the Khronos glTF-Validator cannot run")
+    run = subprocess.run([node, str(VALIDATOR_SCRIPT), str(path)], capture_output=True, text=True, timeout=60)
+    if run.returncode == 3:
+        where = os.environ.get("GLTF_VALIDATOR_DIR") or REPO / ".tools" / "node"
+        pytest.fail(
+            f"node is present but gltf-validator is not installed in {where}; install it with\n"
+            f"  npm install --prefix {REPO / '.tools' / 'node'} gltf-validator@2.0.0-dev.3.10\n"
+            f"({run.stderr.strip()})"
+        )
+    assert run.returncode == 0, run.stderr
+    return json.loads(run.stdout)
+
+
+@pytest.mark.parametrize("variant", ["terraced", "smooth_sea", "separate"])
+def test_khronos_validator_reports_nothing(exported, variant):
+    report = _validator_report(exported[variant][0])
+    issues = report["issues"]
+    found = [(m["code"], m.get("pointer")) for m in issues["messages"]]
+    assert (issues["numErrors"], issues["numWarnings"], issues["numInfos"], issues["numHints"]) == (0, 0, 0, 0), found
+    assert report["info"]["hasTextures"] is True
+    # The validator read every resource (for the separate variant: the .bin and the PNG beside it).
+    resources = {r["pointer"]: r for r in report["info"]["resources"]}
+    assert resources["/buffers/0"]["byteLength"] > 0
+    assert resources["/images/0"]["image"]["width"] == 256
+
+
+# -- content ----------------------------------------------------------------------------------------
+
+
+def test_glb_layout_names_and_provenance(exported, small_island):
+    doc, blob = _read_glb(exported["smooth_sea"][0])
+    assert doc["asset"]["version"] == "2.0"
+    assert doc["asset"]["generator"] == f"islandkit {islandkit.__version__}"
+    extras = doc["asset"]["extras"]
+    assert extras["seed"] == small_island.seed
+    assert extras["config"] == small_island.config.to_dict()
+    assert extras["islandkit_version"] == islandkit.__version__
+    assert [n["name"] for n in doc["nodes"]] == ["Island", "Sea"]
+    assert doc["scenes"][doc["scene"]]["nodes"] == [0, 1]
+    island_prim = doc["meshes"][doc["nodes"][0]["mesh"]]["primitives"][0]
+    material = doc["materials"][island_prim["material"]]
+    assert material["pbrMetallicRoughness"]["baseColorTexture"]["index"] == 0
+    image = doc["images"][doc["textures"][0]["source"]]
+    png = blob[doc["bufferViews"][image["bufferView"]]["byteOffset"]:][: doc["bufferViews"][image["bufferView"]]["byteLength"]]
+    assert image["mimeType"] == "image/png" and png.startswith(b"\x89PNG\r\n\x1a\n")
+    # COLOR_0 as FLOAT VEC4 (8-bit colours come out white in Godot 3.2), cell ids as FLOAT.
+    color = doc["accessors"][island_prim["attributes"]["COLOR_0"]]
+    assert (color["componentType"], color["type"]) == (5126, "VEC4")
+    cell = doc["accessors"][island_prim["attributes"]["_CELL_ID"]]
+    assert (cell["componentType"], cell["type"]) == (5126, "SCALAR")
+    assert all("target" in v for v in doc["bufferViews"] if v is not doc["bufferViews"][image["bufferView"]])
+
+
+def test_attributes_are_the_mesh_in_memory(exported, small_island):
+    doc, blob = _read_glb(exported["terraced"][0])
+    mesh = build_mesh(small_island, ExportOptions(**SMALL))
+    prim = doc["meshes"][0]["primitives"][0]
+    attr = prim["attributes"]
+    np.testing.assert_array_equal(_accessor(doc, blob, attr["POSITION"]), mesh.vertices.astype(np.float32))
+    np.testing.assert_array_equal(_accessor(doc, blob, prim["indices"]).reshape(-1, 3), mesh.faces)
+    np.testing.assert_array_equal(_accessor(doc, blob, attr["_CELL_ID"]), mesh.vertex_cell)
+    np.testing.assert_array_equal(_accessor(doc, blob, attr["TEXCOORD_0"]), mesh.uv.astype(np.float32))
+    # COLOR_0 is linear: the sRGB biome colour decoded.
+    np.testing.assert_allclose(_accessor(doc, blob, attr["COLOR_0"]), mesh.vertex_colors_linear, atol=1e-7)
+    ocean = np.flatnonzero(mesh.vertex_cell == int(np.flatnonzero(small_island.biome == 0)[0]))[0]
+    srgb = 0x5F / 255
+    assert _accessor(doc, blob, attr["COLOR_0"])[ocean, 1] == pytest.approx(((srgb + 0.055) / 1.055) ** 2.4, abs=1e-6)
+    pos = doc["accessors"][attr["POSITION"]]
+    np.testing.assert_array_equal(pos["min"], mesh.vertices.min(axis=0).astype(np.float32))
+    np.testing.assert_array_equal(pos["max"], mesh.vertices.max(axis=0).astype(np.float32))
+
+
+@pytest.mark.parametrize("variant", ["terraced", "smooth_sea", "separate"])
+def test_trimesh_loads_back_the_same_geometry(exported, small_island, variant):
+    opts = {"terraced": {}, "smooth_sea": {"mesh_style": "smooth"}, "separate": {}}[variant]
+    mesh = build_mesh(small_island, ExportOptions(**SMALL, **opts))
+    scene = trimesh.load(exported[variant][0], process=False)
+    island = scene.geometry["Island"]
+    assert len(island.vertices) == len(mesh.vertices) and len(island.faces) == len(mesh.faces)
+    np.testing.assert_allclose(island.bounds, mesh.bounds, rtol=1e-6)
+    # Standing on +Y, 1500 m square, from the base to the summit.
+    np.testing.assert_allclose(island.extents[[0, 2]], [1500.0, 1500.0])
+    if variant != "terraced":
+        sea = scene.geometry["Sea"]
+        np.testing.assert_allclose(sea.bounds, build_sea_surface(small_island, ExportOptions()).bounds)
+
+
+def test_separate_files_use_relative_uris(exported):
+    gltf_path, bin_path, png_path = exported["separate"]
+    assert (gltf_path.suffix, bin_path.suffix, png_path.name.endswith(".basecolor.png")) == (".gltf", ".bin", True)
+    doc = json.loads(gltf_path.read_text())
+    assert doc["buffers"] == [{"byteLength": bin_path.stat().st_size, "uri": bin_path.name}]
+    assert doc["images"][0]["uri"] == png_path.name
+    assert str(gltf_path.parent) not in gltf_path.read_text()
+
+
+def test_same_config_gives_identical_bytes(small_island, tmp_path):
+    again = islandkit.generate(seed=7, cells=600, lloyd=10)  # the small_island fixture, regenerated
+    a = gltf.write(small_island, tmp_path, "a", ExportOptions(**SMALL, sea=True))[0].read_bytes()
+    b = gltf.write(again, tmp_path, "b", ExportOptions(**SMALL, sea=True))[0].read_bytes()
+    assert a == b
+
+
+@pytest.mark.parametrize("fixture", ["no_land_island", "all_land_island"])
+def test_degenerate_islands_export_cleanly(request, fixture, tmp_path):
+    island = request.getfixturevalue(fixture)
+    path = gltf.write(island, tmp_path, fixture, ExportOptions(**SMALL, sea=True))[0]
+    issues = _validator_report(path)["issues"]
+    assert (issues["numErrors"], issues["numWarnings"]) == (0, 0)
+    assert len(trimesh.load(path, process=False).geometry["Island"].vertices) == len(
+        build_mesh(island, ExportOptions()).vertices
+    )
+
+
+# -- real importers (optional) ----------------------------------------------------------------------
+
+IMPORTED = {"terraced": {}, "smooth_sea": {"mesh_style": "smooth", "sea": True}}
+
+
+def _expected_bounds(island, variant: str) -> np.ndarray:
+    """(2, 3) glTF-frame bounds (+Y up) an importer must reproduce: a canvas_size x meters_per_unit
+    square footprint, from the base to the summit of the mesh in memory."""
+    opts = ExportOptions(**SMALL, **IMPORTED[variant])
+    bounds = build_mesh(island, opts).bounds
+    side = island.canvas_size * opts.meters_per_unit
+    np.testing.assert_allclose(bounds[1, [0, 2]] - bounds[0, [0, 2]], [side, side])
+    return bounds
+
+
+@pytest.mark.importer
+@pytest.mark.parametrize("variant", list(IMPORTED))
+def test_blender_imports_it_flat_and_textured(exported, small_island, variant):
+    summary = blender_summary(exported[variant][0])
+    (lo_x, lo_y, lo_z), (hi_x, hi_y, hi_z) = _expected_bounds(small_island, variant)
+    # Blender is Z-up: a +Y-up glTF island arrives flat on XY, base below and summit above along +Z.
+    bbox = summary["bbox"]
+    np.testing.assert_allclose(bbox["dimensions"], [hi_x - lo_x, hi_z - lo_z, hi_y - lo_y], rtol=1e-6)
+    np.testing.assert_allclose([bbox["min"][2], bbox["max"][2]], [lo_y, hi_y], atol=1e-3)
+    island = next(m for m in summary["meshes"] if m["object"] == "Island")
+    assert island["color_attributes"] and island["uv_layers"]
+    (material,) = [m for m in summary["materials"] if m["name"] in island["materials"]]
+    (image,) = [i for i in summary["images"] if i["name"] == material["base_color_image"]]
+    assert image["size"] == [256, 256]
+    assert [m["object"] for m in summary["meshes"]] == (["Island", "Sea"] if variant == "smooth_sea" else ["Island"])
+
+
+@pytest.mark.importer
+@pytest.mark.parametrize("variant", list(IMPORTED))
+def test_godot_imports_it_upright_and_textured(exported, small_island, variant):
+    summary = godot_summary(exported[variant][0])
+    lo, hi = _expected_bounds(small_island, variant)
+    instances = {m["name"]: m for m in summary["mesh_instances"]}
+    assert sorted(instances) == (["Island", "Sea"] if variant == "smooth_sea" else ["Island"])
+    island = instances["Island"]
+    # Godot is +Y up like glTF: the same box, not turned.
+    np.testing.assert_allclose(island["aabb_position"], lo, atol=1e-2)
+    np.testing.assert_allclose(island["aabb_size"], hi - lo, rtol=1e-5)
+    (surface,) = island["surfaces"]
+    assert surface["albedo_texture"] == [256, 256]
+    assert surface["colors"] == surface["uv"] == surface["vertices"] > 0
+    assert max(surface["mean_color"]) < 0.9  # FLOAT COLOR_0 arrives as the biome colours, not white

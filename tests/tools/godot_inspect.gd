@@ -1,0 +1,53 @@
+extends SceneTree
+# Loads an already-imported glTF scene (res:// path in env GODOT_INSPECT_RES) and prints one line
+# "GODOT_SUMMARY: {json}": per MeshInstance its name, world AABB and per surface the vertex, colour
+# and UV counts, the mean vertex colour and the albedo texture size. Run by godot_import.py.
+
+func _vec(v):
+	return [v.x, v.y, v.z]
+
+func _surface(mesh, i):
+	var arr = mesh.surface_get_arrays(i)
+	var colors = arr[Mesh.ARRAY_COLOR]
+	var uv = arr[Mesh.ARRAY_TEX_UV]
+	var s = {"vertices": arr[Mesh.ARRAY_VERTEX].size(),
+		"colors": 0 if colors == null else colors.size(),
+		"uv": 0 if uv == null else uv.size(),
+		"mean_color": null, "albedo_texture": null}
+	if colors != null and colors.size() > 0:
+		var acc = Color(0, 0, 0, 0)
+		for c in colors:
+			acc += c
+		s["mean_color"] = [acc.r / colors.size(), acc.g / colors.size(), acc.b / colors.size()]
+	var mat = mesh.surface_get_material(i)
+	if mat is SpatialMaterial and mat.albedo_texture != null:
+		s["albedo_texture"] = [mat.albedo_texture.get_width(), mat.albedo_texture.get_height()]
+	return s
+
+func _collect(node, out):
+	if node is MeshInstance and node.mesh != null:
+		var box = node.global_transform.xform(node.mesh.get_aabb())
+		var surfaces = []
+		for i in range(node.mesh.get_surface_count()):
+			surfaces.append(_surface(node.mesh, i))
+		out.append({"name": node.name, "aabb_position": _vec(box.position), "aabb_size": _vec(box.size),
+			"surfaces": surfaces})
+	for child in node.get_children():
+		_collect(child, out)
+
+func _init():
+	var path = OS.get_environment("GODOT_INSPECT_RES")
+	var out = {"resource": path, "engine": Engine.get_version_info().string, "error": null}
+	var scene = load(path) if ResourceLoader.exists(path) else null
+	if not (scene is PackedScene):
+		out["error"] = "no imported scene at " + path + " (the editor import failed or never ran)"
+	else:
+		var root = scene.instance()
+		get_root().add_child(root)
+		var meshes = []
+		_collect(root, meshes)
+		out["mesh_instances"] = meshes
+		if meshes.empty():
+			out["error"] = "the imported scene has no MeshInstance"
+	print("GODOT_SUMMARY: " + to_json(out))
+	quit(0 if out["error"] == null else 1)

@@ -1,0 +1,285 @@
+"""The png format: biome texture, 16-bit heightmap and biome masks, read back as an engine would."""
+from __future__ import annotations
+
+import dataclasses
+
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+from scipy.spatial import cKDTree
+
+import islandkit
+from exporters import export
+from exporters import png
+from exporters.heights import elevation_to_metres
+from exporters.options import ExportOptions
+from exporters.raster import cell_of_pixel, cell_of_pixel_bruteforce
+from islandkit.biomes import FRESHWATER_COLOR, hex_to_rgb
+
+SMALL = ExportOptions(texture_size=256, heightmap_size=129)
+
+
+@pytest.fixture(scope="module")
+def written(small_island, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("png")
+    return png.write(small_island, folder, "isl", SMALL)
+
+
+def _read(path) -> np.ndarray:
+    return np.array(Image.open(path))
+
+
+def _site_pixels(island, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """(row, column) of the texture pixel each site lies in."""
+    col, row = np.floor(island.sites / (island.canvas_size / size)).astype(int).clip(0, size - 1).T
+    return row, col
+
+
+def _palette(island) -> np.ndarray:
+    return np.array([hex_to_rgb(c) for c in island.biome_colors], dtype=np.uint8)
+
+
+# -- files ------------------------------------------------------------------------------------------
+
+
+def test_write_returns_texture_heightmap_and_two_mask_files(written, small_island):
+    assert [p.name for p in written] == ["isl.png", "isl.height.png", "isl.masks0.png", "isl.masks1.png"]
+    assert all(p.is_absolute() and p.is_file() for p in written)
+    # 7 biomes in RGBA files of 4: two files.
+    assert len(small_island.biome_names) == 7
+
+
+def test_registry_exports_the_same_files(small_island, tmp_path):
+    paths = export(small_island, "png", tmp_path, name="isl", texture_size=64, heightmap_size=33)
+    assert sorted(p.name for p in paths) == ["isl.height.png", "isl.masks0.png", "isl.masks1.png", "isl.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths)
+
+
+def test_every_file_records_seed_config_and_version(written, small_island):
+    for path in written:
+        text = Image.open(path).text
+        assert text["islandkit:seed"] == str(small_island.seed)
+        assert text["islandkit:version"] == islandkit.__version__
+        assert json.loads(text["islandkit:config"]) == small_island.config.to_dict()
+
+
+def test_two_writes_are_byte_identical(small_island, written, tmp_path):
+    again = png.write(islandkit.generate(small_island.config), tmp_path, "isl", SMALL)
+    for a, b in zip(written, again):
+        assert a.read_bytes() == b.read_bytes(), a.name
+
+
+# -- which cell a pixel shows -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("size", [16, 100, 257, 512])
+def test_fast_cell_of_pixel_equals_the_per_pixel_query(small_island, size):
+    np.testing.assert_array_equal(cell_of_pixel(small_island, size), cell_of_pixel_bruteforce(small_island, size))
+
+
+@pytest.mark.parametrize("block", [1, 2, 8, 32])
+def test_fast_cell_of_pixel_is_exact_for_any_first_block(small_island, block):
+    np.testing.assert_array_equal(cell_of_pixel(small_island, 300, block=block),
+                                  cell_of_pixel_bruteforce(small_island, 300))
+
+
+def test_fast_cell_of_pixel_is_exact_for_irregular_cells_smaller_than_pixels():
+    # No Lloyd: clumped random sites, many cells far smaller than a pixel at this size.
+    island = islandkit.generate(seed=11, cells=3000, lloyd=0)
+    np.testing.assert_array_equal(cell_of_pixel(island, 200), cell_of_pixel_bruteforce(island, 200))
+
+
+# -- biome texture ----------------------------------------------------------------------------------
+
+
+def test_texture_shows_each_cell_in_its_biome_colour_at_its_site(written, small_island):
+    texture = _read(written[0])
+    assert texture.shape == (256, 256, 3) and texture.dtype == np.uint8
+    row, col = _site_pixels(small_island, 256)
+    expected = _palette(small_island)[small_island.biome]
+    wrong = np.flatnonzero(np.any(texture[row, col] != expected, axis=1))
+    # Only a cell smaller than a pixel may lose its site pixel to a neighbour.
+    pixel_area = (small_island.canvas_size / 256) ** 2
+    assert np.all(small_island.area[wrong] < 2 * pixel_area), wrong
+
+
+def test_every_texture_pixel_is_a_biome_colour(written, small_island):
+    texture = _read(written[0]).reshape(-1, 3)
+    palette = _palette(small_island)
+    is_biome = (texture[:, None, :] == palette[None, :, :]).all(axis=2).any(axis=1)
+    assert is_biome.all()
+    # Each biome takes about its share of the canvas area (pixel counting error only).
+    counts = np.array([(texture == c).all(axis=1).sum() for c in palette]) / len(texture)
+    area = np.bincount(small_island.biome, weights=small_island.area, minlength=len(palette))
+    np.testing.assert_allclose(counts, area / area.sum(), atol=0.01)
+
+
+def test_outline_darkens_only_thin_cell_borders(small_island, tmp_path):
+    plain = png.write(small_island, tmp_path, "plain", SMALL)[0]
+    lined = png.write(small_island, tmp_path, "lined", ExportOptions(texture_size=256, heightmap_size=33,
+                                                                      outline=True))[0]
+    a, b = _read(plain).astype(int), _read(lined).astype(int)
+    changed = np.any(a != b, axis=2)
+    assert changed.any()
+    assert np.all(b[changed] < a[changed] + 1) and np.all(b[changed].sum(axis=1) < a[changed].sum(axis=1))
+    cells = cell_of_pixel(small_island, 256)
+    border = np.zeros_like(changed)
+    border[:, :-1] |= cells[:, :-1] != cells[:, 1:]
+    border[:-1, :] |= cells[:-1, :] != cells[1:, :]
+    np.testing.assert_array_equal(changed, border)
+    # Thin: a one-pixel line per border, a small share of the image at this cell size.
+    assert changed.mean() < 0.2
+
+
+def test_show_freshwater_paints_exactly_the_freshwater_cells(small_island, written, tmp_path):
+    assert small_island.is_freshwater.any()
+    fresh = png.write(small_island, tmp_path, "fresh", ExportOptions(texture_size=256, heightmap_size=33,
+                                                                      show_freshwater=True))[0]
+    colour = np.array(hex_to_rgb(FRESHWATER_COLOR))
+    painted = np.all(_read(fresh) == colour, axis=2)
+    np.testing.assert_array_equal(painted, small_island.is_freshwater[cell_of_pixel(small_island, 256)])
+    assert not np.all(_read(written[0]) == colour, axis=2).any()
+
+
+# -- heightmap --------------------------------------------------------------------------------------
+
+
+def test_heightmap_is_16_bit_gray_of_the_asked_size_spanning_the_range(written):
+    image = Image.open(written[1])
+    assert image.mode == "I;16" and image.size == (129, 129)
+    raw = written[1].read_bytes()
+    ihdr = raw.index(b"IHDR")
+    assert raw[ihdr + 12] == 16 and raw[ihdr + 13] == 0  # bit depth 16, colour type gray
+    values = np.array(image)
+    # 0 is the deepest cell and 65535 the highest; pixels between sites come close to both.
+    assert values.min() < 0.02 * 65535 and values.max() > 0.98 * 65535
+
+
+def test_heightmap_text_records_the_mapping_to_metres(written, small_island):
+    text = Image.open(written[1]).text
+    lo, hi = float(text["islandkit:height_min_m"]), float(text["islandkit:height_max_m"])
+    metres = elevation_to_metres(small_island.elevation, SMALL)
+    assert lo == metres.min() < 0 < hi == metres.max()
+    assert int(text["islandkit:sea_level_value"]) == round(-lo / (hi - lo) * 65535)
+    assert float(text["islandkit:metres_per_value"]) == pytest.approx((hi - lo) / 65535)
+    mapping = png.heightmap_mapping(small_island, SMALL)
+    assert mapping["height_min_m"] == lo and mapping["height_max_m"] == hi
+    assert mapping["sea_level_value"] == int(text["islandkit:sea_level_value"])
+    assert mapping["size"] == 129 and mapping["bit_depth"] == 16
+
+
+def test_heightmap_mapping_depends_on_the_cells_not_on_the_map_size(small_island):
+    a = png.heightmap_mapping(small_island, SMALL)
+    b = png.heightmap_mapping(small_island, dataclasses.replace(SMALL, heightmap_size=1025))
+    assert {k: v for k, v in a.items() if k not in ("size", "pixel_spacing")} == {
+        k: v for k, v in b.items() if k not in ("size", "pixel_spacing")}
+
+
+def test_heightmap_follows_elevation_at_the_sites(small_island):
+    options = ExportOptions(heightmap_size=257)
+    values, mapping = png.heightmap(small_island, options)
+    spacing = small_island.canvas_size / 256
+    col, row = np.rint(small_island.sites / spacing).astype(int).T
+    decoded = values[row, col] * mapping["metres_per_value"] + mapping["height_min_m"]
+    metres = elevation_to_metres(small_island.elevation, options)
+    # Near its site the surface is within the slope times half a pixel diagonal of the site's height.
+    assert np.median(np.abs(decoded - metres)) < 0.02 * (metres.max() - metres.min())
+    ranks = lambda a: np.argsort(np.argsort(a))  # noqa: E731
+    assert np.corrcoef(ranks(decoded), ranks(metres))[0, 1] > 0.99
+    # Land sites read above sea level, sea sites below, away from the coast.
+    clear = np.abs(small_island.elevation) > 0.15
+    above = values[row, col] > mapping["sea_level_value"]
+    np.testing.assert_array_equal(above[clear], small_island.is_land[clear])
+
+
+def test_heightmap_is_smooth_between_sites_not_stepped_per_cell(small_island):
+    size = 257
+    smooth = png.heightmap_metres(small_island, size, SMALL)
+    axis = np.arange(size) * (small_island.canvas_size / (size - 1))
+    gx, gy = np.meshgrid(axis, axis)
+    _, cell = cKDTree(small_island.sites).query(np.column_stack([gx.ravel(), gy.ravel()]))
+    stepped = elevation_to_metres(small_island.elevation, SMALL)[cell].reshape(size, size)
+
+    def max_jump(h):
+        return max(np.abs(np.diff(h, axis=0)).max(), np.abs(np.diff(h, axis=1)).max())
+
+    assert max_jump(smooth) < 0.35 * max_jump(stepped)
+    assert len(np.unique(smooth)) > 20 * small_island.n_cells ** 0.5
+
+
+def test_heightmap_corner_pixels_are_the_canvas_corners(small_island):
+    # Unity style: pixel (i, j) is canvas (j, i) * S / (N - 1), so the 65 map is every other pixel of the 129 map.
+    coarse = png.heightmap_metres(small_island, 65, SMALL)
+    fine = png.heightmap_metres(small_island, 129, SMALL)
+    np.testing.assert_allclose(fine[::2, ::2], coarse, rtol=0, atol=1e-9)
+
+
+# -- masks ------------------------------------------------------------------------------------------
+
+
+def test_masks_are_rgba_weights_summing_to_255_at_every_pixel(written):
+    masks = [np.array(Image.open(p)) for p in written[2:]]
+    assert all(Image.open(p).mode == "RGBA" for p in written[2:])
+    assert all(m.shape == (256, 256, 4) and m.dtype == np.uint8 for m in masks)
+    total = sum(m.astype(int).sum(axis=2) for m in masks)
+    assert np.all(total == 255)
+    assert np.all(masks[1][..., 3] == 0)  # 7 biomes: the 8th channel is unused
+
+
+def test_mask_channels_are_biomes_in_id_order(written, small_island):
+    assert Image.open(written[2]).text["islandkit:mask_channels"] == (
+        "R=ocean G=desert B=grassland A=temperate forest")
+    assert Image.open(written[3]).text["islandkit:mask_channels"] == "R=alpine G=snow B=bare rock A=unused"
+    weights = np.concatenate([np.array(Image.open(p)) for p in written[2:]], axis=2)[..., :7]
+    row, col = _site_pixels(small_island, 256)
+    dominant = weights[row, col].argmax(axis=1)
+    wrong = np.flatnonzero(dominant != small_island.biome)
+    assert len(wrong) <= 0.01 * small_island.n_cells, wrong
+
+
+def test_masks_are_one_hot_inside_a_biome_and_soft_at_its_border(written, small_island):
+    weights = np.concatenate([np.array(Image.open(p)) for p in written[2:]], axis=2)[..., :7]
+    biome_px = small_island.biome[cell_of_pixel(small_island, 256)]
+    same = np.ones(biome_px.shape, dtype=bool)
+    padded = np.pad(biome_px, 2, mode="edge")
+    for dr in range(5):
+        for dc in range(5):
+            same &= padded[dr : dr + 256, dc : dc + 256] == biome_px
+    own = np.take_along_axis(weights, biome_px[..., None].astype(int), axis=2)[..., 0]
+    assert np.all(own[same] == 255)  # all of the 5 x 5 neighbourhood in one biome
+    soft = (weights > 0) & (weights < 255)
+    assert soft.any() and np.all(~same[soft.any(axis=2)])  # blending happens only near biome borders
+
+
+# -- degenerate islands -----------------------------------------------------------------------------
+
+
+def test_all_sea_island_exports_a_flat_heightmap(no_land_island, tmp_path):
+    paths = png.write(no_land_island, tmp_path, "sea", ExportOptions(texture_size=64, heightmap_size=33))
+    values = np.array(Image.open(paths[1]))
+    text = Image.open(paths[1]).text
+    assert np.all(values == 0)
+    sea_floor = -SMALL.depth_scale * SMALL.height_scale
+    assert float(text["islandkit:height_min_m"]) == float(text["islandkit:height_max_m"]) == sea_floor
+    assert float(text["islandkit:metres_per_value"]) == 0.0
+    assert text["islandkit:sea_level_value"] == "none"  # no value of a flat map below the sea is 0 m
+    assert np.all(np.array(Image.open(paths[2]))[..., 0] == 255)  # all ocean
+
+
+def test_all_land_island_exports_with_sea_level_below_the_map(all_land_island, tmp_path):
+    paths = png.write(all_land_island, tmp_path, "land", ExportOptions(texture_size=64, heightmap_size=33))
+    values = np.array(Image.open(paths[1]))
+    text = Image.open(paths[1]).text
+    assert values.min() < 0.05 * 65535 and values.max() > 0.9 * 65535
+    assert float(text["islandkit:height_min_m"]) > 0
+    assert int(text["islandkit:sea_level_value"]) < 0
+    masks = sum(np.array(Image.open(p)).astype(int).sum(axis=2) for p in paths[2:])
+    assert np.all(masks == 255)
+
+
+def test_elevation_to_metres_scales_land_and_sea_separately():
+    options = ExportOptions(height_scale=200.0, depth_scale=0.5)
+    np.testing.assert_array_equal(elevation_to_metres([-1.0, -0.5, 0.0, 0.5, 1.0], options),
+                                  [-100.0, -50.0, 0.0, 100.0, 200.0])

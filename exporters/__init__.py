@@ -151,13 +151,13 @@ def export_many(
     writers = [(fmt, _FORMATS[fmt].load()) for fmt in names]
     with staging_dir(out_dir) as stage:
         staged: list[Path] = []
-        for k, (fmt, write) in enumerate(writers):
+        for fmt, write in writers:
             try:
                 staged.extend(write(island, stage, name, options))
             except OSError as exc:
                 raise ExportError(f"writing {fmt} failed: {exc.strerror or exc}") from None
             if progress is not None:
-                progress(f"export {fmt}", k + 1, len(writers))
+                progress(f"export {fmt}", 1, 1)
         return publish(stage, staged, out_dir)
 
 

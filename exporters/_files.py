@@ -39,7 +39,7 @@ def staging_dir(out_dir: Path) -> Iterator[Path]:
     """
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=_STAGING_PREFIX, dir=out_dir))
+        stage = Path(tempfile.mkdtemp(prefix=_STAGING_PREFIX, dir=out_dir)).resolve()
     except OSError as exc:
         raise ExportError(f"cannot write to output folder {str(out_dir)!r}: {exc.strerror or exc}") from None
     try:
@@ -56,7 +56,7 @@ def publish(stage: Path, staged_files: list[Path], out_dir: Path) -> list[Path]:
     """
     final: list[Path] = []
     for staged in staged_files:
-        relative = staged.relative_to(stage)
+        relative = Path(staged).resolve().relative_to(stage.resolve())
         target = out_dir / relative
         try:
             target.parent.mkdir(parents=True, exist_ok=True)

@@ -115,7 +115,8 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
         "bufferViews": [],
         "buffers": [],
     }
-    doc["meshes"].append(_mesh_entry(doc, buf, "Island", terrain, material=0, full=True))
+    doc["meshes"].append(_mesh_entry(doc, buf, "Island", terrain, material=0, full=True,
+                                      vertex_colors=options.vertex_colors))
     if options.sea:
         sea = build_sea_surface(island, options)
         sea_rgba = [*map(float, srgb_to_linear(np.array(_hex01(SEA_COLOR)))), SEA_ALPHA]
@@ -196,7 +197,8 @@ class _Buffer:
         return len(doc["accessors"]) - 1
 
 
-def _mesh_entry(doc: dict, buf: _Buffer, name: str, mesh: IslandMesh, material: int, full: bool) -> dict:
+def _mesh_entry(doc: dict, buf: _Buffer, name: str, mesh: IslandMesh, material: int, full: bool,
+                vertex_colors: bool = True) -> dict:
     """Accessors for one IslandMesh and the glTF mesh that draws it with ``material``."""
     normals = mesh.vertex_normals / np.linalg.norm(mesh.vertex_normals, axis=1, keepdims=True)
     attributes = {
@@ -205,7 +207,10 @@ def _mesh_entry(doc: dict, buf: _Buffer, name: str, mesh: IslandMesh, material: 
     }
     if full:
         attributes["TEXCOORD_0"] = buf.accessor(doc, mesh.uv, _FLOAT, "VEC2", _ARRAY_BUFFER)
-        attributes["COLOR_0"] = buf.accessor(doc, mesh.vertex_colors_linear, _FLOAT, "VEC4", _ARRAY_BUFFER)
+        if vertex_colors:
+            # glTF multiplies COLOR_0 into the base colour, so with the texture the island renders
+            # darker in viewers that honour both; vertex_colors=False leaves the texture alone.
+            attributes["COLOR_0"] = buf.accessor(doc, mesh.vertex_colors_linear, _FLOAT, "VEC4", _ARRAY_BUFFER)
         attributes[CELL_ID_ATTRIBUTE] = buf.accessor(doc, mesh.vertex_cell, _FLOAT, "SCALAR", _ARRAY_BUFFER)
     indices = buf.accessor(doc, mesh.faces.reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER)
     return {"name": name, "primitives": [{"attributes": attributes, "indices": indices,

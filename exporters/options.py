@@ -38,6 +38,8 @@ class ExportOptions:
     sea : add a flat sea-level surface as its own mesh (``--sea``)
     up_axis : USD stage up axis (glTF is always +Y up)
     gltf_separate : write ``NAME.gltf`` + ``.bin`` + texture instead of one ``NAME.glb``
+    vertex_colors : also write the biome colours as glTF ``COLOR_0`` (viewers multiply it into
+        the texture, which darkens the look; off keeps the texture's exact colours)
     usd_layout : ``layered`` (interface + payload layers) or ``single`` (one ``NAME.usdc``)
     """
 
@@ -52,6 +54,7 @@ class ExportOptions:
     sea: bool = False
     up_axis: str = "Y"
     gltf_separate: bool = False
+    vertex_colors: bool = True
     usd_layout: str = "layered"
 
     def __post_init__(self) -> None:
@@ -63,7 +66,7 @@ class ExportOptions:
                 f"heightmap_size = {self.heightmap_size!r}: must be 2^k + 1, one of "
                 + ", ".join(map(str, HEIGHTMAP_SIZES))
             )
-        for flag in ("outline", "show_freshwater", "sea", "gltf_separate"):
+        for flag in ("outline", "show_freshwater", "sea", "gltf_separate", "vertex_colors"):
             if not isinstance(getattr(self, flag), bool):
                 raise ExportOptionError(f"{flag} = {getattr(self, flag)!r}: must be true or false")
         _float_in("height_scale", self.height_scale, 0.0, 1e6)

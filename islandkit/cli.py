@@ -93,12 +93,14 @@ def _add_export_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--up-axis", help=f"USD up axis: {' or '.join(UP_AXES)} (default Y)")
     g.add_argument("--gltf-separate", action="store_true", default=None,
                    help="write NAME.gltf + .bin + texture instead of one NAME.glb")
+    g.add_argument("--no-vertex-colors", dest="vertex_colors", action="store_false", default=None,
+                   help="glTF: leave out COLOR_0 (viewers multiply it into the texture, darkening it)")
     g.add_argument("--usd-layout", help=f"USD: {' or '.join(USD_LAYOUTS)} (default layered)")
 
 
 _EXPORT_OPTION_NAMES = ("texture_size", "heightmap_size", "outline", "show_freshwater", "height_scale",
                         "depth_scale", "meters_per_unit", "mesh_style", "sea", "up_axis", "gltf_separate",
-                        "usd_layout")
+                        "vertex_colors", "usd_layout")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -7,8 +7,10 @@ from typing import TextIO
 
 __all__ = ["StderrProgress"]
 
-# Runs shorter than this print nothing: a progress line for a blink of work is noise.
+# Runs shorter than this print nothing, and neither do stages shorter than the second figure:
+# a progress line for a blink of work is noise.
 _QUIET_FOR_SECONDS = 1.0
+_STAGE_WORTH_A_LINE = 0.25
 
 
 class StderrProgress:
@@ -40,7 +42,8 @@ class StderrProgress:
         if done >= total:
             self._close_bar()
             elapsed_stage = self._finish_stage(stage, now)
-            if now - self.start > _QUIET_FOR_SECONDS and not (total > 1 and self.is_terminal):
+            worth_a_line = now - self.start > _QUIET_FOR_SECONDS and elapsed_stage > _STAGE_WORTH_A_LINE
+            if worth_a_line and not (total > 1 and self.is_terminal):
                 print(f"islandkit: {stage} done in {elapsed_stage:.2f} s ({now - self.start:.1f} s elapsed)",
                       file=self.stream, flush=True)
 

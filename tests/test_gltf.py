@@ -53,6 +53,7 @@ def exported(small_island, tmp_path_factory) -> dict[str, list[Path]]:
         "terraced": ExportOptions(**SMALL),
         "smooth_sea": ExportOptions(**SMALL, mesh_style="smooth", sea=True),
         "separate": ExportOptions(**SMALL, sea=True, gltf_separate=True),
+        "texture_only": ExportOptions(**SMALL, vertex_colors=False),
     }
     return {key: gltf.write(small_island, out, key, opts) for key, opts in variants.items()}
 
@@ -60,23 +61,35 @@ def exported(small_island, tmp_path_factory) -> dict[str, list[Path]]:
 # -- the validator ----------------------------------------------------------------------------------
 
 
+VALIDATOR_PACKAGE = "gltf-validator@2.0.0-dev.3.10"
+
+
+def _run_validator(node: str, path: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([node, str(VALIDATOR_SCRIPT), str(path)], capture_output=True, text=True, timeout=60)
+
+
 def _validator_report(path: Path) -> dict:
     node = shutil.which("node")
     if node is None:
         pytest.skip("node is not installed, so the Khronos glTF-Validator cannot run")
-    run = subprocess.run([node, str(VALIDATOR_SCRIPT), str(path)], capture_output=True, text=True, timeout=60)
+    run = _run_validator(node, path)
+    if run.returncode == 3 and not os.environ.get("GLTF_VALIDATOR_DIR") and shutil.which("npm"):
+        # First use on this checkout: install the validator where the script looks for it.
+        subprocess.run(["npm", "install", "--silent", "--no-audit", "--no-fund", "--prefix",
+                        str(REPO / ".tools" / "node"), VALIDATOR_PACKAGE], capture_output=True, timeout=300)
+        run = _run_validator(node, path)
     if run.returncode == 3:
         where = os.environ.get("GLTF_VALIDATOR_DIR") or REPO / ".tools" / "node"
         pytest.fail(
             f"node is present but gltf-validator is not installed in {where}; install it with\n"
-            f"  npm install --prefix {REPO / '.tools' / 'node'} gltf-validator@2.0.0-dev.3.10\n"
+            f"  npm install --prefix {REPO / '.tools' / 'node'} {VALIDATOR_PACKAGE}\n"
             f"({run.stderr.strip()})"
         )
     assert run.returncode == 0, run.stderr
     return json.loads(run.stdout)
 
 
-@pytest.mark.parametrize("variant", ["terraced", "smooth_sea", "separate"])
+@pytest.mark.parametrize("variant", ["terraced", "smooth_sea", "separate", "texture_only"])
 def test_khronos_validator_reports_nothing(exported, variant):
     report = _validator_report(exported[variant][0])
     issues = report["issues"]
@@ -224,3 +237,12 @@ def test_godot_imports_it_upright_and_textured(exported, small_island, variant):
     assert surface["albedo_texture"] == [256, 256]
     assert surface["colors"] == surface["uv"] == surface["vertices"] > 0
     assert max(surface["mean_color"]) < 0.9  # FLOAT COLOR_0 arrives as the biome colours, not white
+
+
+def test_vertex_colors_can_be_left_out_so_the_texture_shows_unchanged(exported):
+    with_colors, _ = _read_glb(exported["terraced"][0])
+    texture_only, _ = _read_glb(exported["texture_only"][0])
+    assert "COLOR_0" in with_colors["meshes"][0]["primitives"][0]["attributes"]
+    attributes = texture_only["meshes"][0]["primitives"][0]["attributes"]
+    assert "COLOR_0" not in attributes and "TEXCOORD_0" in attributes
+    assert texture_only["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["index"] == 0

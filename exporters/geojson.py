@@ -24,7 +24,9 @@ from typing import Iterator
 
 import islandkit
 
-from .regions import CHUNK_CELLS, RoundedCells, attribute_columns, neighbor_texts, ring_texts, round_cells
+from .regions import (
+    CHUNK_CELLS, RoundedCells, attribute_columns, neighbor_texts, ring_texts, round_cells, write_streamed,
+)
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "header", "write"]
 
@@ -103,9 +105,4 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     rounded = round_cells(island)
     head = json.dumps(header(island, name, options, rounded), indent=2, ensure_ascii=False, allow_nan=False)
     path = Path(folder) / f"{name}.geojson"
-    with open(path, "w", encoding="utf-8", newline="\n", buffering=1 << 20) as fh:
-        fh.write(head[: -len("\n}")] + ',\n  "features": [\n')
-        for text in _feature_chunks(island, rounded, CHUNK_CELLS):
-            fh.write(text)
-        fh.write("\n  ]\n}\n")
-    return [path.resolve()]
+    return [write_streamed(path, head, "features", _feature_chunks(island, rounded, CHUNK_CELLS))]

@@ -331,9 +331,15 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     head = json.dumps(header(island, options, rounded), indent=2, ensure_ascii=False, allow_nan=False,
                       default=json_default)
     path = Path(folder) / f"{name}.regions.json"
+    return [write_streamed(path, head, "regions", _region_chunks(island, rounded, CHUNK_CELLS))]
+
+
+def write_streamed(path: Path, head: str, key: str, chunks: Iterator[str]) -> Path:
+    """Write the JSON object ``head`` (indented text) with one more member ``key``: an array whose
+    body arrives in ``chunks``, so the whole document never sits in memory."""
     with open(path, "w", encoding="utf-8", newline="\n", buffering=1 << 20) as fh:
-        fh.write(head[: -len("\n}")] + ',\n  "regions": [\n')
-        for text in _region_chunks(island, rounded, CHUNK_CELLS):
+        fh.write(head[: -len("\n}")] + f',\n  "{key}": [\n')
+        for text in chunks:
             fh.write(text)
         fh.write("\n  ]\n}\n")
-    return [path.resolve()]
+    return path.resolve()

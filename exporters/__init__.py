@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from ._files import ExportError, check_name, check_out_dir, publish, staging_dir
+from ._memo import shared_work
 from .options import ExportOptionError, ExportOptions
 
 __all__ = [
@@ -149,7 +150,7 @@ def export_many(
     out_dir = Path(out_dir)
     check_target(out_dir, name)
     writers = [(fmt, _FORMATS[fmt].load()) for fmt in names]
-    with staging_dir(out_dir) as stage:
+    with staging_dir(out_dir) as stage, shared_work():
         staged: list[Path] = []
         for fmt, write in writers:
             try:

@@ -35,7 +35,7 @@ import numpy as np
 
 import islandkit
 
-from . import raster
+from .png import texture_png
 from .mesh import SEA_ALPHA, SEA_COLOR, IslandMesh, build_mesh, build_sea_surface, srgb_to_linear
 
 __all__ = ["write", "gltf_document", "glb_bytes", "CELL_ID_ATTRIBUTE"]
@@ -75,9 +75,7 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     relative URIs and ``(doc, blob, png)`` is returned.
     """
     terrain = build_mesh(island, options)
-    rgb = raster.biome_texture(island, options.texture_size, outline=options.outline,
-                               show_freshwater=options.show_freshwater)
-    png = raster.png_bytes(rgb)
+    png = texture_png(island, options)
     buf = _Buffer()
     doc: dict = {
         "asset": {

@@ -32,6 +32,7 @@ import numpy as np
 
 from islandkit.biomes import FRESHWATER_COLOR, hex_to_rgb
 
+from ._memo import memoized
 from .heights import elevation_to_metres
 
 __all__ = [
@@ -97,6 +98,12 @@ class IslandMesh:
     vertex_cell: np.ndarray
     face_kind: np.ndarray
 
+    def __post_init__(self) -> None:
+        # One mesh serves several formats in an export (see build_mesh): nobody may change it.
+        for value in vars(self).values():
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+
     @property
     def vertex_colors_linear(self) -> np.ndarray:
         """(v, 4) float32: RGB converted from sRGB to linear, alpha unchanged."""
@@ -156,7 +163,15 @@ def build_mesh(island, options) -> IslandMesh:
     island : islandkit.Island
     options : ExportOptions (``mesh_style``, ``height_scale``, ``depth_scale``,
         ``meters_per_unit``, ``show_freshwater``)
+
+    Within one export the mesh is built once and shared by the formats that need it.
     """
+    key = ("mesh", options.mesh_style, options.height_scale, options.depth_scale, options.meters_per_unit,
+           options.show_freshwater)
+    return memoized(island, key, lambda: _build_mesh(island, options))
+
+
+def _build_mesh(island, options) -> IslandMesh:
     height = elevation_to_metres(island.elevation, options)
     base = -(options.depth_scale + BASE_MARGIN) * options.height_scale
     colors = _cell_colors(island, options.show_freshwater)

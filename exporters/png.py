@@ -29,11 +29,14 @@ from scipy.spatial import Delaunay
 
 import islandkit
 
+from ._memo import memoized
 from .heights import elevation_to_metres
 from .raster import biome_texture, cell_of_pixel, png_bytes
 
 __all__ = [
     "write",
+    "texture_png",
+    "texture_cells",
     "heightmap",
     "heightmap_mapping",
     "heightmap_metres",
@@ -58,20 +61,13 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     """Write NAME.png, NAME.height.png and NAME.masks<k>.png into ``folder``; return their paths."""
     folder = Path(folder)
     base = provenance_text(island)
-    cells = cell_of_pixel(island, options.texture_size)
-
-    texture = biome_texture(island, options.texture_size, outline=options.outline,
-                            show_freshwater=options.show_freshwater, cells=cells)
-    texture_text = {**base, "islandkit:image": "biome texture; pixel (0, 0) = canvas (0, 0), x right, y down",
-                    "islandkit:outline": str(options.outline).lower(),
-                    "islandkit:show_freshwater": str(options.show_freshwater).lower()}
-    paths = [_write(folder / f"{name}.png", png_bytes(texture, texture_text))]
+    paths = [_write(folder / f"{name}.png", texture_png(island, options))]
 
     values, mapping = heightmap(island, options)
     height_text = {**base, **_mapping_text(mapping)}
     paths.append(_write(folder / f"{name}.height.png", png_bytes(values, height_text)))
 
-    masks = biome_masks(island, cells=cells)
+    masks = biome_masks(island, cells=texture_cells(island, options.texture_size))
     names = mask_channel_names(island)
     for k in range(masks.shape[0]):
         channels = " ".join(f"{c}={names[k * _CHANNELS + i]}" for i, c in enumerate("RGBA"))
@@ -79,6 +75,34 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
                      "islandkit:mask_channels": channels}
         paths.append(_write(folder / f"{name}.masks{k}.png", png_bytes(masks[k], mask_text)))
     return paths
+
+
+def texture_cells(island, size: int) -> np.ndarray:
+    """:func:`exporters.raster.cell_of_pixel` at ``size``, computed once per export: (size, size) int32."""
+    def compute() -> np.ndarray:
+        cells = cell_of_pixel(island, size)
+        cells.flags.writeable = False
+        return cells
+
+    return memoized(island, ("cell_of_pixel", size), compute)
+
+
+def texture_png(island, options) -> bytes:
+    """The encoded biome texture, as ``NAME.png`` holds it and the glTF and USD assets embed it.
+
+    Computed once per export, with the provenance text chunks, the outline and freshwater options.
+    """
+    def compute() -> bytes:
+        size = options.texture_size
+        texture = biome_texture(island, size, outline=options.outline,
+                                show_freshwater=options.show_freshwater, cells=texture_cells(island, size))
+        text = {**provenance_text(island),
+                "islandkit:image": "biome texture; pixel (0, 0) = canvas (0, 0), x right, y down",
+                "islandkit:outline": str(options.outline).lower(),
+                "islandkit:show_freshwater": str(options.show_freshwater).lower()}
+        return png_bytes(texture, text)
+
+    return memoized(island, ("texture_png", options.texture_size, options.outline, options.show_freshwater), compute)
 
 
 def provenance_text(island) -> dict[str, str]:

@@ -41,7 +41,7 @@ from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, Vt
 import islandkit
 from islandkit.biomes import FRESHWATER_COLOR, hex_to_rgb
 
-from . import raster
+from .png import texture_png
 from . import mesh as _mesh
 from .mesh import build_mesh, build_sea_surface, srgb_to_linear
 
@@ -114,10 +114,7 @@ class _Content:
         self.options = options
         self.terrain = build_mesh(island, options)
         self.sea = build_sea_surface(island, options) if options.sea else None
-        rgb = raster.biome_texture(island, options.texture_size, outline=options.outline,
-                                   show_freshwater=options.show_freshwater)
-        self.png = raster.png_bytes(rgb, text={"Software": f"islandkit {islandkit.__version__}",
-                                               "Comment": json.dumps(self.provenance, sort_keys=True)})
+        self.png = texture_png(island, options)
         # One look per biome; freshwater cells get their own when the texture shows them (so the
         # subset materials and the texture agree), and the bottom cap (cell -1) its own.
         face_cell = np.asarray(self.terrain.face_cell)

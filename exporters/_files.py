@@ -1,6 +1,8 @@
 """Crash-safe output: writers fill a hidden staging folder, finished files are renamed into place."""
 from __future__ import annotations
 
+import errno
+import fcntl
 import os
 import shutil
 import tempfile
@@ -35,11 +37,14 @@ def check_out_dir(out_dir: Path) -> None:
 def staging_dir(out_dir: Path) -> Iterator[Path]:
     """A fresh hidden folder inside ``out_dir`` (same file system, so renames are atomic).
 
-    It is removed on the way out, whatever happens; files already published are kept.
+    It is removed on the way out, whatever happens; files already published are kept. Its name
+    carries the process id, so staging folders of processes that were killed (SIGKILL leaves no
+    chance to clean up) are recognised and removed by the next export into the same folder.
     """
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=_STAGING_PREFIX, dir=out_dir)).resolve()
+        _remove_orphaned_stages(out_dir)
+        stage = Path(tempfile.mkdtemp(prefix=f"{_STAGING_PREFIX}{os.getpid()}-", dir=out_dir)).resolve()
     except OSError as exc:
         raise ExportError(f"cannot write to output folder {str(out_dir)!r}: {exc.strerror or exc}") from None
     try:
@@ -48,12 +53,45 @@ def staging_dir(out_dir: Path) -> Iterator[Path]:
         shutil.rmtree(stage, ignore_errors=True)
 
 
+def _remove_orphaned_stages(out_dir: Path) -> None:
+    for entry in out_dir.glob(f"{_STAGING_PREFIX}*"):
+        pid_text = entry.name[len(_STAGING_PREFIX):].split("-", 1)[0]
+        if pid_text.isdigit() and not _process_alive(int(pid_text)):
+            shutil.rmtree(entry, ignore_errors=True)
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except OSError as exc:
+        return exc.errno == errno.EPERM
+    return True
+
+
+@contextmanager
+def _folder_lock(folder: Path) -> Iterator[None]:
+    """An exclusive lock on the folder itself (flock on its descriptor), so two exports that
+    publish into one folder take turns: each set of files lands whole, never interleaved."""
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # closing releases the lock
+
+
 def publish(stage: Path, staged_files: list[Path], out_dir: Path) -> list[Path]:
     """Move finished files from ``stage`` to the same relative place in ``out_dir``.
 
     Each move is one ``os.replace``: a reader sees the old complete file or the new complete file,
-    never a mix, and an existing file is only replaced by a finished successor.
+    never a mix, and an existing file is only replaced by a finished successor. The moves of one
+    export happen under a lock on ``out_dir``, so concurrent exports of one name do not mix.
     """
+    with _folder_lock(out_dir):
+        return _move_all(stage, staged_files, out_dir)
+
+
+def _move_all(stage: Path, staged_files: list[Path], out_dir: Path) -> list[Path]:
     final: list[Path] = []
     for staged in staged_files:
         relative = Path(staged).resolve().relative_to(stage.resolve())

@@ -16,7 +16,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import __version__
-from .config import ConfigError, IslandConfig
+from .config import PRESETS, ConfigError, IslandConfig
 
 __all__ = ["main"]
 
@@ -37,10 +37,13 @@ class _Parser(argparse.ArgumentParser):
 def _add_config_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("island settings (override the config file)")
     g.add_argument("--config", type=Path, metavar="FILE.toml", help="TOML config file (see samples/*.toml)")
+    g.add_argument("--preset", choices=sorted(PRESETS), help="seed: the seed report's pipeline (default); "
+                   "large: jittered hexagonal sites and 2 Lloyd steps, for maps of 100,000+ cells")
     g.add_argument("--seed", type=int, help="random seed (default 1)")
     g.add_argument("--cells", type=int, help="number of Voronoi cells (default 5000)")
     g.add_argument("--lloyd", type=int, metavar="N", help="Lloyd relaxation iterations (default 50)")
-    g.add_argument("--sampling", choices=["uniform", "poisson"], help="site sampling (default uniform)")
+    g.add_argument("--sampling", choices=["uniform", "poisson", "hex"],
+                   help="site sampling: uniform (default), poisson (Poisson-disk) or hex (jittered hexagonal)")
     g.add_argument("--canvas-size", type=float, metavar="UNITS", help="canvas side (default 1500)")
     g.add_argument("--threshold", type=float, help="land threshold (default 0.3; higher = less land)")
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -49,6 +52,8 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
 
 def _config_from_args(args: argparse.Namespace) -> IslandConfig:
     config = IslandConfig.from_toml(args.config) if args.config is not None else IslandConfig()
+    if args.preset is not None:
+        config = config.with_preset(args.preset)
     overrides: dict[str, Any] = {}
     for item in args.set:
         key, sep, raw = item.partition("=")

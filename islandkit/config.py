@@ -25,18 +25,30 @@ __all__ = [
     "IslandConfig",
     "MIN_CELLS",
     "MAX_CELLS",
+    "PRESETS",
 ]
 
 #: Fewer cells than this cannot hold a coast, an interior and a sea around it.
 MIN_CELLS = 16
-#: More than this does not fit the memory budget of one process (about 1.2 kB per cell at peak).
+#: More than this does not fit the memory budget of one process (see PEAK_BYTES_PER_CELL).
 MAX_CELLS = 5_000_000
+#: Peak memory of generating and exporting every format, per cell (benchmarks/bench_export.py
+#: measured about 3 kB at 1,000,000 cells); used to refuse impossible requests up front.
+PEAK_BYTES_PER_CELL = 3_000
 #: Largest seed accepted: numpy's SeedSequence takes any non-negative int, TOML stops at 2**63 - 1.
 MAX_SEED = 2**63 - 1
 #: Upper bound of the file size read by :meth:`IslandConfig.from_toml`; configs are a few hundred bytes.
 MAX_TOML_BYTES = 1_000_000
 
-SAMPLING_METHODS = ("uniform", "poisson")
+SAMPLING_METHODS = ("uniform", "poisson", "hex")
+
+#: Named starting points for a config: ``seed`` is the seed report's pipeline (the defaults);
+#: ``large`` is the fast path for big maps: a jittered hexagonal lattice needs two Lloyd steps to
+#: be as even as 50 steps from uniform points (benchmarks/bench_export.py measures it).
+PRESETS: dict[str, dict[str, Any]] = {
+    "seed": {},
+    "large": {"sampling": "hex", "lloyd_iterations": 2},
+}
 
 
 class ConfigError(ValueError):
@@ -86,6 +98,12 @@ class SitesConfig:
     lloyd_iterations: int = 50
 
     def __post_init__(self) -> None:
+        if isinstance(self.cells, int) and not isinstance(self.cells, bool) and self.cells > MAX_CELLS:
+            need = self.cells * PEAK_BYTES_PER_CELL / 1e9
+            raise ConfigError(
+                f"sites.cells = {self.cells}: must be an integer from {MIN_CELLS} to {MAX_CELLS}; "
+                f"that many cells would need about {need:,.0f} GB of memory"
+            )
         _check_int("sites.cells", self.cells, MIN_CELLS, MAX_CELLS)
         _check_choice("sites.sampling", self.sampling, SAMPLING_METHODS)
         _check_int("sites.lloyd_iterations", self.lloyd_iterations, 0, 1000)
@@ -226,6 +244,12 @@ class IslandConfig:
         return cls.from_dict(data, source=str(path))
 
     # -- overrides ------------------------------------------------------------------------------------
+
+    def with_preset(self, name: str) -> "IslandConfig":
+        """This config with the settings of preset ``name`` (see :data:`PRESETS`) applied."""
+        if name not in PRESETS:
+            raise ConfigError(f"preset {name!r}: must be one of {', '.join(PRESETS)}")
+        return self.replace(**PRESETS[name]) if PRESETS[name] else self
 
     def replace(self, **overrides: Any) -> "IslandConfig":
         """A copy with fields replaced by their plain names (``cells=2000``, ``threshold=0.4``).

@@ -6,7 +6,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from . import biomes, cells, terrain, water
+from . import biomes, cells, sampling, terrain, water
 from .config import IslandConfig
 from .island import Island
 
@@ -55,7 +55,8 @@ def generate(config: IslandConfig | None = None, *, progress: ProgressCallback |
         return result
 
     n = config.sites.cells
-    sampler = cells.sample_poisson_disk if config.sites.sampling == "poisson" else cells.sample_uniform
+    sampler = {"uniform": cells.sample_uniform, "poisson": cells.sample_poisson_disk,
+               "hex": sampling.sample_jittered_hex}[config.sites.sampling]
     sites = timed("sites", lambda: sampler(n, size, sites_rng))
     iterations = config.sites.lloyd_iterations
     sites = timed(

@@ -32,6 +32,7 @@ linearised; the texture stays sRGB (``sourceColorSpace = "sRGB"``).
 from __future__ import annotations
 
 import json
+import os
 import tempfile
 from pathlib import Path
 
@@ -85,6 +86,9 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     return [folder / f"{name}.usda", *(sub / f for f in ("payload.usda", "geo.usdc", "mtl.usda", "texture.png"))]
 
 
+_ZIP_EPOCH = 315532800  # 1980-01-01 00:00:00 UTC
+
+
 def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
     """Pack the single-layer asset and its texture into ``NAME.usdz`` (root layer first, as usdz requires)."""
     folder = Path(folder)
@@ -94,6 +98,10 @@ def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
         root, tex = Path(tmp) / f"{name}.usdc", Path(tmp) / "texture.png"
         content.single_layer(name, "./texture.png", f"./{name}.usdz").Export(str(root))
         tex.write_bytes(content.png)
+        # The zip entries carry the files' modification times; a fixed one (the zip epoch,
+        # 1980-01-01) keeps the archive byte-identical from run to run.
+        for member in (root, tex):
+            os.utime(member, (_ZIP_EPOCH, _ZIP_EPOCH))
         writer = Sdf.ZipFileWriter.CreateNew(str(target))
         writer.AddFile(str(root), root.name)
         writer.AddFile(str(tex), tex.name)

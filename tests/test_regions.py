@@ -62,6 +62,11 @@ def test_schema_knows_the_same_biomes_as_the_code():
     assert pairs == [(b.id, b.name) for b in islandkit.BIOMES]
 
 
+def test_schema_knows_the_same_sampling_methods_as_the_config():
+    text = regions.SCHEMA_PATH.read_text(encoding="utf-8")
+    assert f'"sampling": {{"enum": {json.dumps(list(islandkit.config.SAMPLING_METHODS))}}}' in text
+
+
 def _broken(doc, change):
     broken = copy.deepcopy(doc)
     change(broken)

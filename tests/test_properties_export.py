@@ -1,0 +1,125 @@
+"""Property-based: any allowed config and export options give files that pass their validators,
+and every format is byte-identical across processes."""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
+from PIL import Image
+
+import exporters
+import islandkit
+from exporters.mesh import build_mesh, weld
+
+from test_gltf import _validator_report
+from test_regions import regions_validator
+from test_usd import validate as usd_validate
+
+REPO = Path(__file__).resolve().parents[1]
+
+island_settings = st.fixed_dictionaries(
+    {
+        "seed": st.integers(0, 2**63 - 1),
+        "cells": st.integers(islandkit.config.MIN_CELLS, 400),
+        "lloyd": st.integers(0, 10),
+        "sampling": st.sampled_from(["uniform", "poisson", "hex"]),
+        "size": st.floats(1.0, 1e5),
+        "threshold": st.floats(-2.0, 2.0),
+        "noise_amplitude": st.floats(0.0, 3.0),
+        "fraction": st.floats(0.0, 1.0),
+    }
+)
+export_options = st.fixed_dictionaries(
+    {
+        "texture_size": st.integers(16, 64),
+        "heightmap_size": st.sampled_from([33, 65]),
+        "outline": st.booleans(),
+        "show_freshwater": st.booleans(),
+        "height_scale": st.floats(0.01, 1e4),
+        "depth_scale": st.floats(0.01, 10.0),
+        "meters_per_unit": st.floats(0.01, 100.0),
+        "mesh_style": st.sampled_from(["terraced", "smooth"]),
+        "sea": st.booleans(),
+        "up_axis": st.sampled_from(["Y", "Z"]),
+    }
+)
+
+
+def check_2d(paths: dict[str, Path], island) -> None:
+    regions_validator().validate(json.loads(paths["regions.json"].read_text()))
+    masks = sum(np.asarray(Image.open(paths[f"masks{k}.png"]), dtype=np.int64).sum(axis=2) for k in (0, 1))
+    assert (masks == 255).all()
+    height = np.asarray(Image.open(paths["height.png"]))
+    assert height.dtype == np.uint16
+    geo = json.loads(paths["geojson"].read_text())
+    assert len(geo["features"]) == island.n_cells
+
+
+def export_all(island, out: Path, options: dict) -> dict[str, Path]:
+    written = exporters.export(island, "all", out, "p", **options)
+    return {p.name.split(".", 1)[1]: p for p in written if p.parent == out}
+
+
+# Examples hypothesis found failing once, kept as regressions.
+@example(settings={"seed": 0, "cells": 16, "lloyd": 0, "sampling": "hex", "size": 1.0, "threshold": -2.0,
+                   "noise_amplitude": 0.0, "fraction": 1.0},
+         options={"texture_size": 16, "heightmap_size": 33, "outline": True, "show_freshwater": True,
+                  "height_scale": 0.01, "depth_scale": 0.01, "meters_per_unit": 0.01, "mesh_style": "smooth",
+                  "sea": True, "up_axis": "Z"})
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(settings=island_settings, options=export_options)
+def test_every_format_exports_valid_files(settings, options, tmp_path_factory):
+    island = islandkit.generate(**settings)
+    out = tmp_path_factory.mktemp("prop")
+    paths = export_all(island, out, options)
+    check_2d(paths, island)
+    mesh = build_mesh(island, exporters.ExportOptions(**options))
+    welded = weld(mesh)
+    assert welded.is_watertight and welded.is_winding_consistent
+    assert np.isfinite(mesh.vertices).all()
+
+
+VALIDATED = 0
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(settings=island_settings, options=export_options)
+def test_3d_formats_pass_the_real_validators(settings, options, tmp_path_factory):
+    island = islandkit.generate(**settings)
+    out = tmp_path_factory.mktemp("prop3d")
+    written = exporters.export_many(island, ["gltf", "usd"], out, "v", exporters.ExportOptions(**options))
+    report = _validator_report(out / "v.glb")
+    issues = report["issues"]
+    assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), report
+    for layer in ("v.usda", "v/payload.usda", "v/geo.usdc", "v/mtl.usda"):
+        errors, _ = usd_validate(out / layer)
+        assert errors == []
+    assert len(written) == 6
+
+
+def _digests(args: list[str], out: Path) -> dict[str, str]:
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    subprocess.run([sys.executable, "-m", "islandkit", "export", "-f", "all", "--out", str(out), "--name", "d",
+                    "-q", *args], check=True, env=env, capture_output=True, timeout=300)
+    return {str(p.relative_to(out)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(out.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("seed, style", [(3, "terraced"), (4, "smooth"), (5, "terraced")])
+def test_every_format_is_byte_identical_across_processes(seed, style, tmp_path):
+    args = ["--seed", str(seed), "--cells", "500", "--lloyd", "5", "--texture-size", "128",
+            "--heightmap-size", "65", "--mesh-style", style, "--sea"]
+    first = _digests(args, tmp_path / "a")
+    second = _digests(args, tmp_path / "b")
+    assert first == second
+    assert len(first) == 13
+    other = _digests([*args[:1], str(seed + 100), *args[2:]], tmp_path / "c")
+    assert all(other[k] != first[k] for k in first if k.endswith((".json", ".glb", ".usdc", ".png")))

@@ -35,6 +35,8 @@ import numpy as np
 import exporters, islandkit
 
 n, preset, out = int(sys.argv[1]), sys.argv[2], Path(sys.argv[3])
+for fmt in exporters.available_formats():  # imports happen before the clock, as for the baseline
+    exporters._FORMATS[fmt].load()
 config = islandkit.IslandConfig().replace(cells=n).with_preset(preset)
 stages, last = {}, [time.perf_counter()]
 
@@ -81,6 +83,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--million", action="store_true", help="also export 1,000,000 cells with the large preset")
     ap.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE)
+    ap.add_argument("--compare-only", action="store_true", help="only the comparison with the seed pipeline")
     args = ap.parse_args()
     seed_ref = load_baseline(args.baseline)
     import islandkit
@@ -92,6 +95,8 @@ def main() -> None:
                                    (5000, "large"), (100000, "large")]
     if args.million:
         jobs.append((1_000_000, "large"))
+    if args.compare_only:
+        jobs = [(5000, "seed"), (20000, "seed")]
     results = {}
     for n, preset in jobs:
         repeat = args.repeat if n <= 20000 else 1
@@ -121,6 +126,8 @@ def main() -> None:
     print(f"{'area CV':<16}" + "".join(f"{r['area_cv']:>15.4f}" for r in results.values()))
     print(f"{'six-sided':<16}" + "".join(f"{r['six_sided']:>15.3f}" for r in results.values()))
 
+    if args.compare_only:
+        return
     largest = max(results, key=lambda k: k[0])
     print(f"\nfiles of the {largest[0]} cell ({largest[1]}) export:")
     for name, size in results[largest]["files"].items():

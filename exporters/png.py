@@ -21,6 +21,7 @@ Every file carries tEXt chunks with the seed, the full config and the islandkit 
 from __future__ import annotations
 
 import json
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -61,19 +62,26 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     """Write NAME.png, NAME.height.png and NAME.masks<k>.png into ``folder``; return their paths."""
     folder = Path(folder)
     base = provenance_text(island)
-    paths = [_write(folder / f"{name}.png", texture_png(island, options))]
 
-    values, mapping = heightmap(island, options)
-    height_text = {**base, **_mapping_text(mapping)}
-    paths.append(_write(folder / f"{name}.height.png", png_bytes(values, height_text)))
+    def height_png() -> bytes:
+        values, mapping = heightmap(island, options)
+        return png_bytes(values, {**base, **_mapping_text(mapping)})
 
-    masks = biome_masks(island, cells=texture_cells(island, options.texture_size))
-    names = mask_channel_names(island)
-    for k in range(masks.shape[0]):
-        channels = " ".join(f"{c}={names[k * _CHANNELS + i]}" for i, c in enumerate("RGBA"))
-        mask_text = {**base, "islandkit:image": "biome weights, summing to 255 over all mask files",
-                     "islandkit:mask_channels": channels}
-        paths.append(_write(folder / f"{name}.masks{k}.png", png_bytes(masks[k], mask_text)))
+    # The heightmap shares nothing with the texture and masks, and its interpolation, like zlib
+    # compression, runs mostly outside the GIL: on the second core it costs little wall time.
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        height = pool.submit(height_png)
+        paths = [_write(folder / f"{name}.png", texture_png(island, options))]
+        masks = biome_masks(island, cells=texture_cells(island, options.texture_size))
+        names = mask_channel_names(island)
+        encoded = []
+        for k in range(masks.shape[0]):
+            channels = " ".join(f"{c}={names[k * _CHANNELS + i]}" for i, c in enumerate("RGBA"))
+            mask_text = {**base, "islandkit:image": "biome weights, summing to 255 over all mask files",
+                         "islandkit:mask_channels": channels}
+            encoded.append(pool.submit(png_bytes, masks[k], mask_text))
+        paths.append(_write(folder / f"{name}.height.png", height.result()))
+        paths += [_write(folder / f"{name}.masks{k}.png", e.result()) for k, e in enumerate(encoded)]
     return paths
 
 
@@ -87,22 +95,27 @@ def texture_cells(island, size: int) -> np.ndarray:
     return memoized(island, ("cell_of_pixel", size), compute)
 
 
+def _texture_key(options) -> tuple:
+    return ("texture_png", options.texture_size, options.outline, options.show_freshwater)
+
+
 def texture_png(island, options) -> bytes:
     """The encoded biome texture, as ``NAME.png`` holds it and the glTF and USD assets embed it.
 
     Computed once per export, with the provenance text chunks, the outline and freshwater options.
     """
-    def compute() -> bytes:
-        size = options.texture_size
-        texture = biome_texture(island, size, outline=options.outline,
-                                show_freshwater=options.show_freshwater, cells=texture_cells(island, size))
-        text = {**provenance_text(island),
-                "islandkit:image": "biome texture; pixel (0, 0) = canvas (0, 0), x right, y down",
-                "islandkit:outline": str(options.outline).lower(),
-                "islandkit:show_freshwater": str(options.show_freshwater).lower()}
-        return png_bytes(texture, text)
+    return memoized(island, _texture_key(options), lambda: _texture_png(island, options))
 
-    return memoized(island, ("texture_png", options.texture_size, options.outline, options.show_freshwater), compute)
+
+def _texture_png(island, options) -> bytes:
+    size = options.texture_size
+    texture = biome_texture(island, size, outline=options.outline,
+                            show_freshwater=options.show_freshwater, cells=texture_cells(island, size))
+    text = {**provenance_text(island),
+            "islandkit:image": "biome texture; pixel (0, 0) = canvas (0, 0), x right, y down",
+            "islandkit:outline": str(options.outline).lower(),
+            "islandkit:show_freshwater": str(options.show_freshwater).lower()}
+    return png_bytes(texture, text)
 
 
 def provenance_text(island) -> dict[str, str]:

@@ -68,7 +68,9 @@ def export_all(island, out: Path, options: dict) -> dict[str, Path]:
     return {p.name.split(".", 1)[1]: p for p in written if p.parent == out}
 
 
-# Examples hypothesis found failing once, kept as regressions.
+# The smallest corner of every range, always tried. The one failure hypothesis has found here so
+# far (sampling = "hex" missing from the schema's enum) is kept as its own regression test,
+# test_schema_knows_the_same_sampling_methods_as_the_config in test_regions.py.
 @example(settings={"seed": 0, "cells": 16, "lloyd": 0, "sampling": "hex", "size": 1.0, "threshold": -2.0,
                    "noise_amplitude": 0.0, "fraction": 1.0},
          options={"texture_size": 16, "heightmap_size": 33, "outline": True, "show_freshwater": True,
@@ -85,9 +87,6 @@ def test_every_format_exports_valid_files(settings, options, tmp_path_factory):
     welded = weld(mesh)
     assert welded.is_watertight and welded.is_winding_consistent
     assert np.isfinite(mesh.vertices).all()
-
-
-VALIDATED = 0
 
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])

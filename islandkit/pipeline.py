@@ -47,11 +47,12 @@ def generate(config: IslandConfig | None = None, *, progress: ProgressCallback |
     sites_rng, land_rng, water_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(3))
     seconds: dict[str, float] = {}
 
-    def timed(stage: str, fn: Callable[[], Any]) -> Any:
+    def timed(stage: str, fn: Callable[[], Any], *, reports_itself: bool = False) -> Any:
         start = time.perf_counter()
         result = fn()
         seconds[stage] = time.perf_counter() - start
-        report(stage, 1, 1)
+        if not reports_itself:
+            report(stage, 1, 1)
         return result
 
     n = config.sites.cells
@@ -62,6 +63,7 @@ def generate(config: IslandConfig | None = None, *, progress: ProgressCallback |
     sites = timed(
         "lloyd",
         lambda: cells.lloyd_relax(sites, size, iterations, progress=lambda d, t: report("lloyd", d, t)),
+        reports_itself=iterations > 0,  # once per iteration, the last one marking the stage done
     )
     topology = timed("cells", lambda: cells.build_topology(sites, size))
     offsets = terrain.noise_offsets(land_rng)

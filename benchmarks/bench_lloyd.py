@@ -18,7 +18,7 @@ import time
 import numpy as np
 from scipy.spatial import Delaunay
 
-from islandkit import cells
+from islandkit import cells, sampling
 
 
 def timed(fn, repeat):
@@ -40,7 +40,7 @@ def main() -> None:
     print(f"{'n':>7} {'new s':>8} {'ms/it':>7} {'rebuilds':>8} {'old s':>8} {'ms/it':>7} "
           f"{'floor s':>8} {'new/floor':>9} {'old/floor':>9} {'max|diff|':>10}")
     for n in args.sizes:
-        sites = cells.sample_uniform(n, size, np.random.default_rng(1))
+        sites = sampling.sample_uniform(n, size, np.random.default_rng(1))
         t_new, (new, stats) = timed(lambda: cells._lloyd(sites, size, it, reuse=True), args.repeat)
         t_old, (old, _) = timed(lambda: cells._lloyd(sites, size, it, reuse=False), args.repeat)
         floor = it * statistics.median(timed(lambda: Delaunay(new), 1)[0] for _ in range(5))

@@ -259,7 +259,7 @@ def ring_texts(rounded: RoundedCells, lo: int, hi: int, closed: bool) -> list[st
     """``"[x,y],[x,y],..."`` for cells ``lo .. hi - 1``; ``closed`` repeats the first corner at the end."""
     offsets = rounded.polygon_offsets
     ids = rounded.polygon_corners[offsets[lo] : offsets[hi]]
-    # Cells are numbered in serpentine rows (cells.spatially_ordered), so most corners of a chunk
+    # Cells are numbered in serpentine rows (sampling.spatially_ordered), so most corners of a chunk
     # belong to three of its cells: formatting each distinct corner once is about 3x less work.
     unique, inverse = np.unique(ids, return_inverse=True)
     xs = rounded.corners[unique, 0].tolist()

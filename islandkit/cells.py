@@ -1,4 +1,4 @@
-"""Voronoi cells of sites in a square canvas: sampling, exact clipping, Lloyd relaxation, topology.
+"""Voronoi cells of sites in a square canvas: exact clipping, Lloyd relaxation, topology.
 
 Clipping without clipping: every site near a canvas edge is mirrored across that edge. The mirror
 image's bisector *is* the edge, and inside the canvas a mirrored site is never closer than its
@@ -7,7 +7,7 @@ clipped to the canvas. One ``scipy.spatial.Delaunay`` of the enlarged set gives 
 Voronoi corners are the triangles' circumcentres, and each triangle (a, b, c) with circumcentre o
 hands site a the two signed triangles (a, mid(ab), o) and (a, o, mid(ac)), whose sums over all
 triangles are a's exact cell area and centroid (obtuse triangles included, thanks to the signs).
-That makes a Lloyd step one triangulation plus a few ``np.bincount`` calls.
+A Lloyd step is then one triangulation plus a few ``np.bincount`` calls.
 
 Lloyd steps move the sites only a little, so :func:`lloyd_relax` does not even triangulate every
 step: it keeps the triangulation (:class:`_FlipMesh`), moves its points and restores the Delaunay
@@ -22,119 +22,21 @@ from scipy.sparse.csgraph import connected_components
 from scipy.sparse import coo_matrix
 from scipy.spatial import Delaunay, cKDTree
 
+from .sampling import keep_inside
+
 __all__ = [
-    "spatially_ordered",
-    "sample_uniform",
-    "sample_poisson_disk",
     "cell_areas_and_centroids",
     "lloyd_relax",
     "CellTopology",
     "build_topology",
 ]
 
-# Sites are kept this far (relative to the canvas size) from the edges, so no site coincides
-# with its own mirror image (Qhull would drop the duplicate and the cell with it).
-_EDGE_GAP = 1e-9
 # Voronoi corners closer than this (relative to the canvas size) are one corner: cocircular sites,
 # which every mirrored pair along an edge produces, give several triangles with one circumcentre.
 _CORNER_MERGE = 1e-9
 # Qhull: Qbb scales the paraboloid for precision, Qz adds a point at infinity for cocircular input
 # (every canvas edge has mirrored, cocircular quads), Q12 allows wide facets, Qt triangulates.
 _QHULL_OPTIONS = "Qbb Qz Q12 Qt"
-
-
-def sample_uniform(n: int, size: float, rng: np.random.Generator) -> np.ndarray:
-    """``n`` sites uniformly distributed in the canvas ``[0, size]^2``.
-
-    Returns
-    -------
-    sites : (n, 2) float64
-    """
-    sites = rng.uniform(0.0, size, size=(n, 2))
-    return _keep_inside(spatially_ordered(sites, size), size)
-
-
-def sample_poisson_disk(n: int, size: float, rng: np.random.Generator) -> np.ndarray:
-    """``n`` blue-noise sites: no two closer than a radius ``r`` chosen so that ``n`` fit easily.
-
-    Parallel dart throwing on a background grid of squares ``r / sqrt(2)`` wide, so each square
-    holds at most one site and a conflict can only come from the 5 x 5 squares around it. The
-    squares are swept in nine phases (row and column modulo 3): squares of one phase are three
-    apart, so their candidates cannot conflict with each other and a whole phase is tested at
-    once. Each round throws one candidate into every empty square, phase by phase, until ``n``
-    sites are accepted. Every phase spans the whole canvas, so stopping part-way through a round
-    leaves no region favoured. Should the canvas saturate first, ``r`` shrinks by 5 %.
-
-    Returns
-    -------
-    sites : (n, 2) float64
-    """
-    # Random sequential addition saturates at a disc packing density of about 0.547; aiming at 0.4
-    # reaches n sites after a modest number of rounds.
-    radius = float(np.sqrt(4.0 * 0.40 * size * size / (np.pi * n)))
-    while True:
-        sites = _dart_throwing(n, size, radius, rng)
-        if sites is not None:
-            return _keep_inside(spatially_ordered(sites, size), size)
-        radius *= 0.95
-
-
-def _dart_throwing(n: int, size: float, radius: float, rng: np.random.Generator) -> np.ndarray | None:
-    square = radius / np.sqrt(2.0)
-    g = int(np.ceil(size / square))
-    pad = 2
-    # owner[i + pad, j + pad] is the site in square (i, j) (column i along x), or -1.
-    owner = np.full((g + 2 * pad, g + 2 * pad), -1, dtype=np.int64)
-    xy = np.empty((n, 2))
-    count = 0
-    offsets = [(di, dj) for di in range(-2, 3) for dj in range(-2, 3) if (di, dj) != (0, 0)]
-    phases = [(a, b) for a in range(3) for b in range(3)]
-    idle_rounds = 0
-    while count < n:
-        accepted_this_round = 0
-        for a, b in phases:
-            free = owner[pad + a : pad + g : 3, pad + b : pad + g : 3] < 0
-            fi, fj = np.nonzero(free)
-            if len(fi) == 0:
-                continue
-            i, j = fi * 3 + a, fj * 3 + b
-            cand = (np.column_stack([i, j]) + rng.random((len(i), 2))) * square
-            ok = (cand[:, 0] < size) & (cand[:, 1] < size)
-            for di, dj in offsets:
-                other = owner[i + pad + di, j + pad + dj]
-                has = other >= 0
-                if not has.any():
-                    continue
-                d2 = ((cand[has] - xy[other[has]]) ** 2).sum(axis=1)
-                ok[np.flatnonzero(has)[d2 < radius * radius]] = False
-            take = np.flatnonzero(ok)[: n - count]
-            owner[i[take] + pad, j[take] + pad] = np.arange(count, count + len(take))
-            xy[count : count + len(take)] = cand[take]
-            count += len(take)
-            accepted_this_round += len(take)
-            if count == n:
-                return xy
-        idle_rounds = idle_rounds + 1 if accepted_this_round < max(1, n // 10000) else 0
-        if idle_rounds >= 3:
-            return None
-    return xy
-
-
-def spatially_ordered(sites: np.ndarray, size: float) -> np.ndarray:
-    """The sites in serpentine row order over a grid of about two sites per square.
-
-    Neighbouring cells get nearby indices: Qhull triangulates such input about 10-25 % faster
-    (fewer cache misses), and so do later per-cell gathers in the exporters.
-    """
-    rows = max(1, int(np.sqrt(len(sites) / 2.0)))
-    g = np.minimum((sites / size * rows).astype(np.int64), rows - 1)
-    along = np.where(g[:, 1] % 2 == 0, sites[:, 0], -sites[:, 0])
-    return sites[np.lexsort((along, g[:, 1]))]
-
-
-def _keep_inside(sites: np.ndarray, size: float) -> np.ndarray:
-    gap = _EDGE_GAP * size
-    return np.clip(sites, gap, size - gap)
 
 
 def _mirror_depth(n: int, size: float) -> float:
@@ -323,7 +225,7 @@ def _lloyd(sites, size, iterations, progress=None, reuse=True) -> tuple[np.ndarr
             points, simplices, centres = _triangulate_bounded(relaxed, size, exact=False)
             stats["rebuilds"].append(1)
         _, relaxed = _areas_centroids_from_triangles(points, simplices, centres, len(relaxed))
-        relaxed = _keep_inside(relaxed, size)
+        relaxed = keep_inside(relaxed, size)
         if progress is not None:
             progress(step + 1, iterations)
     return relaxed, stats

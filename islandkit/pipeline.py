@@ -56,7 +56,7 @@ def generate(config: IslandConfig | None = None, *, progress: ProgressCallback |
         return result
 
     n = config.sites.cells
-    sampler = {"uniform": cells.sample_uniform, "poisson": cells.sample_poisson_disk,
+    sampler = {"uniform": sampling.sample_uniform, "poisson": sampling.sample_poisson_disk,
                "hex": sampling.sample_jittered_hex}[config.sites.sampling]
     sites = timed("sites", lambda: sampler(n, size, sites_rng))
     iterations = config.sites.lloyd_iterations

@@ -1,9 +1,109 @@
-"""Site sampling for large maps: a jittered hexagonal lattice, blue noise that needs no dart throwing."""
+"""Site sampling: uniform points, Poisson-disk blue noise, and a jittered hexagonal lattice for big maps."""
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["sample_jittered_hex", "HEX_JITTER"]
+__all__ = ["sample_uniform", "sample_poisson_disk", "sample_jittered_hex", "spatially_ordered", "keep_inside",
+           "HEX_JITTER"]
+
+# Sites are kept this far (relative to the canvas size) from the edges, so no site coincides
+# with its own mirror image in the cell construction (Qhull would drop the duplicate and the cell).
+_EDGE_GAP = 1e-9
+
+def sample_uniform(n: int, size: float, rng: np.random.Generator) -> np.ndarray:
+    """``n`` sites uniformly distributed in the canvas ``[0, size]^2``.
+
+    Returns
+    -------
+    sites : (n, 2) float64
+    """
+    sites = rng.uniform(0.0, size, size=(n, 2))
+    return keep_inside(spatially_ordered(sites, size), size)
+
+
+def sample_poisson_disk(n: int, size: float, rng: np.random.Generator) -> np.ndarray:
+    """``n`` blue-noise sites: no two closer than a radius ``r`` chosen so that ``n`` fit easily.
+
+    Parallel dart throwing on a background grid of squares ``r / sqrt(2)`` wide, so each square
+    holds at most one site and a conflict can only come from the 5 x 5 squares around it. The
+    squares are swept in nine phases (row and column modulo 3): squares of one phase are three
+    apart, so their candidates cannot conflict with each other and a whole phase is tested at
+    once. Each round throws one candidate into every empty square, phase by phase, until ``n``
+    sites are accepted. Every phase spans the whole canvas, so stopping part-way through a round
+    leaves no region favoured. Should the canvas saturate first, ``r`` shrinks by 5 %.
+
+    Returns
+    -------
+    sites : (n, 2) float64
+    """
+    # Random sequential addition saturates at a disc packing density of about 0.547; aiming at 0.4
+    # reaches n sites after a modest number of rounds.
+    radius = float(np.sqrt(4.0 * 0.40 * size * size / (np.pi * n)))
+    while True:
+        sites = _dart_throwing(n, size, radius, rng)
+        if sites is not None:
+            return keep_inside(spatially_ordered(sites, size), size)
+        radius *= 0.95
+
+
+def _dart_throwing(n: int, size: float, radius: float, rng: np.random.Generator) -> np.ndarray | None:
+    square = radius / np.sqrt(2.0)
+    g = int(np.ceil(size / square))
+    pad = 2
+    # owner[i + pad, j + pad] is the site in square (i, j) (column i along x), or -1.
+    owner = np.full((g + 2 * pad, g + 2 * pad), -1, dtype=np.int64)
+    xy = np.empty((n, 2))
+    count = 0
+    offsets = [(di, dj) for di in range(-2, 3) for dj in range(-2, 3) if (di, dj) != (0, 0)]
+    phases = [(a, b) for a in range(3) for b in range(3)]
+    idle_rounds = 0
+    while count < n:
+        accepted_this_round = 0
+        for a, b in phases:
+            free = owner[pad + a : pad + g : 3, pad + b : pad + g : 3] < 0
+            fi, fj = np.nonzero(free)
+            if len(fi) == 0:
+                continue
+            i, j = fi * 3 + a, fj * 3 + b
+            cand = (np.column_stack([i, j]) + rng.random((len(i), 2))) * square
+            ok = (cand[:, 0] < size) & (cand[:, 1] < size)
+            for di, dj in offsets:
+                other = owner[i + pad + di, j + pad + dj]
+                has = other >= 0
+                if not has.any():
+                    continue
+                d2 = ((cand[has] - xy[other[has]]) ** 2).sum(axis=1)
+                ok[np.flatnonzero(has)[d2 < radius * radius]] = False
+            take = np.flatnonzero(ok)[: n - count]
+            owner[i[take] + pad, j[take] + pad] = np.arange(count, count + len(take))
+            xy[count : count + len(take)] = cand[take]
+            count += len(take)
+            accepted_this_round += len(take)
+            if count == n:
+                return xy
+        idle_rounds = idle_rounds + 1 if accepted_this_round < max(1, n // 10000) else 0
+        if idle_rounds >= 3:
+            return None
+    return xy
+
+
+def spatially_ordered(sites: np.ndarray, size: float) -> np.ndarray:
+    """The sites in serpentine row order over a grid of about two sites per square.
+
+    Neighbouring cells get nearby indices: Qhull triangulates such input about 10-25 % faster
+    (fewer cache misses), and so do later per-cell gathers in the exporters.
+    """
+    rows = max(1, int(np.sqrt(len(sites) / 2.0)))
+    g = np.minimum((sites / size * rows).astype(np.int64), rows - 1)
+    along = np.where(g[:, 1] % 2 == 0, sites[:, 0], -sites[:, 0])
+    return sites[np.lexsort((along, g[:, 1]))]
+
+
+def keep_inside(sites: np.ndarray, size: float) -> np.ndarray:
+    """The sites clipped to ``1e-9 * size`` inside the canvas edges: (n, 2) float64, a new array."""
+    gap = _EDGE_GAP * size
+    return np.clip(sites, gap, size - gap)
+
 
 #: Jitter radius as a fraction of the lattice spacing: enough to break the rows up, little enough
 #: that two Lloyd steps give cells as even as 50 steps from uniform points (benchmarks/bench_export.py).

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import islandkit
-from islandkit import cells
+from islandkit import cells, sampling
 
 
 def shoelace(poly: np.ndarray) -> tuple[float, np.ndarray]:
@@ -104,7 +104,7 @@ def test_two_sites_split_along_their_bisector():
 
 def test_centroids_match_the_seed_polygon_formula():
     rng = np.random.default_rng(5)
-    sites = cells.sample_uniform(300, 1500.0, rng)
+    sites = sampling.sample_uniform(300, 1500.0, rng)
     area, centroid = cells.cell_areas_and_centroids(sites, 1500.0)
     topo = cells.build_topology(sites, 1500.0)
     for i in range(300):
@@ -116,7 +116,7 @@ def test_centroids_match_the_seed_polygon_formula():
 
 def test_lloyd_moves_sites_to_centroids_and_keeps_them_inside():
     rng = np.random.default_rng(2)
-    sites = cells.sample_uniform(500, 100.0, rng)
+    sites = sampling.sample_uniform(500, 100.0, rng)
     _, centroid = cells.cell_areas_and_centroids(sites, 100.0)
     one_step = cells.lloyd_relax(sites, 100.0, 1)
     # Lloyd steps nudge the mirror images by 1e-9 of the canvas to spare Qhull the cocircular
@@ -131,19 +131,19 @@ def test_lloyd_moves_sites_to_centroids_and_keeps_them_inside():
 
 
 def test_zero_lloyd_iterations_keeps_the_sampled_sites():
-    sites = cells.sample_uniform(100, 10.0, np.random.default_rng(1))
+    sites = sampling.sample_uniform(100, 10.0, np.random.default_rng(1))
     np.testing.assert_array_equal(cells.lloyd_relax(sites, 10.0, 0), sites)
 
 
 def test_poisson_disk_sites_keep_their_distance():
-    sites = cells.sample_poisson_disk(2000, 1500.0, np.random.default_rng(3))
+    sites = sampling.sample_poisson_disk(2000, 1500.0, np.random.default_rng(3))
     assert sites.shape == (2000, 2)
     from scipy.spatial import cKDTree
 
     d, _ = cKDTree(sites).query(sites, k=2)
     spacing = 1500.0 / np.sqrt(2000)
     assert d[:, 1].min() > 0.5 * spacing, "blue noise: no two sites crowd each other"
-    uniform = cells.sample_uniform(2000, 1500.0, np.random.default_rng(3))
+    uniform = sampling.sample_uniform(2000, 1500.0, np.random.default_rng(3))
     du, _ = cKDTree(uniform).query(uniform, k=2)
     assert d[:, 1].min() > 10 * du[:, 1].min()
 
@@ -151,8 +151,8 @@ def test_poisson_disk_sites_keep_their_distance():
 # Lloyd with a reused triangulation: the points move, Lawson flips restore Delaunay, and a fresh
 # triangulation is the fallback. ``reuse=False`` is the reference: a fresh Delaunay every step.
 
-def _start(sampling: str, n: int, size: float, seed: int = 4) -> np.ndarray:
-    sampler = cells.sample_uniform if sampling == "uniform" else cells.sample_poisson_disk
+def _start(method: str, n: int, size: float, seed: int = 4) -> np.ndarray:
+    sampler = sampling.sample_uniform if method == "uniform" else sampling.sample_poisson_disk
     return sampler(n, size, np.random.default_rng(seed))
 
 
@@ -241,15 +241,15 @@ def test_degenerate_starts_relax_like_the_reference(case):
     size = 1.0
     rng = np.random.default_rng(3)
     if case == "16 sites":
-        sites = cells.sample_uniform(16, size, rng)
+        sites = sampling.sample_uniform(16, size, rng)
     elif case == "hugging the edges":
         # Half the sites within a millionth of the canvas of an edge, ten crowding a corner.
-        sites = cells.sample_uniform(300, size, rng)
+        sites = sampling.sample_uniform(300, size, rng)
         near = sites[:150]
         near[:50, 0] = 1e-6 * rng.random(50)
         near[50:100, 1] = size - 1e-6 * rng.random(50)
         near[100:110] = 1e-4 * (1 + rng.random((10, 2)))
-        sites = cells._keep_inside(sites, size)
+        sites = sampling.keep_inside(sites, size)
     elif case == "square grid":
         # Every quad cocircular; a Lloyd fixed point.
         g = (np.arange(10) + 0.5) / 10
@@ -270,7 +270,7 @@ def test_repaired_step_stays_exact_where_the_reference_lets_a_cell_poke_out():
     # The reference accepts Voronoi corners up to 5 % of a spacing outside the canvas; here one
     # is 0.0016 out. The repaired mesh accepts a corner beyond an edge only on that edge.
     size = 1.0
-    sites = cells.sample_uniform(300, size, np.random.default_rng(0))
+    sites = sampling.sample_uniform(300, size, np.random.default_rng(0))
     _, _, centres = cells._triangulate_bounded(sites, size, exact=False)
     assert max(-centres.min(), centres.max() - size) > 1e-3
     _, exact = cells.cell_areas_and_centroids(sites, size)

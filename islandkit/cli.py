@@ -39,13 +39,13 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--config", type=Path, metavar="FILE.toml", help="TOML config file (see samples/*.toml)")
     g.add_argument("--preset", choices=sorted(PRESETS), help="seed: the seed report's pipeline (default); "
                    "large: jittered hexagonal sites and 2 Lloyd steps, for maps of 100,000+ cells")
-    g.add_argument("--seed", type=int, help="random seed (default 1)")
-    g.add_argument("--cells", type=int, help="number of Voronoi cells (default 5000)")
+    g.add_argument("--seed", type=int, metavar="N", help="random seed (default 1)")
+    g.add_argument("--cells", type=int, metavar="N", help="number of Voronoi cells (default 5000)")
     g.add_argument("--lloyd", type=int, metavar="N", help="Lloyd relaxation iterations (default 50)")
     g.add_argument("--sampling", choices=["uniform", "poisson", "hex"],
                    help="site sampling: uniform (default), poisson (Poisson-disk) or hex (jittered hexagonal)")
     g.add_argument("--canvas-size", type=float, metavar="UNITS", help="canvas side (default 1500)")
-    g.add_argument("--threshold", type=float, help="land threshold (default 0.3; higher = less land)")
+    g.add_argument("--threshold", type=float, metavar="T", help="land threshold (default 0.3; higher = less land)")
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="any config field by name, e.g. --set noise_scale=250 --set fraction=0.3 (repeatable)")
 
@@ -91,16 +91,16 @@ def _add_export_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--freshwater", dest="show_freshwater", action="store_true", default=None,
                    help="paint freshwater cells in their own colour")
     g.add_argument("--height-scale", type=float, metavar="M", help="metres of height at elevation 1 (default 150)")
-    g.add_argument("--depth-scale", type=float, help="sea depth as a fraction of the height scale (default 0.25)")
+    g.add_argument("--depth-scale", type=float, metavar="F", help="sea depth as a fraction of the height scale (default 0.25)")
     g.add_argument("--meters-per-unit", type=float, metavar="M", help="metres per canvas unit (default 1)")
-    g.add_argument("--mesh-style", help=f"3D surface: {' or '.join(MESH_STYLES)} (default terraced)")
+    g.add_argument("--mesh-style", metavar="STYLE", help=f"3D surface: {' or '.join(MESH_STYLES)} (default terraced)")
     g.add_argument("--sea", action="store_true", default=None, help="add a flat sea-level surface mesh")
-    g.add_argument("--up-axis", help=f"USD up axis: {' or '.join(UP_AXES)} (default Y)")
+    g.add_argument("--up-axis", metavar="AXIS", help=f"USD up axis: {' or '.join(UP_AXES)} (default Y)")
     g.add_argument("--gltf-separate", action="store_true", default=None,
                    help="write NAME.gltf + .bin + texture instead of one NAME.glb")
     g.add_argument("--no-vertex-colors", dest="vertex_colors", action="store_false", default=None,
                    help="glTF: leave out COLOR_0 (viewers multiply it into the texture, darkening it)")
-    g.add_argument("--usd-layout", help=f"USD: {' or '.join(USD_LAYOUTS)} (default layered)")
+    g.add_argument("--usd-layout", metavar="LAYOUT", help=f"USD: {' or '.join(USD_LAYOUTS)} (default layered)")
 
 
 _EXPORT_OPTION_NAMES = ("texture_size", "heightmap_size", "outline", "show_freshwater", "height_scale",

@@ -17,6 +17,7 @@ from typing import Any, Callable, Iterable
 
 from ._files import ExportError, check_name, check_out_dir, publish, staging_dir
 from ._memo import shared_work
+from ._report import reporting
 from .options import ExportOptionError, ExportOptions
 
 __all__ = [
@@ -150,7 +151,7 @@ def export_many(
     out_dir = Path(out_dir)
     check_target(out_dir, name)
     writers = [(fmt, _FORMATS[fmt].load()) for fmt in names]
-    with staging_dir(out_dir) as stage, shared_work():
+    with staging_dir(out_dir) as stage, shared_work(), reporting(progress):
         staged: list[Path] = []
         for fmt, write in writers:
             try:

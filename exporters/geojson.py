@@ -24,6 +24,7 @@ from typing import Iterator
 
 import islandkit
 
+from ._report import report
 from .regions import (
     CHUNK_CELLS, RoundedCells, attribute_columns, neighbor_texts, ring_texts, round_cells, write_streamed,
 )
@@ -90,6 +91,7 @@ def _feature_chunks(island, rounded: RoundedCells, chunk: int) -> Iterator[str]:
             )
         ]
         yield ("" if lo == 0 else ",\n") + ",\n".join(lines)
+        report("export geojson", hi, n)
 
 
 def write(island, folder: Path, name: str, options) -> list[Path]:

@@ -45,6 +45,7 @@ import numpy as np
 import islandkit
 
 from ._files import ExportError
+from ._report import report
 
 __all__ = [
     "FORMAT",
@@ -315,6 +316,7 @@ def _region_chunks(island, rounded: RoundedCells, chunk: int) -> Iterator[str]:
             )
         ]
         yield ("" if lo == 0 else ",\n") + ",\n".join(lines)
+        report("export json", hi, n)
 
 
 def write(island, folder: Path, name: str, options) -> list[Path]:

@@ -16,8 +16,9 @@ _STAGE_WORTH_A_LINE = 0.25
 class StderrProgress:
     """A ``progress(stage, done, total)`` callback that reports to a stream.
 
-    On a terminal, stages with many steps (Lloyd iterations) get a tqdm bar; elsewhere (logs, CI,
-    pipes), one line per finished stage once the run has taken longer than a second. ``quiet``
+    On a terminal, stages that report steps (Lloyd iterations, cells written) get a tqdm bar while
+    they run; on a terminal and elsewhere (logs, CI, pipes), every stage that took a noticeable time
+    gets one line when it finishes, once the run has taken longer than a second. ``quiet``
     silences everything; ``timings`` collects each stage's wall time for ``--verbose``.
     """
 
@@ -42,8 +43,8 @@ class StderrProgress:
         if done >= total:
             self._close_bar()
             elapsed_stage = self._finish_stage(stage, now)
-            worth_a_line = now - self.start > _QUIET_FOR_SECONDS and elapsed_stage > _STAGE_WORTH_A_LINE
-            if worth_a_line and not (total > 1 and self.is_terminal):
+            # The bar (leave=False) clears itself; this line stays, on a terminal and in a log alike.
+            if now - self.start > _QUIET_FOR_SECONDS and elapsed_stage > _STAGE_WORTH_A_LINE:
                 print(f"islandkit: {stage} done in {elapsed_stage:.2f} s ({now - self.start:.1f} s elapsed)",
                       file=self.stream, flush=True)
 
@@ -58,7 +59,9 @@ class StderrProgress:
             self._close_bar()
             from tqdm import tqdm
 
-            self._bar = tqdm(total=total, desc=f"islandkit: {stage}", unit="step", file=self.stream, leave=False)
+            cells = stage.startswith("export")  # the streaming writers count cells
+            self._bar = tqdm(total=total, desc=f"islandkit: {stage}", unit="cell" if cells else "step",
+                             unit_scale=cells, file=self.stream, leave=False)
             self._bar_stage = stage
         assert self._bar is not None
         self._bar.update(done - self._bar.n)

@@ -19,7 +19,8 @@ def test_generate_and_export_report_every_stage_to_the_callback(tmp_path):
     exporters.export_many(island, ["json", "png"], tmp_path, "p",
                           exporters.ExportOptions(texture_size=32, heightmap_size=33),
                           progress=lambda *a: exported.append(a))
-    assert exported == [("export json", 1, 1), ("export png", 1, 1)]
+    # The region list reports the cells it has written, then each format reports itself done.
+    assert exported == [("export json", 300, 300), ("export json", 1, 1), ("export png", 1, 1)]
 
 
 class FakeTerminal(io.StringIO):
@@ -34,7 +35,7 @@ def test_terminal_gets_a_bar_for_lloyd_and_a_log_gets_lines():
     for k in range(1, 6):
         progress("lloyd", k, 5)
     progress.close()
-    assert "islandkit: lloyd" in tty.getvalue() and "step" in tty.getvalue() and "done in" not in tty.getvalue()
+    assert "islandkit: lloyd" in tty.getvalue() and "step" in tty.getvalue()
 
     log = io.StringIO()
     progress = StderrProgress(log)

@@ -20,13 +20,11 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Iterator
 
 import islandkit
 
-from ._report import report
 from .regions import (
-    CHUNK_CELLS, RoundedCells, attribute_columns, neighbor_texts, ring_texts, round_cells, write_streamed,
+    CHUNK_CELLS, RoundedCells, array_chunks, attribute_columns, neighbor_texts, ring_texts, round_cells, write_streamed,
 )
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "header", "write"]
@@ -74,24 +72,19 @@ def header(island, name: str, options, rounded: RoundedCells) -> dict:
     }
 
 
-def _feature_chunks(island, rounded: RoundedCells, chunk: int) -> Iterator[str]:
-    """The ``features`` array body, one feature per line, in chunks of ``chunk`` cells."""
-    n = island.n_cells
-    for lo in range(0, n, chunk):
-        hi = min(n, lo + chunk)
-        rings = ring_texts(rounded, lo, hi, closed=True)
-        neighbors = neighbor_texts(island, lo, hi)
-        area, land, fresh, elevation, moisture, biome, biome_id = attribute_columns(island, rounded, lo, hi)
-        lines = [
-            f'{{"type":"Feature","id":{i},"geometry":{{"type":"Polygon","coordinates":[[{r}]]}},'
-            f'"properties":{{"id":{i},"area":{a!r},"is_land":{la},"is_freshwater":{fw},'
-            f'"elevation":{e!r},"moisture":{m!r},"biome":{b},"biome_id":{bi},"neighbors":[{nb}]}}}}'
-            for i, r, nb, a, la, fw, e, m, b, bi in zip(
-                range(lo, hi), rings, neighbors, area, land, fresh, elevation, moisture, biome, biome_id
-            )
-        ]
-        yield ("" if lo == 0 else ",\n") + ",\n".join(lines)
-        report("export geojson", hi, n)
+def _feature_lines(island, rounded: RoundedCells, lo: int, hi: int) -> list[str]:
+    """The ``features`` of cells ``lo .. hi - 1``, one GeoJSON Feature each."""
+    rings = ring_texts(rounded, lo, hi, closed=True)
+    neighbors = neighbor_texts(island, lo, hi)
+    area, land, fresh, elevation, moisture, biome, biome_id = attribute_columns(island, rounded, lo, hi)
+    return [
+        f'{{"type":"Feature","id":{i},"geometry":{{"type":"Polygon","coordinates":[[{r}]]}},'
+        f'"properties":{{"id":{i},"area":{a!r},"is_land":{la},"is_freshwater":{fw},'
+        f'"elevation":{e!r},"moisture":{m!r},"biome":{b},"biome_id":{bi},"neighbors":[{nb}]}}}}'
+        for i, r, nb, a, la, fw, e, m, b, bi in zip(
+            range(lo, hi), rings, neighbors, area, land, fresh, elevation, moisture, biome, biome_id
+        )
+    ]
 
 
 def write(island, folder: Path, name: str, options) -> list[Path]:
@@ -107,4 +100,6 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     rounded = round_cells(island)
     head = json.dumps(header(island, name, options, rounded), indent=2, ensure_ascii=False, allow_nan=False)
     path = Path(folder) / f"{name}.geojson"
-    return [write_streamed(path, head, "features", _feature_chunks(island, rounded, CHUNK_CELLS))]
+    chunks = array_chunks(island.n_cells, CHUNK_CELLS, "export geojson",
+                          lambda lo, hi: _feature_lines(island, rounded, lo, hi))
+    return [write_streamed(path, head, "features", chunks)]

@@ -38,7 +38,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -298,25 +298,32 @@ def attribute_columns(island, rounded: RoundedCells, lo: int, hi: int) -> tuple[
     )
 
 
-def _region_chunks(island, rounded: RoundedCells, chunk: int) -> Iterator[str]:
-    """The ``regions`` array body, one cell per line, in chunks of ``chunk`` cells."""
-    n = island.n_cells
+def _region_lines(island, rounded: RoundedCells, lo: int, hi: int) -> list[str]:
+    """The ``regions`` entries of cells ``lo .. hi - 1``, one JSON object each."""
+    site_x, site_y = rounded.sites[lo:hi, 0].tolist(), rounded.sites[lo:hi, 1].tolist()
+    rings = ring_texts(rounded, lo, hi, closed=False)
+    neighbors = neighbor_texts(island, lo, hi)
+    area, land, fresh, elevation, moisture, biome, biome_id = attribute_columns(island, rounded, lo, hi)
+    return [
+        f'{{"id":{i},"site":[{x!r},{y!r}],"polygon":[{r}],"neighbors":[{nb}],"area":{a!r},'
+        f'"is_land":{la},"is_freshwater":{fw},"elevation":{e!r},"moisture":{m!r},'
+        f'"biome":{b},"biome_id":{bi}}}'
+        for i, x, y, r, nb, a, la, fw, e, m, b, bi in zip(
+            range(lo, hi), site_x, site_y, rings, neighbors, area, land, fresh, elevation, moisture, biome, biome_id
+        )
+    ]
+
+
+def array_chunks(n: int, chunk: int, stage: str, lines_of: Callable[[int, int], list[str]]) -> Iterator[str]:
+    """The body of a JSON array of ``n`` entries, one a line, ``chunk`` entries at a time.
+
+    ``lines_of(lo, hi)`` formats entries ``lo .. hi - 1``; after each chunk is consumed, the
+    export's progress hears ``(stage, hi, n)``.
+    """
     for lo in range(0, n, chunk):
         hi = min(n, lo + chunk)
-        site_x, site_y = rounded.sites[lo:hi, 0].tolist(), rounded.sites[lo:hi, 1].tolist()
-        rings = ring_texts(rounded, lo, hi, closed=False)
-        neighbors = neighbor_texts(island, lo, hi)
-        area, land, fresh, elevation, moisture, biome, biome_id = attribute_columns(island, rounded, lo, hi)
-        lines = [
-            f'{{"id":{i},"site":[{x!r},{y!r}],"polygon":[{r}],"neighbors":[{nb}],"area":{a!r},'
-            f'"is_land":{la},"is_freshwater":{fw},"elevation":{e!r},"moisture":{m!r},'
-            f'"biome":{b},"biome_id":{bi}}}'
-            for i, x, y, r, nb, a, la, fw, e, m, b, bi in zip(
-                range(lo, hi), site_x, site_y, rings, neighbors, area, land, fresh, elevation, moisture, biome, biome_id
-            )
-        ]
-        yield ("" if lo == 0 else ",\n") + ",\n".join(lines)
-        report("export json", hi, n)
+        yield ("" if lo == 0 else ",\n") + ",\n".join(lines_of(lo, hi))
+        report(stage, hi, n)
 
 
 def write(island, folder: Path, name: str, options) -> list[Path]:
@@ -333,7 +340,9 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     head = json.dumps(header(island, options, rounded), indent=2, ensure_ascii=False, allow_nan=False,
                       default=json_default)
     path = Path(folder) / f"{name}.regions.json"
-    return [write_streamed(path, head, "regions", _region_chunks(island, rounded, CHUNK_CELLS))]
+    chunks = array_chunks(island.n_cells, CHUNK_CELLS, "export json",
+                          lambda lo, hi: _region_lines(island, rounded, lo, hi))
+    return [write_streamed(path, head, "regions", chunks)]
 
 
 def write_streamed(path: Path, head: str, key: str, chunks: Iterator[str]) -> Path:

@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 
 import islandkit
-from exporters import png, raster
-from exporters.options import ExportOptions
+from exporters import heightmap, png, texture
+from exporters import ExportOptions
 
 
 def timed(func, repeat: int) -> str:
@@ -45,17 +45,17 @@ def main() -> None:
         cases.append(("100k", 4096))
     for key, size in cases:
         isl = islands[key]
-        print(f"texture {size} px / {key} cells, fast:      ", timed(lambda: raster.biome_texture(isl, size), r))
-        brute = raster.cell_of_pixel_bruteforce(isl, size)
+        print(f"texture {size} px / {key} cells, fast:      ", timed(lambda: texture.biome_texture(isl, size), r))
+        brute = texture.cell_of_pixel_bruteforce(isl, size)
         print(f"texture {size} px / {key} cells, per pixel: ",
-              timed(lambda: raster.biome_texture(isl, size, cells=raster.cell_of_pixel_bruteforce(isl, size)), r))
-        cells = raster.cell_of_pixel(isl, size)
+              timed(lambda: texture.biome_texture(isl, size, cells=texture.cell_of_pixel_bruteforce(isl, size)), r))
+        cells = texture.cell_of_pixel(isl, size)
         print(f"  fast == per pixel: {np.array_equal(cells, brute)}")
-        print(f"masks {size} px / {key} cells (cells given):", timed(lambda: png.biome_masks(isl, cells=cells), r))
+        print(f"masks {size} px / {key} cells (cells given):", timed(lambda: texture.biome_masks(isl, cells=cells), r))
     for key, isl in islands.items():
         for n in (1025, 4097):
             options = ExportOptions(heightmap_size=n)
-            print(f"heightmap {n} / {key} cells:", timed(lambda: png.heightmap(isl, options), r))
+            print(f"heightmap {n} / {key} cells:", timed(lambda: heightmap.heightmap(isl, options), r))
     with tempfile.TemporaryDirectory() as folder:
         print("png.write, default options, 2000 cells:",
               timed(lambda: png.write(islands["2000"], Path(folder), "bench", ExportOptions()), r))

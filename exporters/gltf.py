@@ -29,16 +29,29 @@ from __future__ import annotations
 
 import json
 import struct
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-import islandkit
+from islandkit import provenance
+from islandkit.formats import Format
+from islandkit.options import OptionSpec, option
 
-from .png import texture_png
-from .mesh import SEA_ALPHA, SEA_COLOR, IslandMesh, build_mesh, build_sea_surface, srgb_to_linear
+from .heights import HeightOptions, UnitsOptions
+from .mesh import SEA_ALPHA, SEA_COLOR, IslandMesh, MeshOptions, build_mesh, build_sea_surface, srgb_to_linear
+from .texture import PaletteOptions, TextureOptions, texture_png
 
-__all__ = ["write", "gltf_document", "glb_bytes", "CELL_ID_ATTRIBUTE"]
+__all__ = ["write", "gltf_document", "glb_bytes", "CELL_ID_ATTRIBUTE", "GltfOptions", "FORMAT"]
+
+
+@dataclass(frozen=True)
+class GltfOptions(OptionSpec):
+    """What the glTF file holds and how it is split."""
+
+    gltf_separate: bool = option(False, "write NAME.gltf + .bin + texture instead of one NAME.glb")
+    vertex_colors: bool = option(True, "glTF: leave out COLOR_0 (viewers multiply it into the texture, "
+                                 "darkening it)")
 
 CELL_ID_ATTRIBUTE = "_CELL_ID"
 
@@ -80,11 +93,9 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     doc: dict = {
         "asset": {
             "version": "2.0",
-            "generator": f"islandkit {islandkit.__version__}",
+            "generator": provenance.SOFTWARE,
             "extras": {
-                "seed": island.seed,
-                "config": island.config.to_dict(),
-                "islandkit_version": islandkit.__version__,
+                **provenance.record(island),
                 "units": "metres",
                 "up_axis": "+Y",
                 "mesh_style": options.mesh_style,
@@ -209,7 +220,14 @@ def _mesh_entry(doc: dict, buf: _Buffer, name: str, mesh: IslandMesh, material: 
             # glTF multiplies COLOR_0 into the base colour, so with the texture the island renders
             # darker in viewers that honour both; vertex_colors=False leaves the texture alone.
             attributes["COLOR_0"] = buf.accessor(doc, mesh.vertex_colors_linear, _FLOAT, "VEC4", _ARRAY_BUFFER)
-        attributes[CELL_ID_ATTRIBUTE] = buf.accessor(doc, mesh.vertex_cell, _FLOAT, "SCALAR", _ARRAY_BUFFER)
+        attributes[CELL_ID_ATTRIBUTE] = buf.accessor(doc, mesh.cell_of_vertex, _FLOAT, "SCALAR", _ARRAY_BUFFER)
     indices = buf.accessor(doc, mesh.faces.reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER)
     return {"name": name, "primitives": [{"attributes": attributes, "indices": indices,
                                           "material": material, "mode": 4}]}
+
+
+FORMAT = Format(
+    "gltf", (".glb", ".gltf", ".bin", ".basecolor.png"),
+    "elevation mesh as binary glTF 2.0 with embedded biome texture", write,
+    options=(MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, GltfOptions),
+)

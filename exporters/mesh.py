@@ -1,4 +1,4 @@
-"""The island as a closed 3D solid in metres (+Y up), shared by the glTF and USD writers.
+"""The island as a closed 3D solid in metres (+Y up), shared by the 3D formats (glTF, USD, OBJ/STL/PLY).
 
 Two styles, both closed, consistently wound solids standing on a flat square base:
 
@@ -30,15 +30,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from islandkit.biomes import FRESHWATER_COLOR, hex_to_rgb
+from islandkit.biomes import hex_to_rgb, palette
+from islandkit.formats import memoized
+from islandkit.options import OptionSpec, option
 
-from ._memo import memoized
-from .heights import elevation_to_metres
+from .heights import HeightOptions, UnitsOptions, elevation_to_metres
+from .texture import PaletteOptions
 
 __all__ = [
+    "MeshOptions",
+    "MESH_STYLES",
     "IslandMesh",
     "build_mesh",
     "build_sea_surface",
+    "island_scene",
     "weld",
     "srgb_to_linear",
     "TOP",
@@ -49,6 +54,19 @@ __all__ = [
     "SEA_COLOR",
     "WALL_UV_INSET",
 ]
+
+#: The surface styles (see the module docstring).
+MESH_STYLES = ("terraced", "smooth")
+
+
+@dataclass(frozen=True)
+class MeshOptions(OptionSpec):
+    """The elevation mesh the 3D formats write."""
+
+    mesh_style: str = option("terraced", "3D surface: terraced (a flat prism per cell) or smooth (a surface "
+                             "through the cell corners)", choices=MESH_STYLES, metavar="STYLE")
+    sea: bool = option(False, "add a flat sea-level surface mesh")
+
 
 #: ``face_kind`` values.
 TOP, WALL, BASE = 0, 1, 2
@@ -81,10 +99,10 @@ class IslandMesh:
         (glTF ``COLOR_0``, USD ``displayColor``)
     uv : (v, 2) float64, ``u = x / size``, ``v = y / size``: texture space with the origin at the
         top-left of the biome PNG (glTF convention; USD wants ``1 - v``)
-    face_cell : (f,) int64, the cell a face belongs to: tops and walls belong to the cell whose
+    cell_of_face : (f,) int64, the cell a face belongs to: tops and walls belong to the cell whose
         prism they bound (a wall to the higher cell, a border skirt to its border cell);
         ``-1`` for the bottom cap and the sea surface
-    vertex_cell : (v,) int64, the same per vertex (vertices are never shared between cells)
+    cell_of_vertex : (v,) int64, the same per vertex (vertices are never shared between cells)
     face_kind : (f,) int8, ``TOP``, ``WALL`` or ``BASE``
     """
 
@@ -94,8 +112,8 @@ class IslandMesh:
     vertex_normals: np.ndarray
     vertex_colors: np.ndarray
     uv: np.ndarray
-    face_cell: np.ndarray
-    vertex_cell: np.ndarray
+    cell_of_face: np.ndarray
+    cell_of_vertex: np.ndarray
     face_kind: np.ndarray
 
     def __post_init__(self) -> None:
@@ -118,11 +136,12 @@ class IslandMesh:
 
     def to_trimesh(self):
         """The mesh as a ``trimesh.Trimesh`` (``process=False``: vertices stay split per cell),
-        with the normals and 8-bit sRGB vertex colours attached."""
+        with the normals, 8-bit sRGB vertex colours, the texture UVs and the cell of every vertex
+        (``vertex_attributes["cell_id"]``) attached."""
         import trimesh
 
         colors = np.round(self.vertex_colors * 255.0).astype(np.uint8)
-        return trimesh.Trimesh(
+        mesh = trimesh.Trimesh(
             vertices=self.vertices,
             faces=self.faces,
             face_normals=self.face_normals,
@@ -131,6 +150,9 @@ class IslandMesh:
             process=False,
             validate=False,
         )
+        mesh.vertex_attributes["cell_id"] = self.cell_of_vertex
+        mesh.metadata["uv"] = self.uv
+        return mesh
 
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:
@@ -161,28 +183,44 @@ def build_mesh(island, options) -> IslandMesh:
     Parameters
     ----------
     island : islandkit.Island
-    options : ExportOptions (``mesh_style``, ``height_scale``, ``depth_scale``,
-        ``meters_per_unit``, ``show_freshwater``)
+    options : ExportOptions (reads :class:`MeshOptions`, :class:`~exporters.heights.HeightOptions`,
+        :class:`~exporters.heights.UnitsOptions` and :class:`~exporters.texture.PaletteOptions`)
 
-    Within one export the mesh is built once and shared by the formats that need it.
+    Within one export the mesh is built once, keyed by those frozen option groups, and shared by
+    the formats that need it.
     """
-    key = ("mesh", options.mesh_style, options.height_scale, options.depth_scale, options.meters_per_unit,
-           options.show_freshwater)
-    return memoized(island, key, lambda: _build_mesh(island, options))
+    specs = tuple(options.spec(cls) for cls in (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions))
+    return memoized(island, ("mesh", *specs), lambda: _build_mesh(island, *specs))
 
 
-def _build_mesh(island, options) -> IslandMesh:
-    height = elevation_to_metres(island.elevation, options)
-    base = -(options.depth_scale + BASE_MARGIN) * options.height_scale
-    colors = _cell_colors(island, options.show_freshwater)
-    if options.mesh_style == "terraced":
+def _build_mesh(island, mesh: MeshOptions, heights: HeightOptions, units: UnitsOptions,
+                colours: PaletteOptions) -> IslandMesh:
+    height = elevation_to_metres(island.elevation, heights)
+    base = -(heights.depth_scale + BASE_MARGIN) * heights.height_scale
+    colors = _cell_colors(island, colours.show_freshwater)
+    if mesh.mesh_style == "terraced":
         parts = [_terraced_tops(island, height), _terraced_walls(island, height, base)]
-    elif options.mesh_style == "smooth":
+    elif mesh.mesh_style == "smooth":
         parts = [*_smooth_top_and_skirt(island, height, base)]
     else:
-        raise ValueError(f"unknown mesh_style {options.mesh_style!r}")
+        raise ValueError(f"unknown mesh_style {mesh.mesh_style!r}")
     parts.append(_bottom_cap(island, base))
-    return _assemble(island, options, parts, colors)
+    return _assemble(island, units.meters_per_unit, parts, colors)
+
+
+def island_scene(island, options):
+    """The island as a ``trimesh.Scene``: node ``Island`` (the solid, with its vertex colours and
+    the biome texture's UVs) and, with ``options.sea``, node ``Sea``; metres, +Y up.
+
+    The object to hand to trimesh's own exporters (OBJ, STL, PLY, ...) or to inspect from Python.
+    """
+    import trimesh
+
+    scene = trimesh.Scene()
+    scene.add_geometry(build_mesh(island, options).to_trimesh(), node_name="Island", geom_name="Island")
+    if options.sea:
+        scene.add_geometry(build_sea_surface(island, options).to_trimesh(), node_name="Sea", geom_name="Sea")
+    return scene
 
 
 def build_sea_surface(island, options) -> IslandMesh:
@@ -199,13 +237,13 @@ def build_sea_surface(island, options) -> IslandMesh:
         faces=np.array([[0, 2, 1], [0, 3, 2]], dtype=np.int64),
         face_normals=np.tile([0.0, 1.0, 0.0], (2, 1)),
         vertex_normals=np.tile([0.0, 1.0, 0.0], (4, 1)),
-        vertex_cell=np.full(4, -1, dtype=np.int64),
-        face_cell=np.full(2, -1, dtype=np.int64),
+        cell_of_vertex=np.full(4, -1, dtype=np.int64),
+        cell_of_face=np.full(2, -1, dtype=np.int64),
         kind=TOP,
         uv_xy=xy,
     )
     sea = np.array([*hex_to_rgb(SEA_COLOR)], dtype=np.float64) / 255.0
-    mesh = _assemble(island, options, [part], np.empty((0, 3)))
+    mesh = _assemble(island, options.meters_per_unit, [part], np.empty((0, 3)))
     colors = np.tile(np.append(sea, SEA_ALPHA), (4, 1)).astype(np.float32)
     return IslandMesh(**{**mesh.__dict__, "vertex_colors": colors})
 
@@ -219,19 +257,15 @@ class _Part:
     faces: np.ndarray  # (f, 3) local vertex indices
     face_normals: np.ndarray  # (f, 3) in the output frame (X, Y, Z)
     vertex_normals: np.ndarray  # (v, 3)
-    vertex_cell: np.ndarray  # (v,)
-    face_cell: np.ndarray  # (f,)
+    cell_of_vertex: np.ndarray  # (v,)
+    cell_of_face: np.ndarray  # (f,)
     kind: int
     uv_xy: np.ndarray  # (v, 2) canvas point whose texture colour the vertex shows
 
 
 def _cell_colors(island, show_freshwater: bool) -> np.ndarray:
     """(n, 3) float64 sRGB in [0, 1] per cell, the same colours the biome texture paints."""
-    palette = np.array([hex_to_rgb(c) for c in island.biome_colors], dtype=np.float64) / 255.0
-    rgb = palette[island.biome]
-    if show_freshwater:
-        rgb[island.is_freshwater] = np.array(hex_to_rgb(FRESHWATER_COLOR)) / 255.0
-    return rgb
+    return palette(island.biome, island.is_freshwater, show_freshwater=show_freshwater) / 255.0
 
 
 def _cell_of_corner_slot(island) -> np.ndarray:
@@ -269,8 +303,8 @@ def _terraced_tops(island, height: np.ndarray) -> _Part:
         faces=faces,
         face_normals=np.tile(up, (len(faces), 1)),
         vertex_normals=np.tile(up, (len(xy), 1)),
-        vertex_cell=cell,
-        face_cell=tri_cell,
+        cell_of_vertex=cell,
+        cell_of_face=tri_cell,
         kind=TOP,
         uv_xy=xy,
     )
@@ -388,8 +422,8 @@ def _walls(island, ec: np.ndarray, owner: np.ndarray, chains, levels: np.ndarray
         faces=faces,
         face_normals=outward[face_wall],
         vertex_normals=outward[vwall],
-        vertex_cell=owner[vwall],
-        face_cell=owner[face_wall],
+        cell_of_vertex=owner[vwall],
+        cell_of_face=owner[face_wall],
         kind=WALL,
         uv_xy=uv_xy,
     )
@@ -428,8 +462,8 @@ def _smooth_top_and_skirt(island, height: np.ndarray, base: float) -> tuple[_Par
         faces=faces,
         face_normals=face_normals,
         vertex_normals=vertex_normals,
-        vertex_cell=np.concatenate([cell, np.arange(n)]),
-        face_cell=cell,
+        cell_of_vertex=np.concatenate([cell, np.arange(n)]),
+        cell_of_face=cell,
         kind=TOP,
         uv_xy=xy,
     )
@@ -466,8 +500,8 @@ def _bottom_cap(island, base: float) -> _Part:
         faces=faces,
         face_normals=np.tile(down, (r, 1)),
         vertex_normals=np.tile(down, (r + 1, 1)),
-        vertex_cell=np.full(r + 1, -1, dtype=np.int64),
-        face_cell=np.full(r, -1, dtype=np.int64),
+        cell_of_vertex=np.full(r + 1, -1, dtype=np.int64),
+        cell_of_face=np.full(r, -1, dtype=np.int64),
         kind=BASE,
         uv_xy=xy,
     )
@@ -478,9 +512,9 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.where(length > 0, length, 1.0)
 
 
-def _assemble(island, options, parts: list[_Part], cell_colors: np.ndarray) -> IslandMesh:
+def _assemble(island, mpu: float, parts: list[_Part], cell_colors: np.ndarray) -> IslandMesh:
     """Concatenate the parts, move them into the output frame and attach colours and UVs."""
-    s, mpu = island.canvas_size, options.meters_per_unit
+    s = island.canvas_size
     counts = np.array([len(p.xy) for p in parts])
     shift = np.cumsum(counts) - counts
     xy = np.concatenate([p.xy for p in parts])
@@ -488,11 +522,11 @@ def _assemble(island, options, parts: list[_Part], cell_colors: np.ndarray) -> I
         [(xy[:, 0] - s / 2) * mpu, np.concatenate([p.y for p in parts]), (xy[:, 1] - s / 2) * mpu]
     )
     faces = np.concatenate([p.faces + off for p, off in zip(parts, shift)]).astype(np.int64)
-    vertex_cell = np.concatenate([p.vertex_cell for p in parts]).astype(np.int64)
+    cell_of_vertex = np.concatenate([p.cell_of_vertex for p in parts]).astype(np.int64)
     colors = np.ones((len(vertices), 4), dtype=np.float32)
     base_rgb = np.array(hex_to_rgb(BASE_COLOR)) / 255.0
     if len(cell_colors):
-        colors[:, :3] = np.where((vertex_cell >= 0)[:, None], cell_colors[np.maximum(vertex_cell, 0)], base_rgb)
+        colors[:, :3] = np.where((cell_of_vertex >= 0)[:, None], cell_colors[np.maximum(cell_of_vertex, 0)], base_rgb)
     uv = np.concatenate([p.uv_xy for p in parts]) / s
     return IslandMesh(
         vertices=vertices,
@@ -501,7 +535,7 @@ def _assemble(island, options, parts: list[_Part], cell_colors: np.ndarray) -> I
         vertex_normals=np.concatenate([p.vertex_normals for p in parts]).astype(np.float64),
         vertex_colors=colors,
         uv=uv,
-        face_cell=np.concatenate([p.face_cell for p in parts]).astype(np.int64),
-        vertex_cell=vertex_cell,
+        cell_of_face=np.concatenate([p.cell_of_face for p in parts]).astype(np.int64),
+        cell_of_vertex=cell_of_vertex,
         face_kind=np.concatenate([np.full(len(p.faces), p.kind, dtype=np.int8) for p in parts]),
     )

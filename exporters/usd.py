@@ -1,4 +1,4 @@
-"""USD export: a layered island asset (interface layer paying in geometry and material layers), one layer, or a usdz.
+"""The ``usd`` and ``usdz`` formats: a layered USD island asset (or one layer), and the same packed in a usdz.
 
 Layered layout (``usd_layout = "layered"``, the structure asset pipelines reference)::
 
@@ -9,327 +9,57 @@ Layered layout (``usd_layout = "layered"``, the structure asset pipelines refere
     NAME/mtl.usda        /Island/Looks/* UsdPreviewSurface materials and the bindings onto the geometry
     NAME/texture.png     the biome texture every terrain material reads
 
-Looks: ``Looks/Textured`` is bound to the whole terrain; a ``materialBind`` partition of GeomSubsets,
-one per biome present (plus ``freshwater`` when shown and ``base`` for the bottom cap), binds each
-to its own material. Those read the same texture, so the island looks alike in consumers that
-follow subsets (Blender: one material slot per biome) and in those that don't.
-
 ``usd_layout = "single"`` writes the same prims into one ``NAME.usdc`` with ``NAME.texture.png``
-beside it; :func:`write_usdz` packs that single layer and its texture into ``NAME.usdz``.
-
-Everything, Looks included, lives under the defaultPrim so bindings survive referencing, and every
-asset path is relative, so the folder can move. Layers are authored on anonymous layers and written
-with ``Sdf.Layer.Export`` (``Usd.Stage.Export`` would flatten and make asset paths absolute).
-
-Frames: the mesh comes in glTF's frame (+Y up, X = canvas x, Z = canvas y, metres). With
-``up_axis = "Z"`` points and normals are turned +90 degrees about X, ``(X, Y, Z) -> (X, -Z, Y)``:
-a rotation, not a mirror, so faces stay counter-clockwise (USD ``rightHanded``) and the island seen
-from +Z looks like the PNG.
-
-Colours: UsdPreviewSurface and ``displayColor`` work in linear RGB, so the sRGB biome colours are
-linearised; the texture stays sRGB (``sourceColorSpace = "sRGB"``).
+beside it; ``usdz`` packs that single layer and its texture into ``NAME.usdz``. The terrain carries
+every cell attribute of the island as a per-face primvar. The authoring (pxr) is in
+:mod:`exporters._usdlayers`, imported only when one of these formats runs, so listing formats and
+writing the others never pays pxr's start-up.
 """
 from __future__ import annotations
 
-import json
-import os
-import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, Vt
+from islandkit.formats import Format
+from islandkit.options import OptionSpec, option
 
-import islandkit
-from islandkit.biomes import FRESHWATER_COLOR, hex_to_rgb
+from .heights import HeightOptions, UnitsOptions
+from .mesh import MeshOptions
+from .texture import PaletteOptions, TextureOptions
 
-from .png import texture_png
-from . import mesh as _mesh
-from .mesh import build_mesh, build_sea_surface, srgb_to_linear
+__all__ = ["UsdOptions", "UP_AXES", "USD_LAYOUTS", "write", "write_usdz", "FORMAT", "USDZ_FORMAT"]
 
-__all__ = ["write", "write_usdz", "ROOT"]
+UP_AXES = ("Y", "Z")
+USD_LAYOUTS = ("layered", "single")
 
-#: Root prim of every layer (the defaultPrim); the asset's own name is in assetInfo.
-ROOT = "/Island"
-GEOM = ROOT + "/Geom"
-LOOKS = ROOT + "/Looks"
-TERRAIN = GEOM + "/Terrain"
-SEA = GEOM + "/Sea"
-TEXTURED = LOOKS + "/Textured"
-WATER = LOOKS + "/Water"
-#: Look names beyond the biomes: freshwater cells (when the texture shows them) and the bottom cap.
-FRESHWATER = "freshwater"
-BASE = "base"
+
+@dataclass(frozen=True)
+class UsdOptions(OptionSpec):
+    """The USD stage's frame and layer layout."""
+
+    up_axis: str = option("Y", "USD up axis: Y or Z (glTF is always +Y up)", choices=UP_AXES, metavar="AXIS")
+    usd_layout: str = option("layered", "USD: layered (interface + payload layers) or single (one NAME.usdc)",
+                             choices=USD_LAYOUTS, metavar="LAYOUT")
 
 
 def write(island, folder: Path, name: str, options) -> list[Path]:
     """Write the USD asset in the layout ``options.usd_layout`` asks for; return every file written."""
-    folder = Path(folder)
-    content = _Content(island, options)
-    if options.usd_layout == "single":
-        texture = f"{name}.texture.png"
-        (folder / texture).write_bytes(content.png)
-        layer = content.single_layer(name, f"./{texture}", f"./{name}.usdc")
-        layer.Export(str(folder / f"{name}.usdc"))
-        return [folder / f"{name}.usdc", folder / texture]
+    from . import _usdlayers
 
-    sub = folder / name
-    sub.mkdir(parents=True, exist_ok=True)
-    files = {
-        sub / "geo.usdc": content.geo_layer(),
-        sub / "mtl.usda": content.mtl_layer("./texture.png"),
-        sub / "payload.usda": content.payload_layer(),
-        folder / f"{name}.usda": content.interface_layer(name, f"./{name}/payload.usda"),
-    }
-    (sub / "texture.png").write_bytes(content.png)
-    for path, layer in files.items():
-        layer.Export(str(path))
-    return [folder / f"{name}.usda", *(sub / f for f in ("payload.usda", "geo.usdc", "mtl.usda", "texture.png"))]
-
-
-_ZIP_EPOCH = 315532800  # 1980-01-01 00:00:00 UTC
+    return _usdlayers.write(island, folder, name, options)
 
 
 def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
-    """Pack the single-layer asset and its texture into ``NAME.usdz`` (root layer first, as usdz requires)."""
-    folder = Path(folder)
-    content = _Content(island, options)
-    target = folder / f"{name}.usdz"
-    with tempfile.TemporaryDirectory(prefix=".usdz-", dir=folder) as tmp:
-        root, tex = Path(tmp) / f"{name}.usdc", Path(tmp) / "texture.png"
-        content.single_layer(name, "./texture.png", f"./{name}.usdz").Export(str(root))
-        tex.write_bytes(content.png)
-        # The zip entries carry the files' modification times; a fixed one (the zip epoch,
-        # 1980-01-01) keeps the archive byte-identical from run to run.
-        for member in (root, tex):
-            os.utime(member, (_ZIP_EPOCH, _ZIP_EPOCH))
-        writer = Sdf.ZipFileWriter.CreateNew(str(target))
-        writer.AddFile(str(root), root.name)
-        writer.AddFile(str(tex), tex.name)
-        if not writer.Save():
-            raise OSError(f"could not write {target}")
-    return [target]
+    """Pack the single-layer asset and its texture into ``NAME.usdz``."""
+    from . import _usdlayers
+
+    return _usdlayers.write_usdz(island, folder, name, options)
 
 
-def _linear(hex_color: str) -> Gf.Vec3f:
-    return Gf.Vec3f(*(float(v) for v in srgb_to_linear(np.array(hex_to_rgb(hex_color)) / 255.0)))
-
-
-class _Content:
-    """Everything one export needs, computed once, and the layers built from it."""
-
-    def __init__(self, island, options) -> None:
-        self.island = island
-        self.options = options
-        self.terrain = build_mesh(island, options)
-        self.sea = build_sea_surface(island, options) if options.sea else None
-        self.png = texture_png(island, options)
-        # One look per biome; freshwater cells get their own when the texture shows them (so the
-        # subset materials and the texture agree), and the bottom cap (cell -1) its own.
-        face_cell = np.asarray(self.terrain.face_cell)
-        self.on_cell = face_cell >= 0
-        cell = np.where(self.on_cell, face_cell, 0)
-        group = island.biome[cell].astype(np.int64)
-        if options.show_freshwater:
-            group = np.where(island.is_freshwater[cell], self._n_biomes, group)
-        self.face_group = np.where(self.on_cell, group, self._n_biomes + 1)
-        self.groups = [int(g) for g in np.unique(self.face_group)]
-
-    @property
-    def provenance(self) -> dict:
-        return {"seed": self.island.seed, "islandkit_version": islandkit.__version__,
-                "config": self.island.config.to_dict()}
-
-    # -- names ------------------------------------------------------------------------------------
-
-    @property
-    def _n_biomes(self) -> int:
-        return len(self.island.biome_names)
-
-    def group_name(self, g: int) -> str:
-        return (*self.island.biome_names, FRESHWATER, BASE)[g]
-
-    def group_color(self, g: int) -> str:
-        return (*self.island.biome_colors, FRESHWATER_COLOR, _mesh.BASE_COLOR)[g]
-
-    def group_prim(self, g: int) -> str:
-        return Tf.MakeValidIdentifier(self.group_name(g))
-
-    # -- layers -----------------------------------------------------------------------------------
-
-    def _stage(self) -> tuple[Sdf.Layer, Usd.Stage]:
-        layer = Sdf.Layer.CreateAnonymous(".usda")
-        stage = Usd.Stage.Open(layer)
-        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if self.options.up_axis == "Z" else UsdGeom.Tokens.y)
-        UsdGeom.SetStageMetersPerUnit(stage, 1.0)  # the mesh is in metres whatever meters_per_unit is
-        root = UsdGeom.Xform.Define(stage, ROOT)
-        stage.SetDefaultPrim(root.GetPrim())
-        layer.customLayerData = {"islandkit": self.provenance}
-        return layer, stage
-
-    def geo_layer(self) -> Sdf.Layer:
-        layer, stage = self._stage()
-        self._author_geometry(stage)
-        return layer
-
-    def mtl_layer(self, texture: str) -> Sdf.Layer:
-        layer, stage = self._stage()
-        self._author_looks(stage, texture)
-        return layer
-
-    def payload_layer(self) -> Sdf.Layer:
-        layer, stage = self._stage()
-        del stage  # composition links are authored on the bare layer: no stage tries to resolve them
-        layer.subLayerPaths = ["./mtl.usda", "./geo.usdc"]
-        return layer
-
-    def interface_layer(self, name: str, payload: str) -> Sdf.Layer:
-        layer, stage = self._stage()
-        self._author_interface(stage.GetPrimAtPath(ROOT), name, f"./{name}.usda")
-        del stage  # composition links are authored on the bare layer: no stage tries to resolve them
-        layer.GetPrimAtPath(ROOT).payloadList.Prepend(Sdf.Payload(payload))
-        return layer
-
-    def single_layer(self, name: str, texture: str, identifier: str) -> Sdf.Layer:
-        layer, stage = self._stage()
-        self._author_interface(stage.GetPrimAtPath(ROOT), name, identifier)
-        self._author_geometry(stage)
-        self._author_looks(stage, texture)
-        return layer
-
-    # -- prims ------------------------------------------------------------------------------------
-
-    def _author_interface(self, root: Usd.Prim, name: str, identifier: str) -> None:
-        Usd.ModelAPI(root).SetKind(Kind.Tokens.component)
-        Usd.ModelAPI(root).SetAssetInfo({
-            "name": name,
-            "identifier": Sdf.AssetPath(identifier),
-            "version": islandkit.__version__,
-        })
-        # Bounds a pipeline can read without loading the payload.
-        lo, hi = self._bounds()
-        UsdGeom.ModelAPI.Apply(root).SetExtentsHint(Vt.Vec3fArray([Gf.Vec3f(*lo), Gf.Vec3f(*hi)]))
-        root.SetDocumentation(f"islandkit island, seed {self.island.seed}")
-
-    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        pts = [self._points(self.terrain.vertices)]
-        if self.sea is not None:
-            pts.append(self._points(self.sea.vertices))
-        allp = np.vstack(pts)
-        return allp.min(axis=0), allp.max(axis=0)
-
-    def _points(self, v: np.ndarray) -> np.ndarray:
-        v = np.asarray(v, dtype=np.float64)
-        if self.options.up_axis == "Z":
-            return np.column_stack([v[:, 0], -v[:, 2], v[:, 1]])
-        return v
-
-    def _author_geometry(self, stage: Usd.Stage) -> None:
-        UsdGeom.Scope.Define(stage, GEOM)
-        mesh = self._author_mesh(stage, TERRAIN, self.terrain)
-        pv = UsdGeom.PrimvarsAPI(mesh)
-        # Per-face cell attributes; faces of no cell (the bottom cap) read -1 and 0.
-        cells = np.asarray(self.terrain.face_cell)
-        on, cell = self.on_cell, np.where(self.on_cell, cells, 0)
-        ints, floats = Sdf.ValueTypeNames.IntArray, Sdf.ValueTypeNames.FloatArray
-        for pname, vtype, values in (
-            ("cellId", ints, cells),
-            ("biome", ints, np.where(on, self.island.biome[cell], -1)),
-            ("faceKind", ints, self.terrain.face_kind),
-            ("elevation", floats, np.where(on, self.island.elevation[cell], 0.0)),
-            ("moisture", floats, np.where(on, self.island.moisture[cell], 0.0)),
-        ):
-            array = Vt.IntArray if vtype == ints else Vt.FloatArray
-            dtype = np.int32 if vtype == ints else np.float32
-            pv.CreatePrimvar(pname, vtype, UsdGeom.Tokens.uniform).Set(
-                array.FromNumpy(np.ascontiguousarray(values, dtype=dtype)))
-        for g in self.groups:
-            faces = np.flatnonzero(self.face_group == g).astype(np.int32)
-            UsdGeom.Subset.CreateGeomSubset(
-                mesh, self.group_prim(g), UsdGeom.Tokens.face, Vt.IntArray.FromNumpy(faces),
-                UsdShade.Tokens.materialBind, UsdGeom.Tokens.partition)
-        UsdGeom.Subset.SetFamilyType(mesh, UsdShade.Tokens.materialBind, UsdGeom.Tokens.partition)
-        if self.sea is not None:
-            self._author_mesh(stage, SEA, self.sea)
-
-    def _author_mesh(self, stage: Usd.Stage, path: str, m) -> UsdGeom.Mesh:
-        mesh = UsdGeom.Mesh.Define(stage, path)
-        faces = np.asarray(m.faces, dtype=np.int32)
-        mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(self._points(m.vertices).astype(np.float32)))
-        mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(faces), 3, dtype=np.int32)))
-        mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(faces.ravel()))
-        mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
-        mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)  # a game mesh, not a subdivision cage
-        mesh.CreateDoubleSidedAttr(False)
-        mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(self._points(m.vertex_normals).astype(np.float32)))
-        mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
-        mesh.CreateExtentAttr(UsdGeom.Boundable.ComputeExtentFromPlugins(mesh, Usd.TimeCode.Default()))
-        pv = UsdGeom.PrimvarsAPI(mesh)
-        colors = np.ascontiguousarray(m.vertex_colors_linear[:, :3], dtype=np.float32)
-        pv.CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex).Set(
-            Vt.Vec3fArray.FromNumpy(colors))
-        alpha = np.ascontiguousarray(m.vertex_colors[:, 3], dtype=np.float32)
-        if (alpha < 1.0).any():
-            pv.CreatePrimvar("displayOpacity", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex).Set(
-                Vt.FloatArray.FromNumpy(alpha))
-        uv = np.asarray(m.uv, dtype=np.float64)
-        st = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])  # glTF's top-left origin to USD's bottom-left
-        pv.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex).Set(
-            Vt.Vec2fArray.FromNumpy(st.astype(np.float32)))
-        return mesh
-
-    def _author_looks(self, stage: Usd.Stage, texture: str) -> None:
-        """Materials under /Island/Looks and their bindings (overs in the layered mtl layer).
-
-        Every look reads the texture, so the island looks the same (outlines and freshwater
-        included) to consumers that follow the biome subsets and to those that ignore them; a
-        biome material's own colour is its authored ``diffuseColor`` and the texture's
-        ``fallback``, and its slot is where an artist plugs in a real grass or rock shader.
-        """
-        UsdGeom.Scope.Define(stage, LOOKS)
-        terrain = stage.OverridePrim(TERRAIN)
-        UsdShade.MaterialBindingAPI.Apply(terrain).Bind(_textured_material(stage, TEXTURED, texture, None))
-        for g in self.groups:
-            mat = _textured_material(stage, f"{LOOKS}/{self.group_prim(g)}", texture, self.group_color(g))
-            subset = stage.OverridePrim(f"{TERRAIN}/{self.group_prim(g)}")
-            UsdShade.MaterialBindingAPI.Apply(subset).Bind(mat)
-        if self.sea is not None:
-            water = UsdShade.Material.Define(stage, WATER)
-            shader = _surface(stage, water, 0.1)
-            shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(_linear(_mesh.SEA_COLOR))
-            shader.CreateInput("opacity", Sdf.ValueTypeNames.Float).Set(float(_mesh.SEA_ALPHA))
-            UsdShade.MaterialBindingAPI.Apply(stage.OverridePrim(SEA)).Bind(water)
-
-
-def _surface(stage: Usd.Stage, material: UsdShade.Material, roughness: float) -> UsdShade.Shader:
-    shader = UsdShade.Shader.Define(stage, material.GetPath().AppendChild("PreviewSurface"))
-    shader.CreateIdAttr("UsdPreviewSurface")
-    shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(roughness)
-    shader.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(0.0)
-    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
-    return shader
-
-
-def _textured_material(stage: Usd.Stage, path: str, texture: str, hex_color: str | None) -> UsdShade.Material:
-    """UsdPreviewSurface whose diffuseColor reads ``texture`` through primvars:st."""
-    material = UsdShade.Material.Define(stage, path)
-    shader = _surface(stage, material, 0.9)
-    reader = UsdShade.Shader.Define(stage, f"{path}/stReader")
-    reader.CreateIdAttr("UsdPrimvarReader_float2")
-    reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
-    reader.CreateOutput("result", Sdf.ValueTypeNames.Float2)
-    tex = UsdShade.Shader.Define(stage, f"{path}/BiomeTexture")
-    tex.CreateIdAttr("UsdUVTexture")
-    tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(texture))
-    tex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("sRGB")
-    tex.CreateInput("wrapS", Sdf.ValueTypeNames.Token).Set("clamp")
-    tex.CreateInput("wrapT", Sdf.ValueTypeNames.Token).Set("clamp")
-    tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
-    tex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
-    diffuse = shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f)
-    if hex_color is not None:
-        color = _linear(hex_color)
-        diffuse.Set(color)
-        tex.CreateInput("fallback", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(color[0], color[1], color[2], 1.0))
-        material.GetPrim().SetCustomDataByKey("islandkit:srgb", hex_color)
-    diffuse.ConnectToSource(tex.ConnectableAPI(), "rgb")
-    return material
+_OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, UsdOptions)
+_PXR = (("pxr", "usd-core"),)
+FORMAT = Format("usd", (".usda", ".usdc", ".texture.png", "/payload.usda", "/geo.usdc", "/mtl.usda", "/texture.png"),
+                "layered USD asset: interface layer with geometry and material payload layers", write,
+                options=_OPTIONS, requires=_PXR)
+USDZ_FORMAT = Format("usdz", (".usdz",), "the USD asset packed into one .usdz archive", write_usdz,
+                     options=_OPTIONS, requires=_PXR)

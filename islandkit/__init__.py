@@ -6,10 +6,15 @@
 2000
 """
 from ._version import __version__
+from .attributes import Attribute, AttributeTable
 from .biomes import BIOMES
-from .config import CanvasConfig, ConfigError, IslandConfig, LandConfig, SitesConfig, WaterConfig
+from .config import CanvasConfig, ConfigError, IslandConfig
 from .island import Island
-from .pipeline import STAGES, generate
+from .pipeline import STAGE_NAMES, STAGES, generate
+from .sampling import SitesConfig
+from .stage import Stage
+from .terrain import LandConfig
+from .water import WaterConfig
 
 __all__ = [
     "__version__",
@@ -23,4 +28,8 @@ __all__ = [
     "ConfigError",
     "BIOMES",
     "STAGES",
+    "STAGE_NAMES",
+    "Stage",
+    "Attribute",
+    "AttributeTable",
 ]

@@ -5,7 +5,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Biome", "BIOMES", "FRESHWATER_COLOR", "ELEVATION_BANDS", "MOISTURE_BANDS", "classify", "hex_to_rgb"]
+from .attributes import Attribute
+from .stage import Stage
+
+__all__ = ["Biome", "BIOMES", "FRESHWATER_COLOR", "ELEVATION_BANDS", "MOISTURE_BANDS", "classify", "hex_to_rgb",
+           "palette", "BIOME", "STAGE"]
 
 
 class Biome(NamedTuple):
@@ -66,3 +70,29 @@ def classify(is_land: np.ndarray, elevation: np.ndarray, moisture: np.ndarray) -
 def hex_to_rgb(color: str) -> tuple[int, int, int]:
     """``"#2b5f8a"`` -> ``(43, 95, 138)``."""
     return tuple(int(color[k : k + 2], 16) for k in (1, 3, 5))  # type: ignore[return-value]
+
+
+def palette(biome: np.ndarray, is_freshwater: np.ndarray | None = None, *, show_freshwater: bool = False
+            ) -> np.ndarray:
+    """The colour of every cell, as every format paints it: its biome's, or with ``show_freshwater``
+    :data:`FRESHWATER_COLOR` on freshwater cells.
+
+    Parameters
+    ----------
+    biome : (n,) uint8 ids into :data:`BIOMES`
+    is_freshwater : (n,) bool, needed with ``show_freshwater``
+
+    Returns
+    -------
+    rgb : (n, 3) uint8, sRGB
+    """
+    table = np.array([hex_to_rgb(b.color) for b in BIOMES], dtype=np.uint8)
+    rgb = table[np.asarray(biome)]
+    if show_freshwater:
+        rgb[np.asarray(is_freshwater, dtype=bool)] = hex_to_rgb(FRESHWATER_COLOR)
+    return rgb
+
+
+BIOME = Attribute("biome", "category", "biome from the elevation and moisture bands (seed 5.7); 0 = ocean",
+                  labels=tuple(b.name for b in BIOMES))
+STAGE = Stage("biomes", classify, reads=("is_land", "elevation", "moisture"), writes=(BIOME,))

@@ -1,4 +1,4 @@
-"""Voronoi cells of sites in a square canvas: exact clipping, Lloyd relaxation, topology.
+"""Voronoi cells of sites in a square canvas, clipped exactly: areas, centroids and the cell topology.
 
 Clipping without clipping: every site near a canvas edge is mirrored across that edge. The mirror
 image's bisector *is* the edge, and inside the canvas a mirrored site is never closer than its
@@ -9,26 +9,34 @@ hands site a the two signed triangles (a, mid(ab), o) and (a, o, mid(ac)), whose
 triangles are a's exact cell area and centroid (obtuse triangles included, thanks to the signs).
 A Lloyd step is then one triangulation plus a few ``np.bincount`` calls.
 
-Lloyd steps move the sites only a little, so :func:`lloyd_relax` does not even triangulate every
-step: it keeps the triangulation (:class:`_FlipMesh`), moves its points and restores the Delaunay
-property with batches of edge flips, and triangulates afresh only when that cannot work.
+The mirror images are made in one place, :func:`mirror_sources` and :func:`reflect`; the Lloyd
+relaxation (:mod:`islandkit.lloyd`) and the heightmap's triangulation use them too.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.sparse.csgraph import connected_components
 from scipy.sparse import coo_matrix
 from scipy.spatial import Delaunay, cKDTree
 
-from .sampling import keep_inside
+from .stage import Stage
 
 __all__ = [
     "cell_areas_and_centroids",
-    "lloyd_relax",
+    "triangulate_bounded",
+    "areas_and_centroids",
+    "mirror_sources",
+    "reflect",
+    "tie_breaking_nudge",
+    "oriented_ccw",
+    "circumcentres",
+    "mirror_depth",
     "CellTopology",
     "build_topology",
+    "QHULL_OPTIONS",
+    "STAGE",
 ]
 
 # Voronoi corners closer than this (relative to the canvas size) are one corner: cocircular sites,
@@ -36,19 +44,19 @@ __all__ = [
 _CORNER_MERGE = 1e-9
 # Qhull: Qbb scales the paraboloid for precision, Qz adds a point at infinity for cocircular input
 # (every canvas edge has mirrored, cocircular quads), Q12 allows wide facets, Qt triangulates.
-_QHULL_OPTIONS = "Qbb Qz Q12 Qt"
+QHULL_OPTIONS = "Qbb Qz Q12 Qt"
 
 
-def _mirror_depth(n: int, size: float) -> float:
+def mirror_depth(n: int, size: float) -> float:
     """How deep along each edge sites are mirrored at first: two mean site spacings.
 
     Enough for relaxed sites; the early Lloyd steps from uniform points sometimes need more, and
-    :func:`_triangulate_bounded` then doubles it.
+    :func:`triangulate_bounded` then doubles it.
     """
     return 2.0 * size / np.sqrt(n)
 
 
-def _triangulate_bounded(
+def triangulate_bounded(
     sites: np.ndarray, size: float, *, exact: bool = True
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Delaunay of the sites plus their mirror images across the canvas edges they are near.
@@ -65,19 +73,19 @@ def _triangulate_bounded(
     cells.
     """
     n = len(sites)
-    depth = _mirror_depth(n, size)
+    depth = mirror_depth(n, size)
     # A missing mirror image leaves a corner about a cell spacing outside; the nudge alone moves
     # corners of cells hugging an edge by far less than 5 % of a spacing.
     tol = 1e-7 * size if exact else 0.05 * size / np.sqrt(n)
     while True:
         points = _with_mirrors(sites, size, depth)
         if not exact:
-            points[n:] += _tie_breaking_nudge(points[n:], size)
-        tri = Delaunay(points, qhull_options=_QHULL_OPTIONS)
+            points[n:] += tie_breaking_nudge(points[n:], size)
+        tri = Delaunay(points, qhull_options=QHULL_OPTIONS)
         simplices = tri.simplices
         touches_site = (simplices < n).any(axis=1)
-        simplices = _oriented_ccw(points, simplices[touches_site])
-        centres = _circumcentres(points, simplices)
+        simplices = oriented_ccw(points, simplices[touches_site])
+        centres = circumcentres(points, simplices)
         # An original site on the hull of the enlarged set has an unbounded cell; any corner
         # outside the canvas means a mirror image it needed was not there. Either way: go deeper.
         hull_has_site = (tri.convex_hull < n).any()
@@ -87,7 +95,7 @@ def _triangulate_bounded(
         depth = min(2.0 * depth, size)
 
 
-def _tie_breaking_nudge(images: np.ndarray, size: float) -> np.ndarray:
+def tie_breaking_nudge(images: np.ndarray, size: float) -> np.ndarray:
     """A tiny, deterministic, position-dependent shift along the mirroring edge.
 
     At most ``1e-9 * size``, and at most ``1e-7`` of the image's distance to the edge: the shift
@@ -105,20 +113,58 @@ def _tie_breaking_nudge(images: np.ndarray, size: float) -> np.ndarray:
     return shift
 
 
-def _with_mirrors(sites: np.ndarray, size: float, depth: float) -> np.ndarray:
+#: Edge codes of a mirror image: across x = 0, x = size, y = 0, y = size; the corner images of
+#: :func:`mirror_sources` (``corners=True``) are across an x edge and a y edge at once.
+LEFT, RIGHT, TOP_EDGE, BOTTOM_EDGE = 0, 1, 2, 3
+
+
+def mirror_sources(sites: np.ndarray, size: float, depth: float, *, corners: bool = False
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Which sites get a mirror image, and across which canvas edges.
+
+    Parameters
+    ----------
+    sites : (n, 2) float64, inside the canvas
+    depth : sites closer than this to an edge are mirrored across it
+    corners : also mirror sites near two edges across both (the heightmap needs the canvas
+        corners inside the triangulation; the cells do not)
+
+    Returns
+    -------
+    source : (k,) int64, the site of every image; single-edge images first, edge by edge
+        (x = 0, x = size, y = 0, y = size), then corner images
+    across : (k, 2) int8, the x edge (LEFT, RIGHT or -1) and the y edge (TOP_EDGE, BOTTOM_EDGE or -1)
+    """
     x, y = sites[:, 0], sites[:, 1]
-    parts = [sites]
-    for near, mirrored in (
-        (x < depth, np.column_stack([-x, y])),
-        (x > size - depth, np.column_stack([2.0 * size - x, y])),
-        (y < depth, np.column_stack([x, -y])),
-        (y > size - depth, np.column_stack([x, 2.0 * size - y])),
-    ):
-        parts.append(mirrored[near])
-    return np.concatenate(parts)
+    near = (x < depth, x > size - depth, y < depth, y > size - depth)
+    pairs = [(LEFT, -1), (RIGHT, -1), (-1, TOP_EDGE), (-1, BOTTOM_EDGE)]
+    chosen = list(near)
+    if corners:
+        for ex in (LEFT, RIGHT):
+            for ey in (TOP_EDGE, BOTTOM_EDGE):
+                pairs.append((ex, ey))
+                chosen.append(near[ex] & near[ey])
+    source = np.concatenate([np.flatnonzero(m) for m in chosen]).astype(np.int64)
+    across = np.repeat(np.array(pairs, dtype=np.int8), [int(m.sum()) for m in chosen], axis=0)
+    return source, across
 
 
-def _circumcentres(points: np.ndarray, simplices: np.ndarray) -> np.ndarray:
+def reflect(sites: np.ndarray, source: np.ndarray, across: np.ndarray, size: float) -> np.ndarray:
+    """The mirror images :func:`mirror_sources` describes, at the sites' current positions: (k, 2) float64."""
+    images = sites[source]
+    s2 = 2.0 * size
+    ex, ey = across[:, 0], across[:, 1]
+    images[:, 0] = np.select([ex == LEFT, ex == RIGHT], [-images[:, 0], s2 - images[:, 0]], images[:, 0])
+    images[:, 1] = np.select([ey == TOP_EDGE, ey == BOTTOM_EDGE], [-images[:, 1], s2 - images[:, 1]], images[:, 1])
+    return images
+
+
+def _with_mirrors(sites: np.ndarray, size: float, depth: float) -> np.ndarray:
+    source, across = mirror_sources(sites, size, depth)
+    return np.concatenate([sites, reflect(sites, source, across, size)])
+
+
+def circumcentres(points: np.ndarray, simplices: np.ndarray) -> np.ndarray:
     a = points[simplices[:, 0]]
     b = points[simplices[:, 1]] - a
     c = points[simplices[:, 2]] - a
@@ -131,7 +177,7 @@ def _circumcentres(points: np.ndarray, simplices: np.ndarray) -> np.ndarray:
     return a + np.column_stack([ux, uy])
 
 
-def _areas_centroids_from_triangles(
+def areas_and_centroids(
     points: np.ndarray, simplices: np.ndarray, centres: np.ndarray, n: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """Sum the signed kite pieces per site; ``simplices`` must be counter-clockwise.
@@ -172,11 +218,11 @@ def cell_areas_and_centroids(sites: np.ndarray, size: float) -> tuple[np.ndarray
     area : (n,) float64, summing to ``size**2``
     centroid : (n, 2) float64
     """
-    points, simplices, centres = _triangulate_bounded(sites, size)
-    return _areas_centroids_from_triangles(points, simplices, centres, len(sites))
+    points, simplices, centres = triangulate_bounded(sites, size)
+    return areas_and_centroids(points, simplices, centres, len(sites))
 
 
-def _oriented_ccw(points: np.ndarray, simplices: np.ndarray) -> np.ndarray:
+def oriented_ccw(points: np.ndarray, simplices: np.ndarray) -> np.ndarray:
     a, b, c = points[simplices[:, 0]], points[simplices[:, 1]], points[simplices[:, 2]]
     cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
     flipped = simplices.copy()
@@ -185,358 +231,60 @@ def _oriented_ccw(points: np.ndarray, simplices: np.ndarray) -> np.ndarray:
     return flipped
 
 
-def lloyd_relax(
-    sites: np.ndarray, size: float, iterations: int, progress=None, *, reuse: bool = True
-) -> np.ndarray:
-    """Move every site to its clipped cell's centroid, ``iterations`` times.
+@dataclass(frozen=True, eq=False)
+class CellTopology:
+    """The clipped Voronoi diagram as flat read-only arrays (CSR): what an :class:`Island` is built on.
 
-    Centroids of convex cells inside the canvas are inside the canvas, so sites never leave it.
-
-    Parameters
+    Attributes
     ----------
     sites : (n, 2) float64
-    progress : callable(done, total) or None, called after every iteration
-    reuse : keep one triangulation across the iterations and repair it with edge flips (the
-        default); ``False`` triangulates afresh every iteration (the reference, slower).
-
-    Returns
-    -------
-    relaxed : (n, 2) float64, a new array
-    """
-    relaxed, _ = _lloyd(sites, size, iterations, progress, reuse)
-    return relaxed
-
-
-def _lloyd(sites, size, iterations, progress=None, reuse=True) -> tuple[np.ndarray, dict]:
-    """:func:`lloyd_relax` plus counters: full ``rebuilds`` per step, ``flips``, flip ``rounds``."""
-    relaxed = np.array(sites, dtype=float)
-    stats = {"rebuilds": [], "flips": [], "rounds": []}
-    mesh = None
-    for step in range(iterations):
-        if reuse:
-            rebuilt = mesh is None or not mesh.move_to(relaxed)
-            if rebuilt:
-                mesh = _FlipMesh(relaxed, size)
-            points, simplices, centres = mesh.points, mesh.site_simplices, mesh.site_centres
-            stats["rebuilds"].append(int(rebuilt))
-            stats["flips"].append(0 if rebuilt else mesh.last_flips)
-            stats["rounds"].append(0 if rebuilt else mesh.last_rounds)
-        else:
-            points, simplices, centres = _triangulate_bounded(relaxed, size, exact=False)
-            stats["rebuilds"].append(1)
-        _, relaxed = _areas_centroids_from_triangles(points, simplices, centres, len(relaxed))
-        relaxed = keep_inside(relaxed, size)
-        if progress is not None:
-            progress(step + 1, iterations)
-    return relaxed, stats
-
-
-# Four fixed points this many canvas sizes outside the canvas make the hull of the repaired
-# triangulation a fixed square, so moving points can never make it concave.
-_BOX_MARGIN = 3.0
-# A flip needs the fourth point inside the circumcircle by more than this, relative to the quad's
-# squared size squared: far above rounding (~1e-15), far below the ties the nudge breaks (~1e-7).
-_FLIP_EPS = 1e-12
-_MAX_FLIP_ROUNDS = 100
-
-
-class _FlipMesh:
-    """A Delaunay triangulation of sites, mirror images and fixed guards, kept Delaunay as sites move.
-
-    The Lloyd loop moves every site a little per step. Instead of triangulating afresh, the points
-    move in place (each mirror image follows its source) and Lawson's edge flips restore the
-    Delaunay property: a triangulation whose every edge is locally Delaunay is the Delaunay
-    triangulation. That holds only while every triangle keeps its orientation; if one inverts,
-    a site needs a mirror image it lacks, the flips do not settle, or a cell leaves the canvas,
-    :meth:`move_to` says so and the caller triangulates afresh.
-
-    Attributes
-    ----------
-    points : (n + k + g, 2) float64, sites, then mirror images, then fixed guard points
-    simplices, neighbors : (t, 3) int64, counter-clockwise; ``neighbors[i, j]`` is the triangle
-        across from vertex ``j`` (``-1`` on the hull), as in ``scipy.spatial.Delaunay``
-    site_simplices, site_centres : the triangles with a site and their circumcentres
-    """
-
-    def __init__(self, sites: np.ndarray, size: float):
-        n = len(sites)
-        self.n, self.size = n, size
-        # Sites must have an image within the reference depth; images a bit further out spare
-        # rebuilds when a site drifts into that band.
-        self.need_depth = _mirror_depth(n, size)
-        self.tol = 0.05 * size / np.sqrt(n)
-        depth = self.need_depth
-        while True:
-            band = min(1.25 * depth, size)
-            fixed = _guard_points(size, band, size / np.sqrt(n))
-            x, y = sites[:, 0], sites[:, 1]
-            near = [x < band, x > size - band, y < band, y > size - band]
-            self.source = np.concatenate([np.flatnonzero(m) for m in near])
-            self.edge = np.concatenate([np.full(int(m.sum()), e, dtype=np.int8) for e, m in enumerate(near)])
-            self.has_image = np.stack(near)
-            self.points = np.concatenate([sites, self._images(sites), fixed])
-            self.fixed_start = n + len(self.source)
-            tri = Delaunay(self.points, qhull_options=_QHULL_OPTIONS)
-            simplices, neighbors = tri.simplices.astype(np.int64), tri.neighbors.astype(np.int64)
-            cw = _orientation(self.points[:, 0], self.points[:, 1], simplices) < 0
-            simplices[cw, 1], simplices[cw, 2] = simplices[cw, 2], simplices[cw, 1]
-            neighbors[cw, 1], neighbors[cw, 2] = neighbors[cw, 2], neighbors[cw, 1]
-            self.simplices, self.neighbors = simplices, neighbors
-            if self._cells_inside() or depth >= size:
-                return
-            depth = min(2.0 * depth, size)
-
-    def _images(self, sites: np.ndarray) -> np.ndarray:
-        """Each image's position, bit for bit as :func:`_triangulate_bounded` computes it."""
-        images = sites[self.source]
-        s2 = 2.0 * self.size
-        images[:, 0] = np.select([self.edge == 0, self.edge == 1], [-images[:, 0], s2 - images[:, 0]], images[:, 0])
-        images[:, 1] = np.select([self.edge == 2, self.edge == 3], [-images[:, 1], s2 - images[:, 1]], images[:, 1])
-        return images + _tie_breaking_nudge(images, self.size)
-
-    def _cells_inside(self) -> bool:
-        """Circumcentres of the site triangles; False if a cell may leave the canvas.
-
-        Stricter than :func:`_triangulate_bounded`, whose tolerance lets a cell poke out by up to
-        5 % of a spacing: a Voronoi corner beyond an edge is accepted only when its triangle holds
-        a site together with its own image across that edge (so the corner lies on the edge, up
-        to the nudge). Otherwise a mirror image is missing, and the deeper mirroring of a fresh
-        triangulation puts it there, so the cells stay exact whichever way they were computed.
-        """
-        n, size, fixed_start = self.n, self.size, self.fixed_start
-        mine = self.simplices.min(axis=1) < n
-        self.site_simplices = self.simplices[mine]
-        self.site_centres = c = _circumcentres(self.points, self.site_simplices)
-        if self.site_simplices.max() >= fixed_start:
-            return False  # a guard point is some site's neighbour: images are missing
-        slack = 1e-9 * size
-        beyond = np.column_stack([c[:, 0] < -slack, c[:, 0] > size + slack, c[:, 1] < -slack, c[:, 1] > size + slack])
-        rows = np.flatnonzero(beyond.any(axis=1))
-        if len(rows) == 0:
-            return True
-        if (np.abs(c[rows] - 0.5 * size) > 0.5 * size + self.tol).any():
-            return False
-        tri = self.site_simplices[rows]
-        on_edge = np.zeros((len(rows), 4), dtype=bool)
-        for col in range(3):
-            r = np.flatnonzero((tri[:, col] >= n) & (tri[:, col] < fixed_start))
-            image = tri[r, col] - n
-            own = (tri[r] == self.source[image][:, None]).any(axis=1)
-            on_edge[r[own], self.edge[image][own]] = True
-        return not (beyond[rows] & ~on_edge).any()
-
-    def move_to(self, sites: np.ndarray) -> bool:
-        """Move the points to ``sites`` and flip back to Delaunay; False: triangulate afresh."""
-        n, d, size = self.n, self.need_depth, self.size
-        x, y = sites[:, 0], sites[:, 1]
-        need = np.stack([x < d, x > size - d, y < d, y > size - d])
-        if (need & ~self.has_image).any():
-            return False
-        # On False the caller discards this mesh, so everything changes in place.
-        points = self.points
-        points[:n] = sites
-        points[n:self.fixed_start] = self._images(sites)
-        if not (_orientation(points[:, 0], points[:, 1], self.simplices) > 0).all():
-            return False
-        flips, rounds = _lawson_flips(points, self.simplices, self.neighbors)
-        if rounds < 0:
-            return False
-        self.last_flips, self.last_rounds = flips, rounds
-        return self._cells_inside()
-
-
-def _guard_points(size: float, band: float, spacing: float) -> np.ndarray:
-    """Fixed points around the mirror images, and four far corners that make the hull fixed.
-
-    Without the ring the outermost images, nearly in a line, form flat triangles that a tiny move
-    inverts. The ring sits one spacing outside the deepest image, one point per spacing, shifted a
-    little (deterministically) so it is not cocircular with anything.
-    """
-    g = band + spacing
-    side = size + 2.0 * g
-    count = int(np.ceil(side / spacing))
-    s = np.arange(count) * (side / count)
-    jitter = np.modf(np.arange(count) * 0.6180339887498949)[0] - 0.5
-    along = -g + s + 0.25 * (side / count) * jitter
-    out = -g - 0.1 * spacing * jitter
-    ring = np.concatenate([
-        np.column_stack([along, np.full(count, out)]),
-        np.column_stack([size - out, along]),
-        np.column_stack([size - along, size - out]),
-        np.column_stack([out, size - along]),
-    ])
-    box = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
-    return np.concatenate([ring, size * (0.5 + (0.5 + _BOX_MARGIN) * box)])
-
-
-def _orientation(xs: np.ndarray, ys: np.ndarray, simplices: np.ndarray) -> np.ndarray:
-    """Twice the signed area of every triangle, positive when counter-clockwise, ``(t,)``."""
-    x, y = xs[simplices], ys[simplices]
-    x0, y0 = x[:, 0], y[:, 0]
-    return (x[:, 1] - x0) * (y[:, 2] - y0) - (y[:, 1] - y0) * (x[:, 2] - x0)
-
-
-def _lawson_flips(points: np.ndarray, simplices: np.ndarray, neighbors: np.ndarray) -> tuple[int, int]:
-    """Flip edges of a valid CCW triangulation, in place, until every edge is locally Delaunay.
-
-    Each round tests the edges of the triangles the last round touched (all edges at first) and
-    flips at once every violating edge that is the lowest-numbered violating edge of both its
-    triangles, so no triangle takes part in two flips and the lowest violator always flips.
-    A flip with the fourth point strictly inside the circumcircle lifts the triangulation's
-    paraboloid surface, so there is no cycle and the flips end at the Delaunay triangulation.
-
-    Returns
-    -------
-    flips : number of flips made
-    rounds : number of rounds, or -1 if the flips did not settle (the caller rebuilds)
-    """
-    t_count = len(simplices)
-    xs, ys = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
-    # Every interior edge once, from its lower-numbered triangle.
-    t, k = np.nonzero(neighbors > np.arange(t_count)[:, None])
-    t, k, u, j = _across(neighbors, t, k)
-    flips = 0
-    for rounds in range(_MAX_FLIP_ROUNDS):
-        flat = simplices.ravel()
-        p, a, b = flat[3 * t + k], flat[3 * t + _NEXT[k]], flat[3 * t + _PREV[k]]
-        q = flat[3 * u + j]
-        bad = _in_circle(xs, ys, p, a, b, q)
-        if not bad.any():
-            return flips, rounds
-        t, k, u, j = t[bad], k[bad], u[bad], j[bad]
-        code = t * 3 + k  # t < u: one code per edge
-        lowest = np.full(t_count, np.iinfo(np.int64).max)
-        np.minimum.at(lowest, t, code)
-        np.minimum.at(lowest, u, code)
-        go = (lowest[t] == code) & (lowest[u] == code)
-        if not _flip(xs, ys, simplices, neighbors, t[go], k[go], u[go], j[go]):
-            return flips, -1
-        flips += int(go.sum())
-        # Next round: every edge of every triangle flipped now or left violating.
-        dirty = np.unique(np.concatenate([t, u]))
-        t, k = np.repeat(dirty, 3), np.tile(np.arange(3), len(dirty))
-        t, k, u, j = _across(neighbors, t, k)
-        swap = t > u
-        t, u = np.where(swap, u, t), np.where(swap, t, u)
-        k, j = np.where(swap, j, k), np.where(swap, k, j)
-        _, first = np.unique(t * 3 + k, return_index=True)
-        t, k, u, j = t[first], k[first], u[first], j[first]
-    return flips, -1
-
-
-_NEXT = np.array([1, 2, 0])
-_PREV = np.array([2, 0, 1])
-
-
-def _across(neighbors: np.ndarray, t: np.ndarray, k: np.ndarray):
-    """The interior edges among ``(t, k)`` as ``(t, k, u, j)``.
-
-    Edge ``k`` of triangle ``t`` is the one across from its vertex ``k``; ``u`` is the triangle
-    on the other side and ``j`` the index of its vertex across the edge.
-    """
-    u = neighbors[t, k]
-    inner = u >= 0
-    t, k, u = t[inner], k[inner], u[inner]
-    row = neighbors[u]
-    j = (row[:, 1] == t) + 2 * (row[:, 2] == t)
-    return t, k, u, j
-
-
-def _in_circle(xs: np.ndarray, ys: np.ndarray, p, a, b, q) -> np.ndarray:
-    """Whether ``q`` lies clearly inside the circumcircle of the CCW triangles ``(p, a, b)``.
-
-    Relative to ``q`` the determinant keeps its precision; the threshold scales with the quad so
-    cocircular quads (mirrored pairs of sites, symmetric input) never flip back and forth.
-    """
-    qx, qy = xs[q], ys[q]
-    px, py = xs[p] - qx, ys[p] - qy
-    ax, ay = xs[a] - qx, ys[a] - qy
-    bx, by = xs[b] - qx, ys[b] - qy
-    pl, al, bl = px * px + py * py, ax * ax + ay * ay, bx * bx + by * by
-    det = pl * (ax * by - ay * bx) + al * (bx * py - by * px) + bl * (px * ay - py * ax)
-    scale = np.maximum(np.maximum(pl, al), bl)
-    return det > _FLIP_EPS * scale * scale
-
-
-def _flip(xs, ys, simplices, neighbors, t, k, u, j) -> bool:
-    """Flip the shared edge of each pair ``(t, u)`` in place; False if a new triangle is not CCW.
-
-    Triangle ``t = (p, a, b)`` with ``p`` across from the edge and ``u = (q, b, a)`` become
-    ``t = (p, a, q)`` and ``u = (q, b, p)``; the two outer edges that change triangle, and their
-    outer neighbours' pointers, move with them.
-    """
-    k1, k2, j1, j2 = _NEXT[k], _PREV[k], _NEXT[j], _PREV[j]
-    p, a, b, q = simplices[t, k], simplices[t, k1], simplices[t, k2], simplices[u, j]
-    n_pb, n_pa = neighbors[t, k1], neighbors[t, k2]
-    n_qa, n_qb = neighbors[u, j1], neighbors[u, j2]
-    new_t = np.column_stack([p, a, q])
-    new_u = np.column_stack([q, b, p])
-    quads = np.concatenate([new_t, new_u])
-    if not (_orientation(xs, ys, quads) > 0).all():
-        return False
-    simplices[t], simplices[u] = new_t, new_u
-    neighbors[t] = np.column_stack([n_qa, u, n_pa])
-    neighbors[u] = np.column_stack([n_pb, t, n_qb])
-
-    flipped = np.zeros(len(simplices), dtype=bool)
-    flipped[t] = flipped[u] = True
-    partner = np.full(len(simplices), -1, dtype=np.int64)
-    partner[t], partner[u] = u, t
-    # A new row may point at a triangle that flipped too: the edge now lies in one of its pair.
-    rows = np.concatenate([t, u])
-    for col in range(3):
-        x = neighbors[rows, col]
-        moved = x >= 0
-        moved[moved] = flipped[x[moved]]
-        r, x = rows[moved], x[moved]
-        v1, v2 = simplices[r, (col + 1) % 3], simplices[r, (col + 2) % 3]
-        sx = simplices[x]
-        has_both = ((sx == v1[:, None]).any(axis=1)) & ((sx == v2[:, None]).any(axis=1))
-        neighbors[r, col] = np.where(has_both, x, partner[x])
-    # Unflipped outer neighbours of the edges that changed triangle point at the new owner.
-    outer = np.concatenate([n_pb, n_qa])
-    old = np.concatenate([t, u])
-    new = np.concatenate([u, t])
-    keep = outer >= 0
-    keep[keep] = ~flipped[outer[keep]]
-    outer, old, new = outer[keep], old[keep], new[keep]
-    cols = np.argmax(neighbors[outer] == old[:, None], axis=1)
-    neighbors[outer, cols] = new
-    return True
-
-
-@dataclass(frozen=True)
-class CellTopology:
-    """The clipped Voronoi diagram as flat arrays (CSR), ready to become an :class:`Island`.
-
-    Attributes
-    ----------
+    area : (n,) float64, summing to ``size ** 2``
     corners : (m, 2) float64
         Voronoi corners, each shared corner stored once, clipped into the canvas.
-    polygon_offsets : (n + 1,) int64
-        Cell ``i``'s corners are ``polygon_corners[polygon_offsets[i]:polygon_offsets[i + 1]]``.
-    polygon_corners : (k,) int64
-        Corner indices, counter-clockwise (in x-right, y-up terms; see ``island.py``), no repeat.
-    area : (n,) float64
+    polygon_offsets : (n + 1,) int64 and polygon_corners : (k,) int64
+        Cell ``i``'s corner ids are ``polygon_corners[polygon_offsets[i]:polygon_offsets[i + 1]]``,
+        counter-clockwise (positive shoelace area in (x, y); see ``island.py``), no repeat.
+    neighbor_offsets : (n + 1,) int64 and neighbor_cells : (2e',) int64
+        CSR: the cells sharing an edge with cell ``i``, ascending.
     edge_corners : (e, 2) int64
         Every cell edge once: its two corners.
     edge_cells : (e, 2) int64
         The cells on either side of each edge; ``-1`` in column 1 for edges on the canvas border.
     """
 
+    sites: np.ndarray
+    area: np.ndarray
     corners: np.ndarray
     polygon_offsets: np.ndarray
     polygon_corners: np.ndarray
-    area: np.ndarray
+    neighbor_offsets: np.ndarray
+    neighbor_cells: np.ndarray
     edge_corners: np.ndarray
     edge_cells: np.ndarray
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            frozen = np.array(getattr(self, f.name), copy=True)
+            frozen.flags.writeable = False
+            object.__setattr__(self, f.name, frozen)
+
+    @property
+    def n_cells(self) -> int:
+        return len(self.sites)
+
+    @property
+    def is_border(self) -> np.ndarray:
+        """Whether each cell touches the canvas border: (n,) bool."""
+        border = np.zeros(len(self.sites), dtype=bool)
+        border[self.edge_cells[self.edge_cells[:, 1] < 0, 0]] = True
+        return border
 
 
 def build_topology(sites: np.ndarray, size: float) -> CellTopology:
     """The complete clipped Voronoi diagram of ``sites`` as :class:`CellTopology`."""
     n = len(sites)
-    points, simplices, centres = _triangulate_bounded(sites, size)
-    area, _ = _areas_centroids_from_triangles(points, simplices, centres, n)
+    points, simplices, centres = triangulate_bounded(sites, size)
+    area, _ = areas_and_centroids(points, simplices, centres, n)
 
     # One corner per circumcentre location.
     centres = np.clip(centres, 0.0, size)
@@ -571,14 +319,28 @@ def build_topology(sites: np.ndarray, size: float) -> CellTopology:
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
 
     edge_corners, edge_cells = _cell_edges(offsets, corner_id.astype(np.int64), n)
+    neighbor_offsets, neighbor_cells = _adjacency(edge_cells, n)
     return CellTopology(
+        sites=sites,
+        area=area,
         corners=corners,
         polygon_offsets=offsets,
         polygon_corners=corner_id.astype(np.int64),
-        area=area,
+        neighbor_offsets=neighbor_offsets,
+        neighbor_cells=neighbor_cells,
         edge_corners=edge_corners,
         edge_cells=edge_cells,
     )
+
+
+def _adjacency(edge_cells: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSR neighbour lists from the interior edges, each list ascending."""
+    inner = edge_cells[edge_cells[:, 1] >= 0]
+    src = np.concatenate([inner[:, 0], inner[:, 1]])
+    dst = np.concatenate([inner[:, 1], inner[:, 0]])
+    order = np.lexsort((dst, src))
+    offsets = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=n))]).astype(np.int64)
+    return offsets, dst[order].astype(np.int64)
 
 
 def _merge_close_points(points: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -624,3 +386,6 @@ def _cell_edges(offsets: np.ndarray, polygon_corners: np.ndarray, n: int) -> tup
     edge_corners = np.column_stack([lo[idx], hi[idx]]).astype(np.int64)
     edge_cells = np.column_stack([cell[idx], other]).astype(np.int64)
     return edge_corners, edge_cells
+
+
+STAGE = Stage("cells", build_topology, reads=("sites", "canvas_size"), writes=("cells",))

@@ -1,4 +1,7 @@
-"""The ``islandkit`` command: ``generate`` prints a summary, ``export`` writes files for engines.
+"""The ``islandkit`` command: ``generate`` prints a summary, ``export`` writes files, ``formats`` lists them.
+
+The export flags are built from the option groups the formats declare (:mod:`islandkit.options`):
+their names, defaults, ranges and help text are written once, beside the format.
 
 ``main(argv)`` returns the exit code instead of exiting, so tests call the CLI in-process.
 Exit codes: 0 success, 2 usage or config error, 1 any other failure, 130 interrupted.
@@ -16,7 +19,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import __version__
-from .config import PRESETS, ConfigError, IslandConfig
+from .config import PRESET_ALIASES, PRESETS, ConfigError, IslandConfig
 
 __all__ = ["main"]
 
@@ -35,25 +38,43 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _add_config_args(p: argparse.ArgumentParser) -> None:
+    defaults = IslandConfig()
+    sites = defaults.sites
     g = p.add_argument_group("island settings (override the config file)")
     g.add_argument("--config", type=Path, metavar="FILE.toml", help="TOML config file (see samples/*.toml)")
-    g.add_argument("--preset", choices=sorted(PRESETS), help="seed: the seed report's pipeline (default); "
-                   "large: jittered hexagonal sites and 2 Lloyd steps, for maps of 100,000+ cells")
-    g.add_argument("--seed", type=int, metavar="N", help="random seed (default 1)")
-    g.add_argument("--cells", type=int, metavar="N", help="number of Voronoi cells (default 5000)")
-    g.add_argument("--lloyd", type=int, metavar="N", help="Lloyd relaxation iterations (default 50)")
-    g.add_argument("--sampling", choices=["uniform", "poisson", "hex"],
-                   help="site sampling: uniform (default), poisson (Poisson-disk) or hex (jittered hexagonal)")
-    g.add_argument("--canvas-size", type=float, metavar="UNITS", help="canvas side (default 1500)")
-    g.add_argument("--threshold", type=float, metavar="T", help="land threshold (default 0.3; higher = less land)")
+    g.add_argument("--preset", choices=sorted([*PRESETS, *PRESET_ALIASES]), metavar="PRESET",
+                   help="reference: the seed report's pipeline (the defaults); large: jittered hexagonal sites "
+                        f"and {PRESETS['large']['lloyd_iterations']} Lloyd steps, for maps of 100,000+ cells "
+                        f"({', '.join(f'{old!r} is the old name of {new!r}' for old, new in PRESET_ALIASES.items())})")
+    g.add_argument("--seed", type=int, metavar="N", help=f"random seed (default {defaults.seed})")
+    g.add_argument("--cells", type=int, metavar="N", help=f"number of Voronoi cells (default {sites.cells})")
+    g.add_argument("--lloyd", type=int, metavar="N",
+                   help=f"Lloyd relaxation iterations (default {sites.lloyd_iterations})")
+    g.add_argument("--sampling", choices=list(_samplers()),
+                   help=f"site sampling: uniform, poisson (Poisson-disk) or hex (jittered hexagonal) "
+                        f"(default {sites.sampling})")
+    g.add_argument("--canvas-size", type=float, metavar="UNITS", help=f"canvas side (default {defaults.canvas.size:g})")
+    g.add_argument("--threshold", type=float, metavar="T",
+                   help=f"land threshold (default {defaults.land.threshold:g}; higher = less land)")
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="any config field by name, e.g. --set noise_scale=250 --set fraction=0.3 (repeatable)")
+
+
+def _samplers() -> tuple[str, ...]:
+    from .sampling import SAMPLERS
+
+    return tuple(SAMPLERS)
 
 
 def _config_from_args(args: argparse.Namespace) -> IslandConfig:
     config = IslandConfig.from_toml(args.config) if args.config is not None else IslandConfig()
     if args.preset is not None:
-        config = config.with_preset(args.preset)
+        preset = args.preset
+        if preset in PRESET_ALIASES:
+            print(f"islandkit: warning: --preset {preset} is deprecated; use --preset {PRESET_ALIASES[preset]}",
+                  file=sys.stderr)
+            preset = PRESET_ALIASES[preset]
+        config = config.with_preset(preset)
     overrides: dict[str, Any] = {}
     for item in args.set:
         key, sep, raw = item.partition("=")
@@ -76,36 +97,26 @@ def _parse_value(raw: str) -> Any:
         return raw
 
 
-def _add_export_args(p: argparse.ArgumentParser) -> None:
-    from exporters.options import HEIGHTMAP_SIZES, MESH_STYLES, UP_AXES, USD_LAYOUTS
+def _add_export_args(p: argparse.ArgumentParser) -> list:
+    """The export flags: target and formats, then one flag per declared option. Returns the options."""
+    from .formats import all_option_specs, available_formats
 
     p.add_argument("--format", "-f", action="append", dest="formats", metavar="FMT", required=True,
-                   help="format to write (repeatable): png, json, geojson, gltf, usd, usdz, or all")
+                   help=f"format to write (repeatable): {', '.join(available_formats())}, or all")
     p.add_argument("--out", "-o", type=Path, default=Path("."), metavar="DIR", help="output folder (default .)")
-    p.add_argument("--name", help="file stem (default island_<seed>)")
-    g = p.add_argument_group("format options")
-    g.add_argument("--texture-size", type=int, metavar="PX", help="biome texture side in pixels (default 2048)")
-    g.add_argument("--heightmap-size", type=int, metavar="PX",
-                   help=f"heightmap side, 2^k+1 from {HEIGHTMAP_SIZES[0]} to {HEIGHTMAP_SIZES[-1]} (default 1025)")
-    g.add_argument("--outline", action="store_true", default=None, help="draw thin cell borders on the texture")
-    g.add_argument("--freshwater", dest="show_freshwater", action="store_true", default=None,
-                   help="paint freshwater cells in their own colour")
-    g.add_argument("--height-scale", type=float, metavar="M", help="metres of height at elevation 1 (default 150)")
-    g.add_argument("--depth-scale", type=float, metavar="F", help="sea depth as a fraction of the height scale (default 0.25)")
-    g.add_argument("--meters-per-unit", type=float, metavar="M", help="metres per canvas unit (default 1)")
-    g.add_argument("--mesh-style", metavar="STYLE", help=f"3D surface: {' or '.join(MESH_STYLES)} (default terraced)")
-    g.add_argument("--sea", action="store_true", default=None, help="add a flat sea-level surface mesh")
-    g.add_argument("--up-axis", metavar="AXIS", help=f"USD up axis: {' or '.join(UP_AXES)} (default Y)")
-    g.add_argument("--gltf-separate", action="store_true", default=None,
-                   help="write NAME.gltf + .bin + texture instead of one NAME.glb")
-    g.add_argument("--no-vertex-colors", dest="vertex_colors", action="store_false", default=None,
-                   help="glTF: leave out COLOR_0 (viewers multiply it into the texture, darkening it)")
-    g.add_argument("--usd-layout", metavar="LAYOUT", help=f"USD: {' or '.join(USD_LAYOUTS)} (default layered)")
-
-
-_EXPORT_OPTION_NAMES = ("texture_size", "heightmap_size", "outline", "show_freshwater", "height_scale",
-                        "depth_scale", "meters_per_unit", "mesh_style", "sea", "up_axis", "gltf_separate",
-                        "vertex_colors", "usd_layout")
+    p.add_argument("--name", help="file stem (default island_<seed>; one starting with '-' is given as --name=-x)")
+    g = p.add_argument_group("format options (see 'islandkit formats' for which format reads which)")
+    infos = [info for spec in all_option_specs() for info in spec.infos()]
+    for info in infos:
+        if info.type is bool:
+            action = "store_false" if info.default else "store_true"
+            g.add_argument(info.flag, dest=info.name, action=action, default=None, help=info.help)
+            continue
+        default = f"{info.default:g}" if isinstance(info.default, float) else info.default
+        allowed = f"{info.allowed}; " if info.type is not str or info.choices is None else ""
+        g.add_argument(info.flag, dest=info.name, type=info.type, metavar=info.metavar or "VALUE", default=None,
+                       help=f"{info.help} ({allowed}default {default})")
+    return infos
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -117,11 +128,35 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_text, description=help_text)
         _add_config_args(p)
         if name == "export":
-            _add_export_args(p)
+            p.set_defaults(export_options=_add_export_args(p))
         out = p.add_mutually_exclusive_group()
         out.add_argument("--quiet", "-q", action="store_true", help="no progress on stderr")
         out.add_argument("--verbose", "-v", action="store_true", help="print per-stage timings at the end")
+    sub.add_parser("formats", help="list the formats: files written, options read, packages needed",
+                   description="list the formats: files written, options read, packages needed")
     return parser
+
+
+def _formats_listing() -> str:
+    """``islandkit formats``: one block per format."""
+    from .formats import loadable_formats
+
+    lines = []
+    for fmt in loadable_formats():
+        lines.append(f"{fmt.name}: {fmt.description}")
+        lines.append(f"  files:   {', '.join('NAME' + s for s in fmt.suffixes)}")
+        flags = [info.flag for spec in fmt.options for info in spec.infos()]
+        lines.append(f"  options: {' '.join(flags) if flags else '(none)'}")
+        needs = ", ".join(f"{package} ({'installed' if _importable(module) else 'missing: pip install ' + package})"
+                          for module, package in fmt.requires)
+        lines.append(f"  needs:   {needs or 'nothing beyond islandkit'}")
+    return "\n".join(lines)
+
+
+def _importable(module: str) -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec(module) is not None
 
 
 def _summary(island, seconds: dict[str, float]) -> str:
@@ -141,18 +176,22 @@ def _summary(island, seconds: dict[str, float]) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.command == "formats":
+        print(_formats_listing())
+        return EXIT_OK
     from .pipeline import generate
     from .progress import StderrProgress
 
     config = _config_from_args(args)
     if args.command == "export":
-        import exporters
+        from . import formats
+        from .options import ExportOptions
 
-        options_given = {k: getattr(args, k) for k in _EXPORT_OPTION_NAMES if getattr(args, k) is not None}
-        options = exporters.ExportOptions.from_kwargs(**options_given)
-        formats = exporters.resolve_formats(args.formats)
+        given = {i.name: getattr(args, i.name) for i in args.export_options if getattr(args, i.name) is not None}
+        options = ExportOptions(**given)
+        names = formats.resolve_formats(args.formats)
         name = args.name if args.name is not None else f"island_{config.seed}"
-        exporters.check_target(args.out, name)
+        formats.check_target(args.out, name)
     progress = StderrProgress(quiet=args.quiet)
     try:
         island = generate(config, progress=progress)
@@ -160,7 +199,7 @@ def _run(args: argparse.Namespace) -> int:
             print(_summary(island, dict(island.stage_seconds)))
             return EXIT_OK
         start = time.perf_counter()
-        paths = exporters.export_many(island, formats, args.out, name, options, progress=progress)
+        paths = formats.export_many(island, names, args.out, name, options, progress=progress)
     finally:
         progress.close()
     for path in paths:
@@ -195,10 +234,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _report_failure(exc: Exception) -> int:
-    try:
-        from exporters import ExportError, ExportOptionError
-    except ImportError:  # pragma: no cover - exporters is part of the same distribution
-        ExportError = ExportOptionError = ()  # type: ignore[assignment,misc]
+    from .options import ExportOptionError
+    from .publish import ExportError
+
     if isinstance(exc, ExportOptionError):
         print(f"islandkit: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

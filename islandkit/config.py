@@ -1,8 +1,10 @@
-"""Island configuration: frozen dataclasses grouped by pipeline stage, validated on construction.
+"""Island configuration: one frozen settings group per pipeline stage, validated on construction, TOML in and out.
 
 Every field is checked when a config is built, so a bad value is reported once, by name, with the
-range it must lie in, before any work starts. Configs load from TOML (sections named like the
-groups below) and convert back with :meth:`IslandConfig.to_dict`.
+range it must lie in, before any work starts. The groups are the ``canvas`` here and the settings
+classes the stages declare (``sites`` in :mod:`islandkit.sampling`, ``land`` in
+:mod:`islandkit.terrain`, ``water`` in :mod:`islandkit.water`, ...); configs load from TOML
+(one table per group) and convert back with :meth:`IslandConfig.to_dict`.
 
 Defaults follow the seed report: 5000 sites in a 1500 x 1500 canvas, 50 Lloyd iterations, land
 where ``falloff + 0.5 * perlin > 0.3``, freshwater from the 0.5 +- 0.1 elevation band at 20 %.
@@ -14,18 +16,22 @@ import math
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Mapping
 
 __all__ = [
     "ConfigError",
     "CanvasConfig",
-    "SitesConfig",
-    "LandConfig",
-    "WaterConfig",
     "IslandConfig",
+    "config_groups",
+    "check_int",
+    "check_float",
+    "check_choice",
+    "check_bool",
     "MIN_CELLS",
     "MAX_CELLS",
     "PRESETS",
+    "PRESET_ALIASES",
 ]
 
 #: Fewer cells than this cannot hold a coast, an interior and a sea around it.
@@ -42,27 +48,29 @@ MAX_TOML_BYTES = 1_000_000
 
 SAMPLING_METHODS = ("uniform", "poisson", "hex")
 
-#: Named starting points for a config: ``seed`` is the seed report's pipeline (the defaults);
+#: Named starting points for a config: ``reference`` is the seed report's pipeline (the defaults);
 #: ``large`` is the fast path for big maps: a jittered hexagonal lattice needs two Lloyd steps to
 #: be as even as 50 steps from uniform points (benchmarks/bench_export.py measures it).
 PRESETS: dict[str, dict[str, Any]] = {
-    "seed": {},
+    "reference": {},
     "large": {"sampling": "hex", "lloyd_iterations": 2},
 }
+#: Old preset names still accepted, with a deprecation message: ``seed`` read too much like ``--seed``.
+PRESET_ALIASES = {"seed": "reference"}
 
 
 class ConfigError(ValueError):
     """A config value, key or file that is not allowed; the message names it and says what is."""
 
 
-def _check_int(name: str, value: Any, lo: int, hi: int) -> None:
+def check_int(name: str, value: Any, lo: int, hi: int) -> None:
     if isinstance(value, bool) or not isinstance(value, int):
         raise ConfigError(f"{name} = {value!r}: must be an integer from {lo} to {hi}")
     if not lo <= value <= hi:
         raise ConfigError(f"{name} = {value}: must be an integer from {lo} to {hi}")
 
 
-def _check_float(name: str, value: Any, lo: float, hi: float, *, lo_open: bool = False) -> None:
+def check_float(name: str, value: Any, lo: float, hi: float, *, lo_open: bool = False) -> None:
     bracket = "(" if lo_open else "["
     allowed = f"a finite number in {bracket}{lo:g}, {hi:g}]"
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -73,9 +81,14 @@ def _check_float(name: str, value: Any, lo: float, hi: float, *, lo_open: bool =
         raise ConfigError(f"{name} = {value:g}: must be {allowed}")
 
 
-def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
+def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
     if value not in choices:
         raise ConfigError(f"{name} = {value!r}: must be one of {', '.join(choices)}")
+
+
+def check_bool(name: str, value: Any) -> None:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{name} = {value!r}: must be true or false")
 
 
 @dataclass(frozen=True)
@@ -85,118 +98,114 @@ class CanvasConfig:
     size: float = 1500.0
 
     def __post_init__(self) -> None:
-        _check_float("canvas.size", self.size, 0.0, 1e7, lo_open=True)
+        check_float("canvas.size", self.size, 0.0, 1e7, lo_open=True)
         object.__setattr__(self, "size", float(self.size))
 
 
-@dataclass(frozen=True)
-class SitesConfig:
-    """How many Voronoi sites, how they are sampled, and how many Lloyd iterations relax them."""
+def config_groups() -> dict[str, type]:
+    """Every config group, ``name -> settings class``: ``canvas``, then each stage's, in pipeline order.
 
-    cells: int = 5000
-    sampling: str = "uniform"
-    lloyd_iterations: int = 50
+    Read from the stage declarations (``pipeline.STAGES``), so a new stage's settings become a
+    group of :class:`IslandConfig` and a TOML table without an edit here.
+    """
+    global _GROUP_CACHE
+    if _GROUP_CACHE is None:
+        from .pipeline import STAGES  # the stages import this module for its checks
 
-    def __post_init__(self) -> None:
-        if isinstance(self.cells, int) and not isinstance(self.cells, bool) and self.cells > MAX_CELLS:
-            need = self.cells * PEAK_BYTES_PER_CELL / 1e9
-            raise ConfigError(
-                f"sites.cells = {self.cells}: must be an integer from {MIN_CELLS} to {MAX_CELLS}; "
-                f"that many cells would need about {need:,.0f} GB of memory"
-            )
-        _check_int("sites.cells", self.cells, MIN_CELLS, MAX_CELLS)
-        _check_choice("sites.sampling", self.sampling, SAMPLING_METHODS)
-        _check_int("sites.lloyd_iterations", self.lloyd_iterations, 0, 1000)
+        groups: dict[str, type] = {"canvas": CanvasConfig}
+        for stage in STAGES:
+            if stage.group is None:
+                continue
+            if groups.setdefault(stage.group, stage.settings) is not stage.settings:
+                raise TypeError(f"config group {stage.group!r} is declared with two settings classes")
+        fields_seen: dict[str, str] = {}
+        for group, cls in groups.items():
+            for f in fields(cls):
+                if fields_seen.setdefault(f.name, group) != group:
+                    raise TypeError(f"config field {f.name!r} is in two groups: field names must be unique")
+        _GROUP_CACHE = groups
+        _FIELD_GROUP.update(fields_seen)
+    return _GROUP_CACHE
 
 
-@dataclass(frozen=True)
-class LandConfig:
-    """Land mask: ``1 - d**falloff + noise_amplitude * perlin(x / noise_scale) > threshold``.
+_GROUP_CACHE: dict[str, type] | None = None
+# Plain field name -> its group (field names are unique across groups), filled with the groups.
+_FIELD_GROUP: dict[str, str] = {}
 
-    ``d`` is the distance from the canvas centre divided by half the canvas size (1 at the middle of
-    each edge), ``perlin`` is ``noise.pnoise2`` summed over ``octaves``.
+
+class IslandConfig:
+    """Everything that determines an island. Equal configs give equal islands, byte for byte.
+
+    ``IslandConfig(seed=7, land=LandConfig(threshold=0.4))``; groups not given take their
+    defaults. Each group is an attribute (``config.sites.cells``); the config is immutable.
     """
 
-    noise_scale: float = 300.0
-    octaves: int = 4
-    persistence: float = 0.5
-    lacunarity: float = 2.0
-    noise_amplitude: float = 0.5
-    threshold: float = 0.3
-    falloff: float = 1.0
+    __slots__ = ("seed", "_groups")
 
-    def __post_init__(self) -> None:
-        _check_float("land.noise_scale", self.noise_scale, 0.0, 1e7, lo_open=True)
-        _check_int("land.octaves", self.octaves, 1, 16)
-        _check_float("land.persistence", self.persistence, 0.0, 1.0)
-        _check_float("land.lacunarity", self.lacunarity, 1.0, 8.0)
-        _check_float("land.noise_amplitude", self.noise_amplitude, 0.0, 10.0)
-        _check_float("land.threshold", self.threshold, -10.0, 10.0)
-        _check_float("land.falloff", self.falloff, 0.0, 10.0, lo_open=True)
-        for f in ("noise_scale", "persistence", "lacunarity", "noise_amplitude", "threshold", "falloff"):
-            object.__setattr__(self, f, float(getattr(self, f)))
+    def __init__(self, seed: int = 1, **groups: Any) -> None:
+        known = config_groups()
+        unknown = [g for g in groups if g not in known]
+        if unknown:
+            raise ConfigError(f"unknown config group {unknown[0]!r}; allowed: {', '.join(known)}")
+        check_int("seed", seed, 0, MAX_SEED)
+        values = {}
+        for group, cls in known.items():
+            value = groups.get(group)
+            value = cls() if value is None else value
+            if not isinstance(value, cls):
+                raise ConfigError(f"{group}: must be a {cls.__name__}, got {type(value).__name__}")
+            values[group] = value
+        object.__setattr__(self, "seed", seed)
+        object.__setattr__(self, "_groups", values)
 
+    def __getattr__(self, name: str) -> Any:
+        groups = object.__getattribute__(self, "_groups")
+        try:
+            return groups[name]
+        except KeyError:
+            raise AttributeError(f"IslandConfig has no group {name!r}") from None
 
-@dataclass(frozen=True)
-class WaterConfig:
-    """Freshwater: a random ``fraction`` of the land cells whose elevation is within
-    ``tolerance`` of ``target_elevation`` (strictly)."""
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise dataclasses.FrozenInstanceError(f"cannot assign to field {name!r}")
 
-    target_elevation: float = 0.5
-    tolerance: float = 0.1
-    fraction: float = 0.2
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, IslandConfig) and (self.seed, self._groups) == (other.seed, other._groups)
 
-    def __post_init__(self) -> None:
-        _check_float("water.target_elevation", self.target_elevation, 0.0, 1.0)
-        _check_float("water.tolerance", self.tolerance, 0.0, 1.0)
-        _check_float("water.fraction", self.fraction, 0.0, 1.0)
-        for f in ("target_elevation", "tolerance", "fraction"):
-            object.__setattr__(self, f, float(getattr(self, f)))
+    def __hash__(self) -> int:
+        return hash((self.seed, tuple(self._groups.values())))
 
+    def __repr__(self) -> str:
+        inner = ", ".join(f"{k}={v!r}" for k, v in self._groups.items())
+        return f"IslandConfig(seed={self.seed}, {inner})"
 
-_GROUPS: dict[str, type] = {
-    "canvas": CanvasConfig,
-    "sites": SitesConfig,
-    "land": LandConfig,
-    "water": WaterConfig,
-}
+    def __reduce__(self):  # picklable for process pools
+        return (_rebuild, (self.seed, self._groups))
 
-
-@dataclass(frozen=True)
-class IslandConfig:
-    """Everything that determines an island. Equal configs give equal islands, byte for byte."""
-
-    seed: int = 1
-    canvas: CanvasConfig = field(default_factory=CanvasConfig)
-    sites: SitesConfig = field(default_factory=SitesConfig)
-    land: LandConfig = field(default_factory=LandConfig)
-    water: WaterConfig = field(default_factory=WaterConfig)
-
-    def __post_init__(self) -> None:
-        _check_int("seed", self.seed, 0, MAX_SEED)
-        for group, cls in _GROUPS.items():
-            if not isinstance(getattr(self, group), cls):
-                raise ConfigError(f"{group}: must be a {cls.__name__}, got {type(getattr(self, group)).__name__}")
+    @property
+    def groups(self) -> Mapping[str, Any]:
+        """``group name -> settings``, in order."""
+        return MappingProxyType(self._groups)
 
     # -- conversion -------------------------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain dict (``{"seed": 1, "canvas": {"size": 1500.0}, ...}``), TOML/JSON ready."""
-        return dataclasses.asdict(self)
+        return {"seed": self.seed, **{g: dataclasses.asdict(v) for g, v in self._groups.items()}}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "config") -> "IslandConfig":
         """Build from a nested mapping as :meth:`to_dict` returns; unknown keys are errors."""
         if not isinstance(data, Mapping):
             raise ConfigError(f"{source}: must be a table of settings, got {type(data).__name__}")
-        allowed = ["seed", *_GROUPS]
+        groups = config_groups()
+        allowed = ["seed", *groups]
         unknown = [k for k in data if k not in allowed]
         if unknown:
             raise ConfigError(f"{source}: unknown key {unknown[0]!r}; allowed: {', '.join(allowed)}")
         kwargs: dict[str, Any] = {}
         if "seed" in data:
             kwargs["seed"] = data["seed"]
-        for group, group_cls in _GROUPS.items():
+        for group, group_cls in groups.items():
             if group not in data:
                 continue
             section = data[group]
@@ -219,8 +228,8 @@ class IslandConfig:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "IslandConfig":
-        """Load a TOML file whose top level holds ``seed`` and tables ``[canvas]``, ``[sites]``,
-        ``[land]``, ``[water]``. Raises :class:`ConfigError` naming the file on any problem."""
+        """Load a TOML file whose top level holds ``seed`` and one table per group (``[canvas]``,
+        ``[sites]``, ``[land]``, ``[water]``, ...). Raises :class:`ConfigError` naming the file on any problem."""
         path = Path(path)
         try:
             size = path.stat().st_size
@@ -246,7 +255,17 @@ class IslandConfig:
     # -- overrides ------------------------------------------------------------------------------------
 
     def with_preset(self, name: str) -> "IslandConfig":
-        """This config with the settings of preset ``name`` (see :data:`PRESETS`) applied."""
+        """This config with the settings of preset ``name`` (see :data:`PRESETS`) applied.
+
+        An old name from :data:`PRESET_ALIASES` works and raises a ``DeprecationWarning``.
+        """
+        if name in PRESET_ALIASES:
+            import warnings
+
+            new = PRESET_ALIASES[name]
+            warnings.warn(f"preset {name!r} is now called {new!r}; the old name will go", DeprecationWarning,
+                          stacklevel=2)
+            name = new
         if name not in PRESETS:
             raise ConfigError(f"preset {name!r}: must be one of {', '.join(PRESETS)}")
         return self.replace(**PRESETS[name]) if PRESETS[name] else self
@@ -265,17 +284,19 @@ class IslandConfig:
             if key == "seed":
                 top["seed"] = value
                 continue
-            if key in _GROUPS:
+            if key in config_groups():
                 top[key] = value
                 continue
+            config_groups()
             group = _FIELD_GROUP.get(key)
             if group is None:
                 raise ConfigError(f"unknown setting {key!r}; allowed: {', '.join(sorted(['seed', *_FIELD_GROUP]))}")
             per_group.setdefault(group, {})[key] = value
         for group, changes in per_group.items():
-            top[group] = dataclasses.replace(top.get(group, getattr(self, group)), **changes)
-        return dataclasses.replace(self, **top)
+            top[group] = dataclasses.replace(top.get(group, self._groups[group]), **changes)
+        seed = top.pop("seed", self.seed)
+        return IslandConfig(seed, **{**self._groups, **top})
 
 
-_FIELD_GROUP: dict[str, str] = {f.name: g for g, cls in _GROUPS.items() for f in fields(cls)}
-assert len(_FIELD_GROUP) == sum(len(fields(c)) for c in _GROUPS.values()), "field names must be unique"
+def _rebuild(seed: int, groups: dict[str, Any]) -> IslandConfig:
+    return IslandConfig(seed, **groups)

@@ -1,79 +1,106 @@
-"""The Island model: read-only per-cell arrays and the clipped Voronoi diagram they live on.
+"""The Island: the clipped Voronoi topology plus attribute tables by name, all read-only.
 
 Conventions, written down once:
 
 - Canvas coordinates: x to the right, y down (PNG pixel (0, 0) is canvas (0, 0)), in canvas units.
 - "Counter-clockwise" means a positive shoelace area in (x, y); on a y-down image that looks
   clockwise. GeoJSON (RFC 7946) uses the same rule, and so does a mesh built in (x, -y).
-- Arrays named without a suffix are per cell, indexed by cell id ``0 .. n_cells - 1``:
-  ``sites``, ``area``, ``is_land``, ``elevation``, ``moisture``, ``is_freshwater``, ``biome``.
-  ``corners`` is per Voronoi corner and ``edge_*`` per cell edge; exporters that make arrays per
-  mesh vertex or per pixel say so in their names (``elevation_vertex``, ``cell_of_pixel``).
+- Arrays are named for what they hold; an array that is not per cell says per what in its name.
+  Per-cell arrays have no suffix (``sites``, ``area``, ``is_land``, ``elevation``); ``corners`` is
+  per Voronoi corner and ``edge_*`` per cell edge. An array that maps one kind of element to
+  another is named ``<target>_of_<source>``: ``cell_of_vertex`` (mesh vertex -> cell),
+  ``cell_of_face``, ``cell_of_pixel``, ``corner_of_triangle``; a value sampled per other element
+  is ``<value>_per_<element>`` (``height_per_corner``). Counts are ``n_<things>``.
 - ``elevation`` is in [-1, 1]: 0 < e <= 1 on land (distance inland), -1 <= e < 0 at sea (depth).
+- Attributes live in tables (:class:`islandkit.attributes.AttributeTable`): ``cell_data`` per cell,
+  ``corner_data`` per corner, ``edge_data`` per edge. Each entry is also an attribute of the Island
+  (``island.elevation is island.cell_data["elevation"]``), so a stage that adds one needs no edit here.
 """
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
+from .attributes import AttributeTable
 from .biomes import BIOMES
+from .cells import CellTopology
 from .config import IslandConfig
 
 __all__ = ["Island"]
 
+_TOPOLOGY = ("sites", "area", "corners", "polygon_offsets", "polygon_corners", "neighbor_offsets",
+             "neighbor_cells", "edge_corners", "edge_cells")
 
-@dataclass(frozen=True, eq=False)
+
 class Island:
     """A generated island. Build it with :func:`islandkit.generate`; every array is read-only.
 
     Attributes
     ----------
     config : IslandConfig
-    sites : (n, 2) float64
-    area : (n,) float64, the clipped cell areas, summing to ``canvas_size ** 2``
-    corners : (m, 2) float64, Voronoi corners shared by the cells around them
-    polygon_offsets : (n + 1,) int64 and polygon_corners : (k,) int64
-        CSR: cell ``i``'s counter-clockwise corner ids are
-        ``polygon_corners[polygon_offsets[i]:polygon_offsets[i + 1]]``.
-    neighbor_offsets : (n + 1,) int64 and neighbor_cells : (2e,) int64
-        CSR: the cells sharing an edge with cell ``i``, ascending.
-    edge_corners : (e, 2) int64 and edge_cells : (e, 2) int64
-        Each cell edge once; ``edge_cells[:, 1] == -1`` on the canvas border.
-    is_land, is_freshwater : (n,) bool
-    elevation, moisture : (n,) float64
-    biome : (n,) uint8, ids into ``biome_names`` / ``biome_colors``
+    cells : CellTopology
+        ``sites (n, 2)``, ``area (n,)``, ``corners (m, 2)``, the polygon and neighbour CSR arrays
+        and ``edge_corners`` / ``edge_cells (e, 2)``; each is also an attribute of the Island.
+    cell_data, corner_data, edge_data : AttributeTable
+        Per-cell attributes (``is_land``, ``elevation``, ``is_freshwater``, ``moisture``,
+        ``biome``, and whatever later stages add), and likewise per corner and per edge.
+    products : mapping of name to anything else a stage made (river polylines, lake records)
     stage_seconds : mapping of stage name to wall time (informative; never exported)
     """
 
-    config: IslandConfig
-    sites: np.ndarray
-    area: np.ndarray
-    corners: np.ndarray
-    polygon_offsets: np.ndarray
-    polygon_corners: np.ndarray
-    neighbor_offsets: np.ndarray
-    neighbor_cells: np.ndarray
-    edge_corners: np.ndarray
-    edge_cells: np.ndarray
-    is_land: np.ndarray
-    elevation: np.ndarray
-    is_freshwater: np.ndarray
-    moisture: np.ndarray
-    biome: np.ndarray
-    stage_seconds: Mapping[str, float] = field(default_factory=dict)
+    __slots__ = ("config", "cells", "cell_data", "corner_data", "edge_data", "products", "stage_seconds")
 
-    def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, np.ndarray):
-                frozen = np.array(value, copy=True)
-                frozen.flags.writeable = False
-                object.__setattr__(self, f.name, frozen)
-        object.__setattr__(self, "stage_seconds", MappingProxyType(dict(self.stage_seconds)))
+    def __init__(self, config: IslandConfig, cells: CellTopology, cell_data: AttributeTable,
+                 corner_data: AttributeTable | None = None, edge_data: AttributeTable | None = None,
+                 products: Mapping[str, Any] | None = None, stage_seconds: Mapping[str, float] | None = None) -> None:
+        n = cells.n_cells
+        if cell_data.length != n:
+            raise ValueError(f"cell_data has {cell_data.length} rows for {n} cells")
+        values = {
+            "config": config,
+            "cells": cells,
+            "cell_data": cell_data,
+            "corner_data": corner_data or AttributeTable("corner", len(cells.corners)),
+            "edge_data": edge_data or AttributeTable("edge", len(cells.edge_cells)),
+            "products": MappingProxyType(dict(products or {})),
+            "stage_seconds": MappingProxyType(dict(stage_seconds or {})),
+        }
+        for key, value in values.items():
+            object.__setattr__(self, key, value)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"Island is immutable: cannot set {name!r}")
+
+    def __getattr__(self, name: str) -> Any:
+        # Only reached when normal lookup fails: topology arrays, then attributes, then products.
+        if name in _TOPOLOGY:
+            return getattr(object.__getattribute__(self, "cells"), name)
+        for table in ("cell_data", "corner_data", "edge_data", "products"):
+            try:
+                mapping = object.__getattribute__(self, table)
+            except AttributeError:
+                break
+            if name in mapping:
+                return mapping[name]
+        raise AttributeError(f"Island has no attribute {name!r}")
+
+    def __dir__(self):
+        return sorted({*super().__dir__(), *_TOPOLOGY, *self.cell_data, *self.corner_data, *self.edge_data,
+                       *self.products})
+
+    def replace_data(self, **arrays: np.ndarray) -> "Island":
+        """A copy with some cell attributes replaced (same declarations, new values): for tools
+        that post-process an island, and for tests of what the formats do with odd values."""
+        table = AttributeTable("cell", self.n_cells)
+        unknown = [k for k in arrays if k not in self.cell_data]
+        if unknown:
+            raise KeyError(f"no cell attribute {unknown[0]!r}; the island has {', '.join(self.cell_data)}")
+        for spec in self.cell_data.specs:
+            table.add(spec, arrays.get(spec.name, self.cell_data[spec.name]))
+        return Island(self.config, self.cells, table, self.corner_data, self.edge_data, self.products,
+                      self.stage_seconds)
 
     # -- identity ---------------------------------------------------------------------------------
 
@@ -83,7 +110,7 @@ class Island:
 
     @property
     def n_cells(self) -> int:
-        return len(self.sites)
+        return self.cells.n_cells
 
     @property
     def canvas_size(self) -> float:
@@ -109,7 +136,7 @@ class Island:
 
     @property
     def biome_names(self) -> tuple[str, ...]:
-        return tuple(b.name for b in BIOMES)
+        return self.cell_data.spec("biome").labels if "biome" in self.cell_data else tuple(b.name for b in BIOMES)
 
     @property
     def biome_colors(self) -> tuple[str, ...]:

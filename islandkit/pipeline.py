@@ -1,22 +1,43 @@
-"""generate(config) -> Island: the seed's stages chained, each with its own random stream."""
+"""generate(config) -> Island: the declared stages run in order, each with its own named random stream.
+
+A stage is a module with a pure function and a :class:`islandkit.stage.Stage` declaration;
+:data:`STAGES` lists them. Adding a stage is one module and one entry here: its config group
+joins :class:`islandkit.IslandConfig` and TOML, its attributes join ``Island.cell_data`` and
+every format that writes all attributes.
+"""
 from __future__ import annotations
 
 import time
 from typing import Any, Callable
 
-import numpy as np
-
-from . import biomes, cells, sampling, terrain, water
+from . import biomes, cells, lloyd, sampling, terrain, water
+from .attributes import AttributeTable
 from .config import IslandConfig
 from .island import Island
+from .stage import Stage, stage_rng
 
-__all__ = ["generate", "STAGES", "ProgressCallback"]
+__all__ = ["generate", "STAGES", "STAGE_NAMES", "ProgressCallback"]
 
+#: The stages, in the order they run.
+STAGES: tuple[Stage, ...] = (
+    sampling.STAGE,
+    lloyd.STAGE,
+    cells.STAGE,
+    terrain.LAND_STAGE,
+    terrain.ELEVATION_STAGE,
+    water.FRESHWATER_STAGE,
+    water.MOISTURE_STAGE,
+    biomes.STAGE,
+)
 #: Stage names in order, as reported to progress callbacks and in ``Island.stage_seconds``.
-STAGES = ("sites", "lloyd", "cells", "land", "elevation", "freshwater", "moisture", "biomes")
+STAGE_NAMES = tuple(s.name for s in STAGES)
 
 #: ``progress(stage, done, total)``: ``done`` of ``total`` units of ``stage`` are finished.
 ProgressCallback = Callable[[str, int, int], None]
+
+# What the cell topology offers to the stages after it, by name.
+_TOPOLOGY_VALUES = ("sites", "area", "corners", "polygon_offsets", "polygon_corners", "neighbor_offsets",
+                    "neighbor_cells", "edge_corners", "edge_cells", "is_border")
 
 
 def generate(config: IslandConfig | None = None, *, progress: ProgressCallback | None = None, **overrides: Any) -> Island:
@@ -40,65 +61,42 @@ def generate(config: IslandConfig | None = None, *, progress: ProgressCallback |
     islandkit.ConfigError
         If a config value or override is not allowed.
     """
-    config = (config or IslandConfig()).replace(**overrides) if overrides else (config or IslandConfig())
+    config = config or IslandConfig()
+    if overrides:
+        config = config.replace(**overrides)
     report = progress or (lambda stage, done, total: None)
-    size = config.canvas.size
-    # One child stream per random stage, so changing one stage never reshuffles another.
-    sites_rng, land_rng, water_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(3))
+    values: dict[str, Any] = {"canvas_size": config.canvas.size}
+    produced: list[tuple[Any, Any]] = []
     seconds: dict[str, float] = {}
-
-    def timed(stage: str, fn: Callable[[], Any], *, reports_itself: bool = False) -> Any:
+    for stage in STAGES:
+        args = [values[name] for name in stage.reads]
+        if stage.settings is not None:
+            args.append(config.groups[stage.group])
+        if stage.random:
+            args.append(stage_rng(config.seed, stage))
+        finished = []
+        kwargs = {}
+        if stage.progress:
+            def step(done: int, total: int, _name: str = stage.name) -> None:
+                report(_name, done, total)
+                if done >= total:
+                    finished.append(True)
+            kwargs["progress"] = step
         start = time.perf_counter()
-        result = fn()
-        seconds[stage] = time.perf_counter() - start
-        if not reports_itself:
-            report(stage, 1, 1)
-        return result
-
-    n = config.sites.cells
-    sampler = {"uniform": sampling.sample_uniform, "poisson": sampling.sample_poisson_disk,
-               "hex": sampling.sample_jittered_hex}[config.sites.sampling]
-    sites = timed("sites", lambda: sampler(n, size, sites_rng))
-    iterations = config.sites.lloyd_iterations
-    sites = timed(
-        "lloyd",
-        lambda: cells.lloyd_relax(sites, size, iterations, progress=lambda d, t: report("lloyd", d, t)),
-        reports_itself=iterations > 0,  # once per iteration, the last one marking the stage done
-    )
-    topology = timed("cells", lambda: cells.build_topology(sites, size))
-    offsets = terrain.noise_offsets(land_rng)
-    is_land = timed("land", lambda: terrain.land_mask(sites, size, config.land, offsets))
-    elevation = timed("elevation", lambda: terrain.elevation(sites, is_land, size))
-    is_fresh = timed("freshwater", lambda: water.freshwater(elevation, is_land, config.water, water_rng))
-    moisture = timed("moisture", lambda: water.moisture(sites, is_land, is_fresh))
-    biome = timed("biomes", lambda: biomes.classify(is_land, elevation, moisture))
-
-    neighbor_offsets, neighbor_cells = _adjacency(topology.edge_cells, n)
-    return Island(
-        config=config,
-        sites=sites,
-        area=topology.area,
-        corners=topology.corners,
-        polygon_offsets=topology.polygon_offsets,
-        polygon_corners=topology.polygon_corners,
-        neighbor_offsets=neighbor_offsets,
-        neighbor_cells=neighbor_cells,
-        edge_corners=topology.edge_corners,
-        edge_cells=topology.edge_cells,
-        is_land=is_land,
-        elevation=elevation,
-        is_freshwater=is_fresh,
-        moisture=moisture,
-        biome=biome,
-        stage_seconds=seconds,
-    )
-
-
-def _adjacency(edge_cells: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """CSR neighbour lists from the interior edges, each list ascending."""
-    inner = edge_cells[edge_cells[:, 1] >= 0]
-    src = np.concatenate([inner[:, 0], inner[:, 1]])
-    dst = np.concatenate([inner[:, 1], inner[:, 0]])
-    order = np.lexsort((dst, src))
-    offsets = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=n))]).astype(np.int64)
-    return offsets, dst[order].astype(np.int64)
+        result = stage.compute(*args, **kwargs)
+        seconds[stage.name] = time.perf_counter() - start
+        results = result if len(stage.writes) > 1 else (result,)
+        for spec, value in zip(stage.writes, results):
+            name = spec if isinstance(spec, str) else spec.name
+            values[name] = value
+            if name == "cells":
+                values.update({k: getattr(value, k) for k in _TOPOLOGY_VALUES})
+            elif not isinstance(spec, str):
+                produced.append((spec, value))
+        if not finished:
+            report(stage.name, 1, 1)
+    topology = values["cells"]
+    cell_data = AttributeTable("cell", topology.n_cells)
+    for spec, value in produced:
+        cell_data.add(spec, value)
+    return Island(config, topology, cell_data, stage_seconds=seconds)

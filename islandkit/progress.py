@@ -1,11 +1,38 @@
-"""Progress on stderr for the command line: a tqdm bar on a terminal, plain stage lines otherwise."""
+"""Progress: the ``report`` channel stages and writers speak into, and the stderr display of the command line.
+
+Writers keep their plain ``write(island, folder, name, options)`` signature; an export sets the
+callback for its duration (:func:`reporting`), and writers that stream or take long call
+:func:`report` with how far they are. :class:`StderrProgress` shows it: a tqdm bar on a terminal,
+plain stage lines otherwise.
+"""
 from __future__ import annotations
 
 import sys
 import time
-from typing import TextIO
+from contextlib import contextmanager
+from contextvars import ContextVar
+from typing import Callable, Iterator, TextIO
 
-__all__ = ["StderrProgress"]
+__all__ = ["StderrProgress", "reporting", "report"]
+
+_callback: ContextVar[Callable[[str, int, int], None] | None] = ContextVar("islandkit_progress", default=None)
+
+
+@contextmanager
+def reporting(callback: Callable[[str, int, int], None] | None) -> Iterator[None]:
+    """Send :func:`report` calls made inside the block to ``callback(stage, done, total)``."""
+    token = _callback.set(callback)
+    try:
+        yield
+    finally:
+        _callback.reset(token)
+
+
+def report(stage: str, done: int, total: int) -> None:
+    """Tell the current export's progress callback (if any) that ``done`` of ``total`` are finished."""
+    callback = _callback.get()
+    if callback is not None:
+        callback(stage, done, total)
 
 # Runs shorter than this print nothing, and neither do stages shorter than the second figure:
 # a progress line for a blink of work is noise.

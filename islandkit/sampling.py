@@ -1,10 +1,15 @@
 """Site sampling: uniform points, Poisson-disk blue noise, and a jittered hexagonal lattice for big maps."""
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
+from .config import MAX_CELLS, MIN_CELLS, PEAK_BYTES_PER_CELL, ConfigError, check_choice, check_int
+from .stage import Stage
+
 __all__ = ["sample_uniform", "sample_poisson_disk", "sample_jittered_hex", "spatially_ordered", "keep_inside",
-           "HEX_JITTER"]
+           "HEX_JITTER", "SAMPLERS", "SitesConfig", "sample_sites", "STAGE"]
 
 # Sites are kept this far (relative to the canvas size) from the edges, so no site coincides
 # with its own mirror image in the cell construction (Qhull would drop the duplicate and the cell).
@@ -145,3 +150,37 @@ def sample_jittered_hex(n: int, size: float, rng: np.random.Generator, jitter: f
     sites = margin + np.abs(sites - margin)
     sites = (size - margin) - np.abs((size - margin) - sites)
     return sites
+
+
+#: Sampling methods by their config name.
+SAMPLERS = {"uniform": sample_uniform, "poisson": sample_poisson_disk, "hex": sample_jittered_hex}
+
+
+@dataclass(frozen=True)
+class SitesConfig:
+    """How many Voronoi sites, how they are sampled, and how many Lloyd iterations relax them."""
+
+    cells: int = 5000
+    sampling: str = field(default="uniform", metadata={"choices": tuple(SAMPLERS)})
+    lloyd_iterations: int = 50
+
+    def __post_init__(self) -> None:
+        if isinstance(self.cells, int) and not isinstance(self.cells, bool) and self.cells > MAX_CELLS:
+            need = self.cells * PEAK_BYTES_PER_CELL / 1e9
+            raise ConfigError(
+                f"sites.cells = {self.cells}: must be an integer from {MIN_CELLS} to {MAX_CELLS}; "
+                f"that many cells would need about {need:,.0f} GB of memory"
+            )
+        check_int("sites.cells", self.cells, MIN_CELLS, MAX_CELLS)
+        check_choice("sites.sampling", self.sampling, tuple(SAMPLERS))
+        check_int("sites.lloyd_iterations", self.lloyd_iterations, 0, 1000)
+
+
+def sample_sites(canvas_size: float, settings: SitesConfig, rng: np.random.Generator) -> np.ndarray:
+    """``settings.cells`` sites by ``settings.sampling``: (n, 2) float64 inside the canvas."""
+    return SAMPLERS[settings.sampling](settings.cells, canvas_size, rng)
+
+
+# Stream 0: the first of the seed's three streams, so sites stay what they were.
+STAGE = Stage("sites", sample_sites, reads=("canvas_size",), writes=("sites",),
+              group="sites", settings=SitesConfig, random=True, stream=0)

@@ -1,13 +1,46 @@
 """Land and elevation per cell: radial falloff plus Perlin noise for the coast, distance to the sea for height."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import noise
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .config import LandConfig
+from .attributes import Attribute
+from .config import check_float, check_int
+from .stage import Stage
 
-__all__ = ["noise_offsets", "land_mask", "elevation"]
+__all__ = ["LandConfig", "noise_offsets", "land_mask", "land", "elevation", "IS_LAND", "ELEVATION",
+           "LAND_STAGE", "ELEVATION_STAGE"]
+
+@dataclass(frozen=True)
+class LandConfig:
+    """Land mask: ``1 - d**falloff + noise_amplitude * perlin(x / noise_scale) > threshold``.
+
+    ``d`` is the distance from the canvas centre divided by half the canvas size (1 at the middle of
+    each edge), ``perlin`` is ``noise.pnoise2`` summed over ``octaves``.
+    """
+
+    noise_scale: float = 300.0
+    octaves: int = 4
+    persistence: float = 0.5
+    lacunarity: float = 2.0
+    noise_amplitude: float = 0.5
+    threshold: float = 0.3
+    falloff: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_float("land.noise_scale", self.noise_scale, 0.0, 1e7, lo_open=True)
+        check_int("land.octaves", self.octaves, 1, 16)
+        check_float("land.persistence", self.persistence, 0.0, 1.0)
+        check_float("land.lacunarity", self.lacunarity, 1.0, 8.0)
+        check_float("land.noise_amplitude", self.noise_amplitude, 0.0, 10.0)
+        check_float("land.threshold", self.threshold, -10.0, 10.0)
+        check_float("land.falloff", self.falloff, 0.0, 10.0, lo_open=True)
+        for f in ("noise_scale", "persistence", "lacunarity", "noise_amplitude", "threshold", "falloff"):
+            object.__setattr__(self, f, float(getattr(self, f)))
+
 
 # pnoise2 repeats every 1024 noise units by default; offsets are drawn inside one period.
 _NOISE_PERIOD = 1024
@@ -54,7 +87,12 @@ def land_mask(sites: np.ndarray, size: float, land: LandConfig, offsets: tuple[f
     return shape + land.noise_amplitude * perlin > land.threshold
 
 
-def elevation(sites: np.ndarray, is_land: np.ndarray, size: float) -> np.ndarray:
+def land(sites: np.ndarray, size: float, settings: LandConfig, rng: np.random.Generator) -> np.ndarray:
+    """The land stage: :func:`land_mask` with the Perlin offsets drawn from ``rng``: (n,) bool."""
+    return land_mask(sites, size, settings, noise_offsets(rng))
+
+
+def elevation(sites: np.ndarray, size: float, is_land: np.ndarray) -> np.ndarray:
     """Height per cell from the distance to the other side of the coast (seed, section 5.4).
 
     Land cells get ``d / d_max`` with ``d`` the distance to the nearest sea site: near 0 on the coast,
@@ -91,3 +129,13 @@ def _normalised(d: np.ndarray) -> np.ndarray:
     # Distances between distinct sites are > 0, so d / d.max() is in (0, 1]; the floor guards
     # against a single site sitting on the border in the all-land case.
     return d / max(float(d.max()), 1e-12)
+
+
+IS_LAND = Attribute("is_land", "bool", "whether the cell is land (falloff plus Perlin noise above the threshold)")
+ELEVATION = Attribute("elevation", "float", "height: on land the distance to the sea over its maximum (0..1], "
+                      "at sea minus the distance to the land over its maximum [-1..0)",
+                      minimum=-1.0, maximum=1.0, decimals=6)
+# Stream 1: the second of the seed's three streams.
+LAND_STAGE = Stage("land", land, reads=("sites", "canvas_size"), writes=(IS_LAND,),
+                   group="land", settings=LandConfig, random=True, stream=1)
+ELEVATION_STAGE = Stage("elevation", elevation, reads=("sites", "canvas_size", "is_land"), writes=(ELEVATION,))

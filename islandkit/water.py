@@ -1,12 +1,34 @@
 """Freshwater cells in a mid-elevation band, and moisture from the distance to the nearest freshwater."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .config import WaterConfig
+from .attributes import Attribute
+from .config import check_float
+from .stage import Stage
 
-__all__ = ["freshwater", "moisture"]
+__all__ = ["WaterConfig", "freshwater", "moisture", "IS_FRESHWATER", "MOISTURE", "FRESHWATER_STAGE",
+           "MOISTURE_STAGE"]
+
+@dataclass(frozen=True)
+class WaterConfig:
+    """Freshwater: a random ``fraction`` of the land cells whose elevation is within
+    ``tolerance`` of ``target_elevation`` (strictly)."""
+
+    target_elevation: float = 0.5
+    tolerance: float = 0.1
+    fraction: float = 0.2
+
+    def __post_init__(self) -> None:
+        check_float("water.target_elevation", self.target_elevation, 0.0, 1.0)
+        check_float("water.tolerance", self.tolerance, 0.0, 1.0)
+        check_float("water.fraction", self.fraction, 0.0, 1.0)
+        for f in ("target_elevation", "tolerance", "fraction"):
+            object.__setattr__(self, f, float(getattr(self, f)))
+
 
 
 def freshwater(elevation: np.ndarray, is_land: np.ndarray, water: WaterConfig, rng: np.random.Generator) -> np.ndarray:
@@ -45,3 +67,12 @@ def moisture(sites: np.ndarray, is_land: np.ndarray, is_freshwater: np.ndarray) 
     d, _ = cKDTree(sites[is_freshwater]).query(sites[land_idx])
     result[land_idx] = 1.0 - d / max(float(d.max()), 1e-12)
     return result
+
+
+IS_FRESHWATER = Attribute("is_freshwater", "bool", "whether the cell is a freshwater source (seed 5.5)")
+MOISTURE = Attribute("moisture", "float", "on land 1 minus the distance to the nearest freshwater over its "
+                     "maximum; 0 at sea", minimum=0.0, maximum=1.0, decimals=6)
+# Stream 2: the third of the seed's three streams.
+FRESHWATER_STAGE = Stage("freshwater", freshwater, reads=("elevation", "is_land"), writes=(IS_FRESHWATER,),
+                         group="water", settings=WaterConfig, random=True, stream=2)
+MOISTURE_STAGE = Stage("moisture", moisture, reads=("sites", "is_land", "is_freshwater"), writes=(MOISTURE,))

@@ -45,7 +45,7 @@ ROWS = (
     [([opt, value], needle) for opt, (values, needle) in NUMERIC_OPTIONS.items() for value in values]
     + [(["--set", f"{field}={value}"], field) for field, values in SET_FIELDS.items() for value in values]
     + [
-        (["--format", "obj"], "unknown format 'obj'"),
+        (["--format", "fbx"], "unknown format 'fbx'"),
         (["--mesh-style", "blobby"], "mesh_style"),
         (["--up-axis", "X"], "up_axis"),
         (["--usd-layout", "flat"], "usd_layout"),
@@ -156,7 +156,7 @@ def test_python_api_raises_named_errors(small_island, tmp_path):
     with pytest.raises(islandkit.ConfigError, match="unknown setting 'cels'"):
         islandkit.generate(cels=10)
     with pytest.raises(exporters.UnknownFormatError, match="available: png"):
-        exporters.export(small_island, "obj", tmp_path)
+        exporters.export(small_island, "fbx", tmp_path)
     with pytest.raises(exporters.ExportOptionError, match="texture_size = 0"):
         exporters.export(small_island, "png", tmp_path, texture_size=0)
     with pytest.raises(exporters.ExportOptionError, match="unknown export option 'size'"):
@@ -168,7 +168,7 @@ def test_python_api_raises_named_errors(small_island, tmp_path):
 
 SUBPROCESS_ROWS = [
     (["generate", "--cells", "-5"], 2, "sites.cells = -5"),
-    (["export", "--format", "obj"], 2, "unknown format 'obj'"),
+    (["export", "--format", "fbx"], 2, "unknown format 'fbx'"),
     (["export", "-f", "png", "--heightmap-size", "1000"], 2, "heightmap_size = 1000"),
     (["generate", "--cells", "1000000000"], 2, "GB of memory"),
     (["generate", "--config", "/nonexistent.toml"], 2, "cannot read config file"),

@@ -2,10 +2,11 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import Delaunay
 import pytest
 
 import islandkit
-from islandkit import cells, sampling
+from islandkit import cells, lloyd, sampling
 
 
 def shoelace(poly: np.ndarray) -> tuple[float, np.ndarray]:
@@ -118,11 +119,11 @@ def test_lloyd_moves_sites_to_centroids_and_keeps_them_inside():
     rng = np.random.default_rng(2)
     sites = sampling.sample_uniform(500, 100.0, rng)
     _, centroid = cells.cell_areas_and_centroids(sites, 100.0)
-    one_step = cells.lloyd_relax(sites, 100.0, 1)
+    one_step = lloyd.lloyd_relax(sites, 100.0, 1)
     # Lloyd steps nudge the mirror images by 1e-9 of the canvas to spare Qhull the cocircular
     # ties; near an edge that moves a centroid by up to ~1e-7 of the canvas.
     np.testing.assert_allclose(one_step, centroid, atol=1e-6 * 100.0)
-    relaxed = cells.lloyd_relax(sites, 100.0, 30)
+    relaxed = lloyd.lloyd_relax(sites, 100.0, 30)
     assert (relaxed > 0).all() and (relaxed < 100.0).all()
     # Relaxation evens out the cells: the spread of areas drops a lot.
     before, _ = cells.cell_areas_and_centroids(sites, 100.0)
@@ -132,7 +133,7 @@ def test_lloyd_moves_sites_to_centroids_and_keeps_them_inside():
 
 def test_zero_lloyd_iterations_keeps_the_sampled_sites():
     sites = sampling.sample_uniform(100, 10.0, np.random.default_rng(1))
-    np.testing.assert_array_equal(cells.lloyd_relax(sites, 10.0, 0), sites)
+    np.testing.assert_array_equal(lloyd.lloyd_relax(sites, 10.0, 0), sites)
 
 
 def test_poisson_disk_sites_keep_their_distance():
@@ -161,8 +162,8 @@ def _start(method: str, n: int, size: float, seed: int = 4) -> np.ndarray:
 def test_repaired_lloyd_matches_a_fresh_delaunay_every_step(sampling, size):
     sites = _start(sampling, 1200, size)
     for steps in (1, 4, 15):
-        repaired, stats = cells._lloyd(sites, size, steps, reuse=True)
-        reference, _ = cells._lloyd(sites, size, steps, reuse=False)
+        repaired, stats = lloyd.relax(sites, size, steps, reuse=True)
+        reference, _ = lloyd.relax(sites, size, steps, reuse=False)
         np.testing.assert_allclose(repaired, reference, rtol=0, atol=1e-6 * size)
     assert sum(stats["rebuilds"]) < steps / 2, "most steps were repaired, not rebuilt"
 
@@ -171,7 +172,7 @@ def _assert_valid_delaunay(mesh) -> None:
     """CCW triangles, neighbour pointers that agree both ways, every edge locally Delaunay."""
     s, nb, pts = mesh.simplices, mesh.neighbors, mesh.points
     xs, ys = pts[:, 0].copy(), pts[:, 1].copy()
-    assert (cells._orientation(xs, ys, s) > 0).all()
+    assert (lloyd.orientation(xs, ys, s) > 0).all()
     t, k = np.nonzero(nb >= 0)
     u = nb[t, k]
     back = nb[u] == t[:, None]
@@ -180,26 +181,26 @@ def _assert_valid_delaunay(mesh) -> None:
     edge_t = np.sort(np.column_stack([s[t, (k + 1) % 3], s[t, (k + 2) % 3]]), axis=1)
     edge_u = np.sort(np.column_stack([s[u, (j + 1) % 3], s[u, (j + 2) % 3]]), axis=1)
     np.testing.assert_array_equal(edge_t, edge_u)
-    assert not cells._in_circle(xs, ys, s[t, k], s[t, (k + 1) % 3], s[t, (k + 2) % 3], s[u, j]).any()
+    assert not lloyd.in_circle(xs, ys, s[t, k], s[t, (k + 1) % 3], s[t, (k + 2) % 3], s[u, j]).any()
 
 
 def test_repaired_triangulation_is_the_delaunay_triangulation():
     size = 1500.0
     sites = _start("uniform", 3000, size, seed=9)
-    relaxed = cells.lloyd_relax(sites, size, 8, reuse=False)
-    mesh = cells._FlipMesh(relaxed, size)
-    moved = cells.lloyd_relax(relaxed, size, 1, reuse=False)
+    relaxed = lloyd.lloyd_relax(sites, size, 8, reuse=False)
+    mesh = lloyd.FlipMesh(relaxed, size)
+    moved = lloyd.lloyd_relax(relaxed, size, 1, reuse=False)
     assert mesh.move_to(moved), "a Lloyd step from relaxed sites needs no rebuild"
     assert mesh.last_flips > 0
     _assert_valid_delaunay(mesh)
     # Same point set triangulated afresh: the same triangles with a site, but for ties (a site,
     # a neighbour and their mirror images are cocircular up to the nudge: either diagonal will do).
-    fresh = cells.Delaunay(mesh.points, qhull_options=cells._QHULL_OPTIONS).simplices
+    fresh = Delaunay(mesh.points, qhull_options=cells.QHULL_OPTIONS).simplices
     fresh = fresh[fresh.min(axis=1) < len(moved)]
     as_set = lambda tris: set(map(tuple, np.sort(tris, axis=1).tolist()))
     assert len(as_set(mesh.site_simplices) ^ as_set(fresh)) <= 0.002 * len(fresh)
     # And the cells are the exact clipped Voronoi cells.
-    area, centroid = cells._areas_centroids_from_triangles(
+    area, centroid = cells.areas_and_centroids(
         mesh.points, mesh.site_simplices, mesh.site_centres, len(moved))
     exact_area, exact_centroid = cells.cell_areas_and_centroids(moved, size)
     np.testing.assert_allclose(area, exact_area, rtol=0, atol=1e-6 * size * size / len(moved))
@@ -207,20 +208,20 @@ def test_repaired_triangulation_is_the_delaunay_triangulation():
 
 
 def test_later_steps_flip_and_rarely_rebuild():
-    _, stats = cells._lloyd(_start("uniform", 4000, 1500.0), 1500.0, 40)
+    _, stats = lloyd.relax(_start("uniform", 4000, 1500.0), 1500.0, 40)
     rebuilds, flips = np.array(stats["rebuilds"]), np.array(stats["flips"])
     assert rebuilds[0] == 1, "the first step triangulates"
     assert rebuilds[10:].sum() <= 2
     repaired = rebuilds == 0
     assert (flips[repaired][:10] > 0).all(), "sites moving a lot change the triangulation"
     assert flips[repaired][-5:].mean() < flips[repaired][:5].mean(), "fewer flips as Lloyd settles"
-    assert max(stats["rounds"]) < cells._MAX_FLIP_ROUNDS
+    assert max(stats["rounds"]) < lloyd.MAX_FLIP_ROUNDS
 
 
 def test_a_sliver_that_inverts_falls_back_to_a_rebuild():
     size = 100.0
-    sites = cells.lloyd_relax(_start("uniform", 400, size), size, 10)
-    mesh = cells._FlipMesh(sites, size)
+    sites = lloyd.lloyd_relax(_start("uniform", 400, size), size, 10)
+    mesh = lloyd.FlipMesh(sites, size)
     # Push one site across the far side of its neighbourhood: its triangles invert.
     moved = sites.copy()
     moved[200] += 3.0 * size / np.sqrt(len(sites))
@@ -230,8 +231,8 @@ def test_a_sliver_that_inverts_falls_back_to_a_rebuild():
 def test_repaired_lloyd_is_deterministic_and_reports_progress():
     sites = _start("uniform", 2000, 1500.0, seed=1)
     calls = []
-    a = cells.lloyd_relax(sites, 1500.0, 12, progress=lambda d, t: calls.append((d, t)))
-    b = cells.lloyd_relax(sites, 1500.0, 12)
+    a = lloyd.lloyd_relax(sites, 1500.0, 12, progress=lambda d, t: calls.append((d, t)))
+    b = lloyd.lloyd_relax(sites, 1500.0, 12)
     assert a.tobytes() == b.tobytes()
     assert calls == [(i, 12) for i in range(1, 13)]
 
@@ -256,8 +257,8 @@ def test_degenerate_starts_relax_like_the_reference(case):
         sites = np.column_stack([np.repeat(g, 10), np.tile(g, 10)]) * size
     else:
         sites = np.array([[0.25, 0.25], [0.75, 0.25], [0.25, 0.75], [0.75, 0.75]]) * size
-    repaired, stats = cells._lloyd(sites, size, 10)
-    reference, _ = cells._lloyd(sites, size, 10, reuse=False)
+    repaired, stats = lloyd.relax(sites, size, 10)
+    reference, _ = lloyd.relax(sites, size, 10, reuse=False)
     assert np.isfinite(repaired).all()
     assert (repaired > 0).all() and (repaired < size).all()
     np.testing.assert_allclose(repaired, reference, rtol=0, atol=1e-6 * size)
@@ -271,10 +272,10 @@ def test_repaired_step_stays_exact_where_the_reference_lets_a_cell_poke_out():
     # is 0.0016 out. The repaired mesh accepts a corner beyond an edge only on that edge.
     size = 1.0
     sites = sampling.sample_uniform(300, size, np.random.default_rng(0))
-    _, _, centres = cells._triangulate_bounded(sites, size, exact=False)
+    _, _, centres = cells.triangulate_bounded(sites, size, exact=False)
     assert max(-centres.min(), centres.max() - size) > 1e-3
     _, exact = cells.cell_areas_and_centroids(sites, size)
-    repaired = cells.lloyd_relax(sites, size, 1)
-    reference = cells.lloyd_relax(sites, size, 1, reuse=False)
+    repaired = lloyd.lloyd_relax(sites, size, 1)
+    reference = lloyd.lloyd_relax(sites, size, 1, reuse=False)
     np.testing.assert_allclose(repaired, exact, rtol=0, atol=1e-6 * size)
     assert np.abs(reference - exact).max() > 1e-5

@@ -41,7 +41,7 @@ def test_available_formats_and_all():
 @pytest.mark.parametrize(
     "extra, needle",
     [
-        (["--format", "obj"], "unknown format 'obj'; available: png, json"),
+        (["--format", "fbx"], "unknown format 'fbx'; available: png, json"),
         (["--format", "png", "--texture-size", "0"], "texture_size = 0"),
         (["--format", "png", "--texture-size", "-5"], "texture_size = -5"),
         (["--format", "png", "--heightmap-size", "1000"], "heightmap_size = 1000: must be 2^k + 1"),
@@ -89,11 +89,11 @@ def test_a_writer_failing_half_way_leaves_nothing_and_keeps_the_old_file(tmp_pat
         (folder / f"{name}.regions.json").write_text('{"truncated": ')
         raise OSError(28, "No space left on device")
 
-    exporters.register_format("broken", (".regions.json",), broken_writer)
+    exporters.register_format(exporters.Format("broken", (".regions.json",), "always fails", broken_writer))
     try:
         with pytest.raises(exporters.ExportError, match="No space left"):
             exporters.export_many(small_island, ["json", "broken"], tmp_path, "isle")
     finally:
-        exporters._FORMATS.pop("broken")
+        exporters.unregister_format("broken")
     assert (tmp_path / "isle.regions.json").read_bytes() == old
     assert listing(tmp_path) == ["isle.regions.json"]

@@ -16,7 +16,7 @@ trimesh = pytest.importorskip("trimesh")
 import islandkit  # noqa: E402
 from exporters import gltf  # noqa: E402
 from exporters.mesh import build_mesh, build_sea_surface  # noqa: E402
-from exporters.options import ExportOptions  # noqa: E402
+from exporters import ExportOptions  # noqa: E402
 from importers import blender_summary, godot_summary  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -136,11 +136,11 @@ def test_attributes_are_the_mesh_in_memory(exported, small_island):
     attr = prim["attributes"]
     np.testing.assert_array_equal(_accessor(doc, blob, attr["POSITION"]), mesh.vertices.astype(np.float32))
     np.testing.assert_array_equal(_accessor(doc, blob, prim["indices"]).reshape(-1, 3), mesh.faces)
-    np.testing.assert_array_equal(_accessor(doc, blob, attr["_CELL_ID"]), mesh.vertex_cell)
+    np.testing.assert_array_equal(_accessor(doc, blob, attr["_CELL_ID"]), mesh.cell_of_vertex)
     np.testing.assert_array_equal(_accessor(doc, blob, attr["TEXCOORD_0"]), mesh.uv.astype(np.float32))
     # COLOR_0 is linear: the sRGB biome colour decoded.
     np.testing.assert_allclose(_accessor(doc, blob, attr["COLOR_0"]), mesh.vertex_colors_linear, atol=1e-7)
-    ocean = np.flatnonzero(mesh.vertex_cell == int(np.flatnonzero(small_island.biome == 0)[0]))[0]
+    ocean = np.flatnonzero(mesh.cell_of_vertex == int(np.flatnonzero(small_island.biome == 0)[0]))[0]
     srgb = 0x5F / 255
     assert _accessor(doc, blob, attr["COLOR_0"])[ocean, 1] == pytest.approx(((srgb + 0.055) / 1.055) ** 2.4, abs=1e-6)
     pos = doc["accessors"][attr["POSITION"]]

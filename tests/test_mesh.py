@@ -8,10 +8,10 @@ import pytest
 
 pytest.importorskip("trimesh")
 
-from exporters import raster  # noqa: E402
+from exporters import texture  # noqa: E402
 from exporters.heights import elevation_to_metres  # noqa: E402
 from exporters.mesh import BASE, BASE_MARGIN, TOP, WALL, build_mesh, build_sea_surface, weld  # noqa: E402
-from exporters.options import ExportOptions  # noqa: E402
+from exporters import ExportOptions  # noqa: E402
 
 STYLES = ("terraced", "smooth")
 ISLANDS = ("small_island", "no_land_island", "all_land_island")
@@ -59,15 +59,15 @@ def test_terraced_counts_and_cell_ids(small_island):
     tops = mesh.face_kind == TOP
     assert tops.sum() == (sizes - 2).sum()
     # Every cell's top: its own copies of its corners, its polygon fanned into k - 2 triangles.
-    np.testing.assert_array_equal(np.bincount(mesh.face_cell[tops], minlength=small_island.n_cells), sizes - 2)
+    np.testing.assert_array_equal(np.bincount(mesh.cell_of_face[tops], minlength=small_island.n_cells), sizes - 2)
     assert (mesh.face_kind == WALL).any() and (mesh.face_kind == BASE).any()
-    np.testing.assert_array_equal(mesh.face_cell[mesh.face_kind == BASE], -1)
+    np.testing.assert_array_equal(mesh.cell_of_face[mesh.face_kind == BASE], -1)
     # Vertices are never shared between cells: each face's vertices carry its cell id.
-    np.testing.assert_array_equal(mesh.vertex_cell[mesh.faces], np.repeat(mesh.face_cell[:, None], 3, axis=1))
+    np.testing.assert_array_equal(mesh.cell_of_vertex[mesh.faces], np.repeat(mesh.cell_of_face[:, None], 3, axis=1))
     # Each top sits at its cell's height.
     height = elevation_to_metres(small_island.elevation, ExportOptions())
     top_vertices = mesh.faces[tops].ravel()
-    np.testing.assert_array_equal(mesh.vertices[top_vertices, 1], height[mesh.vertex_cell[top_vertices]])
+    np.testing.assert_array_equal(mesh.vertices[top_vertices, 1], height[mesh.cell_of_vertex[top_vertices]])
 
 
 def test_walls_stand_exactly_on_the_border_and_where_heights_step(no_land_island):
@@ -82,7 +82,7 @@ def test_walls_stand_exactly_on_the_border_and_where_heights_step(no_land_island
     assert stepped.sum() < inner.sum() // 2
     higher = np.where(height[a] > h_b, a, b)
     owners = np.union1d(a[~inner], higher[stepped])
-    np.testing.assert_array_equal(np.unique(mesh.face_cell[mesh.face_kind == WALL]), owners)
+    np.testing.assert_array_equal(np.unique(mesh.cell_of_face[mesh.face_kind == WALL]), owners)
 
 
 @pytest.mark.parametrize("style", STYLES)
@@ -110,14 +110,14 @@ def test_terraces_are_flat_shaded(small_island):
 def test_texture_lands_on_its_cells(small_island, style):
     size = 256
     mesh = build_mesh(small_island, ExportOptions(mesh_style=style))
-    cells = raster.cell_of_pixel(small_island, size)
-    texture = raster.biome_texture(small_island, size, cells=cells)
+    cells = texture.cell_of_pixel(small_island, size)
+    rgb = texture.biome_texture(small_island, size, cells=cells)
     tops = np.flatnonzero(mesh.face_kind == TOP)
     # Sample the texture at the area-weighted centre of each cell's top, as a renderer would.
     uv = mesh.uv[mesh.faces[tops]]
     tri = mesh.vertices[mesh.faces[tops]]
     weight = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    cell = mesh.face_cell[tops]
+    cell = mesh.cell_of_face[tops]
     n = small_island.n_cells
     centre = np.column_stack([np.bincount(cell, weight * uv[:, :, k].mean(axis=1), n) for k in (0, 1)])
     centre /= np.bincount(cell, weight, n)[:, None]
@@ -125,17 +125,17 @@ def test_texture_lands_on_its_cells(small_island, style):
     np.testing.assert_array_equal(cells[px[:, 1], px[:, 0]], np.arange(n))
     # ... and the vertex colours are that same colour (sRGB, as in the texture).
     colour = np.zeros((n, 3))
-    colour[mesh.vertex_cell[mesh.faces[tops, 0]]] = mesh.vertex_colors[mesh.faces[tops, 0], :3]
-    np.testing.assert_array_equal(texture[px[:, 1], px[:, 0]], np.round(colour * 255).astype(np.uint8))
+    colour[mesh.cell_of_vertex[mesh.faces[tops, 0]]] = mesh.vertex_colors[mesh.faces[tops, 0], :3]
+    np.testing.assert_array_equal(rgb[px[:, 1], px[:, 0]], np.round(colour * 255).astype(np.uint8))
 
 
 def test_wall_uvs_sample_their_own_cell(small_island):
     size = 1024
     mesh = build_mesh(small_island, ExportOptions())
-    cells = raster.cell_of_pixel(small_island, size)
+    cells = texture.cell_of_pixel(small_island, size)
     walls = np.unique(mesh.faces[mesh.face_kind == WALL])
     px = np.clip((mesh.uv[walls] * size).astype(int), 0, size - 1)
-    assert np.mean(cells[px[:, 1], px[:, 0]] == mesh.vertex_cell[walls]) > 0.99
+    assert np.mean(cells[px[:, 1], px[:, 0]] == mesh.cell_of_vertex[walls]) > 0.99
 
 
 def test_uv_is_canvas_position_over_size(small_island):
@@ -152,7 +152,7 @@ def test_sea_surface_is_a_flat_square_at_zero(small_island):
     np.testing.assert_allclose(sea.bounds[:, [0, 2]], [[-1500, -1500], [1500, 1500]])
     tri = sea.vertices[sea.faces]
     assert (np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])[:, 1] > 0).all()
-    np.testing.assert_array_equal(sea.face_cell, -1)
+    np.testing.assert_array_equal(sea.cell_of_face, -1)
 
 
 def test_to_trimesh_keeps_split_vertices_and_attributes(small_island):

@@ -12,10 +12,10 @@ from scipy.spatial import cKDTree
 
 import islandkit
 from exporters import export
-from exporters import png
+from exporters import heightmap, png, texture
 from exporters.heights import elevation_to_metres
-from exporters.options import ExportOptions
-from exporters.raster import cell_of_pixel, cell_of_pixel_bruteforce
+from exporters import ExportOptions
+from exporters.texture import cell_of_pixel, cell_of_pixel_bruteforce
 from islandkit.biomes import FRESHWATER_COLOR, hex_to_rgb
 
 SMALL = ExportOptions(texture_size=256, heightmap_size=129)
@@ -164,22 +164,22 @@ def test_heightmap_text_records_the_mapping_to_metres(written, small_island):
     assert lo == metres.min() < 0 < hi == metres.max()
     assert int(text["islandkit:sea_level_value"]) == round(-lo / (hi - lo) * 65535)
     assert float(text["islandkit:metres_per_value"]) == pytest.approx((hi - lo) / 65535)
-    mapping = png.heightmap_mapping(small_island, SMALL)
+    mapping = heightmap.heightmap_mapping(small_island, SMALL)
     assert mapping["height_min_m"] == lo and mapping["height_max_m"] == hi
     assert mapping["sea_level_value"] == int(text["islandkit:sea_level_value"])
     assert mapping["size"] == 129 and mapping["bit_depth"] == 16
 
 
 def test_heightmap_mapping_depends_on_the_cells_not_on_the_map_size(small_island):
-    a = png.heightmap_mapping(small_island, SMALL)
-    b = png.heightmap_mapping(small_island, dataclasses.replace(SMALL, heightmap_size=1025))
+    a = heightmap.heightmap_mapping(small_island, SMALL)
+    b = heightmap.heightmap_mapping(small_island, SMALL.replace(heightmap_size=1025))
     assert {k: v for k, v in a.items() if k not in ("size", "pixel_spacing")} == {
         k: v for k, v in b.items() if k not in ("size", "pixel_spacing")}
 
 
 def test_heightmap_follows_elevation_at_the_sites(small_island):
     options = ExportOptions(heightmap_size=257)
-    values, mapping = png.heightmap(small_island, options)
+    values, mapping = heightmap.heightmap(small_island, options)
     spacing = small_island.canvas_size / 256
     col, row = np.rint(small_island.sites / spacing).astype(int).T
     decoded = values[row, col] * mapping["metres_per_value"] + mapping["height_min_m"]
@@ -196,7 +196,7 @@ def test_heightmap_follows_elevation_at_the_sites(small_island):
 
 def test_heightmap_is_smooth_between_sites_not_stepped_per_cell(small_island):
     size = 257
-    smooth = png.heightmap_metres(small_island, size, SMALL)
+    smooth = heightmap.heightmap_metres(small_island, size, SMALL)
     axis = np.arange(size) * (small_island.canvas_size / (size - 1))
     gx, gy = np.meshgrid(axis, axis)
     _, cell = cKDTree(small_island.sites).query(np.column_stack([gx.ravel(), gy.ravel()]))
@@ -211,8 +211,8 @@ def test_heightmap_is_smooth_between_sites_not_stepped_per_cell(small_island):
 
 def test_heightmap_corner_pixels_are_the_canvas_corners(small_island):
     # Unity style: pixel (i, j) is canvas (j, i) * S / (N - 1), so the 65 map is every other pixel of the 129 map.
-    coarse = png.heightmap_metres(small_island, 65, SMALL)
-    fine = png.heightmap_metres(small_island, 129, SMALL)
+    coarse = heightmap.heightmap_metres(small_island, 65, SMALL)
+    fine = heightmap.heightmap_metres(small_island, 129, SMALL)
     np.testing.assert_allclose(fine[::2, ::2], coarse, rtol=0, atol=1e-9)
 
 

@@ -14,7 +14,7 @@ def test_generate_and_export_report_every_stage_to_the_callback(tmp_path):
     island = islandkit.generate(seed=2, cells=300, lloyd=4, progress=lambda *a: calls.append(a))
     assert [c for c in calls if c[0] == "lloyd"] == [("lloyd", k, 4) for k in range(1, 5)]
     finished = [stage for stage, done, total in calls if done == total]
-    assert finished == list(islandkit.STAGES)
+    assert finished == list(islandkit.STAGE_NAMES)
     exported = []
     exporters.export_many(island, ["json", "png"], tmp_path, "p",
                           exporters.ExportOptions(texture_size=32, heightmap_size=33),

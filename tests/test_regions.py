@@ -11,7 +11,7 @@ import pytest
 
 import islandkit
 from exporters import ExportError, ExportOptions, export
-from exporters import regions
+from exporters import celltext, regions
 
 jsonschema = pytest.importorskip("jsonschema", reason="jsonschema (in the test extra) validates the exported files")
 Validator = jsonschema.Draft202012Validator
@@ -150,7 +150,7 @@ def test_summary_matches_the_island(exported, small_island):
 
 
 def test_heightmap_mapping_is_the_png_exporters(exported, small_island):
-    from exporters.png import heightmap_mapping
+    from exporters.heightmap import heightmap_mapping
 
     expected = heightmap_mapping(small_island, ExportOptions(meters_per_unit=2.5))
     assert exported[1]["heightmap"] == json.loads(json.dumps(expected))
@@ -230,21 +230,23 @@ def _shoelace(p: np.ndarray) -> float:
 def test_coarse_rounding_raises_precision_until_no_cell_degenerates(small_island):
     # Rounding to hundreds of canvas units would flatten most cells; the writer must refuse that
     # step and take more decimals instead.
-    rounded = regions.round_cells(small_island, coordinate_decimals=-2)
+    rounded = celltext.round_cells(small_island, coordinate_decimals=-2)
     assert rounded.coordinate_decimals > -2
     counts = np.diff(rounded.polygon_offsets)
     assert counts.min() >= 3
-    assert regions.shoelace_areas(rounded.corners, rounded.polygon_offsets, rounded.polygon_corners).min() > 0
+    assert celltext.shoelace_areas(rounded.corners, rounded.polygon_offsets, rounded.polygon_corners).min() > 0
 
 
 def test_rounding_that_merges_corners_keeps_polygons_valid(small_island):
-    rounded = regions.round_cells(small_island, coordinate_decimals=0)
+    rounded = celltext.round_cells(small_island, coordinate_decimals=0)
     assert rounded.coordinate_decimals == 0  # whole units do not flatten 60-unit cells
     assert len(rounded.polygon_corners) < len(small_island.polygon_corners)  # some corners merged
     pts = rounded.corners[rounded.polygon_corners]
-    nxt = regions._ring_next(rounded.polygon_offsets)
+    offsets = rounded.polygon_offsets
+    nxt = np.arange(1, offsets[-1] + 1)
+    nxt[offsets[1:] - 1] = offsets[:-1]  # each ring's last corner is followed by its first
     assert np.all(np.any(pts != pts[nxt], axis=1))
-    assert regions.shoelace_areas(rounded.corners, rounded.polygon_offsets, rounded.polygon_corners).min() > 0
+    assert celltext.shoelace_areas(rounded.corners, rounded.polygon_offsets, rounded.polygon_corners).min() > 0
 
 
 def test_coordinate_precision_follows_the_canvas_size(tmp_path):
@@ -255,7 +257,7 @@ def test_coordinate_precision_follows_the_canvas_size(tmp_path):
 
 
 def test_nan_is_refused_before_anything_is_written(small_island, tmp_path):
-    broken = dataclasses.replace(small_island, elevation=np.where(np.arange(small_island.n_cells) == 5,
+    broken = small_island.replace_data(elevation=np.where(np.arange(small_island.n_cells) == 5,
                                                                   np.nan, small_island.elevation))
     with pytest.raises(ExportError, match="NaN"):
         write_json(broken, tmp_path)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from islandkit import biomes, terrain, water
-from islandkit.config import LandConfig, WaterConfig
+from islandkit import LandConfig, WaterConfig
 
 
 def test_land_without_noise_is_the_radial_falloff_disc():
@@ -34,7 +34,7 @@ def test_noise_offsets_change_the_coast():
 def test_elevation_is_distance_to_the_other_side_normalised():
     sites = np.array([[0.0, 0.0], [1.0, 0.0], [3.0, 0.0], [7.0, 0.0], [9.0, 0.0]])
     land = np.array([False, True, True, True, False])
-    elev = terrain.elevation(sites, land, 10.0)
+    elev = terrain.elevation(sites, 10.0, land)
     # land distances to nearest sea: 1, 3, 2 -> / 3
     np.testing.assert_allclose(elev[land], [1 / 3, 1.0, 2 / 3])
     # sea distances to nearest land: 1, 2 -> depth / 2
@@ -43,12 +43,12 @@ def test_elevation_is_distance_to_the_other_side_normalised():
 
 def test_elevation_without_sea_uses_the_canvas_border():
     sites = np.array([[1.0, 5.0], [5.0, 5.0], [5.0, 8.0]])
-    elev = terrain.elevation(sites, np.ones(3, dtype=bool), 10.0)
+    elev = terrain.elevation(sites, 10.0, np.ones(3, dtype=bool))
     np.testing.assert_allclose(elev, [0.2, 1.0, 0.4])
 
 
 def test_elevation_without_land_is_a_flat_sea_floor():
-    elev = terrain.elevation(np.array([[1.0, 1.0], [2.0, 2.0]]), np.zeros(2, dtype=bool), 10.0)
+    elev = terrain.elevation(np.array([[1.0, 1.0], [2.0, 2.0]]), 10.0, np.zeros(2, dtype=bool))
     np.testing.assert_array_equal(elev, [-1.0, -1.0])
 
 

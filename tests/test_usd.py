@@ -17,7 +17,7 @@ from pxr import Sdf, Usd, UsdGeom, UsdShade, UsdUtils, UsdValidation  # noqa: E4
 import exporters  # noqa: E402
 from exporters import ExportError  # noqa: E402
 from exporters.mesh import build_mesh, build_sea_surface  # noqa: E402
-from exporters.options import ExportOptions  # noqa: E402
+from exporters import ExportOptions  # noqa: E402
 from importers import bpy_summary  # noqa: E402
 
 NAME = "isle"
@@ -213,12 +213,12 @@ def test_terrain_matches_the_mesh_in_memory(layered, mesh, small_island):
     np.testing.assert_allclose(np.array(color.Get()), mesh.vertex_colors_linear[:, :3], atol=1e-6)
     cell = pv.GetPrimvar("cellId")
     assert cell.GetInterpolation() == "uniform" and cell.GetTypeName() == Sdf.ValueTypeNames.IntArray
-    assert np.array(cell.Get()).tolist() == mesh.face_cell.tolist()
-    on = mesh.face_cell >= 0
+    assert np.array(cell.Get()).tolist() == mesh.cell_of_face.tolist()
+    on = mesh.cell_of_face >= 0
     for name, values in (("elevation", small_island.elevation), ("moisture", small_island.moisture)):
         primvar = pv.GetPrimvar(name)
         assert primvar.GetInterpolation() == "uniform" and primvar.GetTypeName() == Sdf.ValueTypeNames.FloatArray
-        np.testing.assert_allclose(np.array(primvar.Get())[on], values[mesh.face_cell[on]], atol=1e-6)
+        np.testing.assert_allclose(np.array(primvar.Get())[on], values[mesh.cell_of_face[on]], atol=1e-6)
 
 
 def test_faces_are_counter_clockwise_seen_from_outside(layered, mesh):
@@ -264,7 +264,7 @@ def test_biome_subsets_partition_the_faces_and_carry_the_biome_materials(layered
         seen[faces] += 1
         name = subset.GetPrim().GetName()
         assert material_of(subset.GetPrim()).endswith(f"/Isle/Looks/{name}")
-        cells = mesh.face_cell[faces]
+        cells = mesh.cell_of_face[faces]
         if name == "base":
             assert (cells == -1).all()
         elif name == "freshwater":
@@ -272,7 +272,7 @@ def test_biome_subsets_partition_the_faces_and_carry_the_biome_materials(layered
         else:
             assert (small_island.biome[cells] == biome_names.index(name)).all()
     assert (seen == 1).all()
-    present = set(small_island.biome[mesh.face_cell[mesh.face_cell >= 0]].tolist())
+    present = set(small_island.biome[mesh.cell_of_face[mesh.cell_of_face >= 0]].tolist())
     assert len(subsets) >= len(present) - 1  # freshwater may take every cell of one biome
 
 
@@ -364,12 +364,12 @@ def test_usdz_packs_the_asset_validly_and_repeatably(usdz, small_island, tmp_pat
     assert (tmp_path / f"{NAME}.usdz").read_bytes() == usdz.read_bytes()
 
 
-def test_missing_usd_core_gives_a_clear_message(monkeypatch):
+def test_missing_usd_core_gives_a_clear_message(monkeypatch, small_island, tmp_path):
     monkeypatch.setitem(sys.modules, "pxr", None)  # import pxr now raises ImportError
-    monkeypatch.delitem(sys.modules, "exporters.usd", raising=False)
+    monkeypatch.delitem(sys.modules, "exporters._usdlayers", raising=False)
     for fmt in ("usd", "usdz"):
         with pytest.raises(ExportError, match="usd-core"):
-            exporters._FORMATS[fmt].load()
+            exporters.export(small_island, fmt, tmp_path)
 
 
 # -- a real importer ----------------------------------------------------------------------------------

@@ -1,15 +1,52 @@
-"""Pixel grids over the canvas: which cell each pixel shows, and the biome texture built from that."""
+"""The biome texture and its splat masks: which cell each pixel shows, its colour, and the per-biome weights.
+
+Shared by the formats that write or embed the texture (png, gltf, usd, usdz): each asks for
+:func:`texture_png` and the export computes it once (:func:`islandkit.formats.memoized`, keyed by
+the frozen :class:`TextureOptions` and :class:`PaletteOptions`).
+"""
 from __future__ import annotations
 
 import io
+from dataclasses import dataclass
 
 import numpy as np
-from PIL import Image
 from scipy.spatial import cKDTree
 
-from islandkit.biomes import FRESHWATER_COLOR, hex_to_rgb
+from islandkit import provenance
+from islandkit.biomes import palette
+from islandkit.formats import memoized
+from islandkit.options import OptionSpec, option
 
-__all__ = ["pixel_centres", "cell_of_pixel", "cell_of_pixel_bruteforce", "biome_texture", "png_bytes"]
+__all__ = ["TextureOptions", "PaletteOptions", "pixel_centres", "cell_of_pixel", "cell_of_pixel_bruteforce",
+           "texture_cells", "cell_colors", "biome_texture", "texture_png", "png_bytes", "biome_masks",
+           "mask_channel_names", "MASK_KERNEL", "MIN_TEXTURE_SIZE", "MAX_TEXTURE_SIZE"]
+
+MIN_TEXTURE_SIZE = 16
+MAX_TEXTURE_SIZE = 16384
+
+
+@dataclass(frozen=True)
+class TextureOptions(OptionSpec):
+    """The biome texture (and its masks)."""
+
+    texture_size: int = option(2048, "side of the biome texture and masks in pixels",
+                               low=MIN_TEXTURE_SIZE, high=MAX_TEXTURE_SIZE, metavar="PX")
+    outline: bool = option(False, "draw thin cell borders on the texture")
+
+
+@dataclass(frozen=True)
+class PaletteOptions(OptionSpec):
+    """What colour a cell is painted in the texture and on the mesh."""
+
+    show_freshwater: bool = option(False, "paint freshwater cells in their own colour", flag="--freshwater")
+
+
+#: Blur applied to each biome's one-hot map to soften the masks: the 5 x 5 binomial kernel
+#: (a Gaussian of sigma 1 px) with its centre lowered by one, so its weights sum to exactly 255 and
+#: the blended weights of all biomes add up to 255 at every pixel without any rounding.
+MASK_KERNEL = np.outer([1, 4, 6, 4, 1], [1, 4, 6, 4, 1])
+MASK_KERNEL[2, 2] -= 1
+_CHANNELS = 4
 
 # Largest block the refinement in cell_of_pixel starts from; smaller cells start smaller.
 _MAX_BLOCK = 32
@@ -139,9 +176,14 @@ def _fill_from_candidates(result, rows, cols, b, size, scale, sites, tree, dist,
         result[pr, pc] = near
 
 
+def cell_colors(island, show_freshwater: bool = False) -> np.ndarray:
+    """The colour of every cell (:func:`islandkit.biomes.palette`): (n, 3) uint8, sRGB."""
+    return palette(island.biome, island.is_freshwater, show_freshwater=show_freshwater)
+
+
 def biome_texture(island, size: int, *, outline: bool = False, show_freshwater: bool = False,
                   cells: np.ndarray | None = None) -> np.ndarray:
-    """The biome texture: every pixel in its cell's biome colour.
+    """The biome texture: every pixel in its cell's colour (:func:`cell_colors`).
 
     Parameters
     ----------
@@ -154,21 +196,46 @@ def biome_texture(island, size: int, *, outline: bool = False, show_freshwater: 
     """
     if cells is None:
         cells = cell_of_pixel(island, size)
-    palette = np.array([hex_to_rgb(c) for c in island.biome_colors], dtype=np.uint8)
-    cell_rgb = palette[island.biome]
-    if show_freshwater:
-        cell_rgb = cell_rgb.copy()
-        cell_rgb[island.is_freshwater] = hex_to_rgb(FRESHWATER_COLOR)
-    rgb = cell_rgb[cells]
+    rgb = cell_colors(island, show_freshwater)[cells]
     if outline:
         # A pixel whose right or lower neighbour is another cell is on a border: one pixel wide,
         # darkened rather than black so the borders stay quiet (the seed asks that edges not dominate).
         border = np.zeros(cells.shape, dtype=bool)
         border[:, :-1] |= cells[:, :-1] != cells[:, 1:]
         border[:-1, :] |= cells[:-1, :] != cells[1:, :]
-        rgb = rgb.copy()
         rgb[border] = (rgb[border].astype(np.uint16) * 3 // 4).astype(np.uint8)
     return rgb
+
+
+def texture_cells(island, size: int) -> np.ndarray:
+    """:func:`cell_of_pixel` at ``size``, computed once per export: (size, size) int32, read-only."""
+    def compute() -> np.ndarray:
+        cells = cell_of_pixel(island, size)
+        cells.flags.writeable = False
+        return cells
+
+    return memoized(island, ("cell_of_pixel", size), compute)
+
+
+def texture_png(island, options) -> bytes:
+    """The encoded biome texture, as ``NAME.png`` holds it and the glTF and USD assets embed it.
+
+    Computed once per export (keyed by the frozen texture and palette options), with the
+    provenance text chunks.
+    """
+    texture, colours = options.spec(TextureOptions), options.spec(PaletteOptions)
+    return memoized(island, ("texture_png", texture, colours), lambda: _texture_png(island, texture, colours))
+
+
+def _texture_png(island, texture: TextureOptions, colours: PaletteOptions) -> bytes:
+    size = texture.texture_size
+    rgb = biome_texture(island, size, outline=texture.outline, show_freshwater=colours.show_freshwater,
+                        cells=texture_cells(island, size))
+    text = {**provenance.text_chunks(island),
+            "islandkit:image": "biome texture; pixel (0, 0) = canvas (0, 0), x right, y down",
+            "islandkit:outline": str(texture.outline).lower(),
+            "islandkit:show_freshwater": str(colours.show_freshwater).lower()}
+    return png_bytes(rgb, text)
 
 
 def png_bytes(image: np.ndarray, text: dict[str, str] | None = None) -> bytes:
@@ -176,7 +243,7 @@ def png_bytes(image: np.ndarray, text: dict[str, str] | None = None) -> bytes:
 
     ``image`` is (h, w, 3|4) uint8, (h, w) uint8, or (h, w) uint16 (16-bit grayscale).
     """
-    from PIL import PngImagePlugin
+    from PIL import Image, PngImagePlugin
 
     if image.dtype not in (np.uint8, np.uint16) or (image.dtype == np.uint16 and image.ndim != 2):
         raise ValueError(f"png_bytes: cannot encode a {image.shape} {image.dtype} array")
@@ -189,3 +256,46 @@ def png_bytes(image: np.ndarray, text: dict[str, str] | None = None) -> bytes:
     buf = io.BytesIO()
     pil.save(buf, format="PNG", pnginfo=info, optimize=False, compress_level=6)
     return buf.getvalue()
+
+
+def mask_channel_names(island) -> list[str]:
+    """Biome name of every mask channel, file by file (R, G, B, A), ``"unused"`` past the last biome."""
+    names = list(island.biome_names)
+    n_files = -(-len(names) // _CHANNELS)
+    return names + ["unused"] * (n_files * _CHANNELS - len(names))
+
+
+def biome_masks(island, size: int | None = None, *, cells: np.ndarray | None = None) -> np.ndarray:
+    """Per-biome weights at every texture pixel, 4 biomes per RGBA image.
+
+    Each biome's one-hot map (1 where the pixel's cell has that biome) is blurred with
+    :data:`MASK_KERNEL` (edges replicated), which blends the weights over about two pixels on
+    either side of a biome border; cell borders inside one biome leave no trace. Because the
+    kernel sums to 255, the weights are integers summing to exactly 255 at every pixel.
+
+    Parameters
+    ----------
+    size : side in pixels; or give ``cells``, a :func:`cell_of_pixel` grid
+    cells : (size, size) int32, optional
+
+    Returns
+    -------
+    masks : (n_files, size, size, 4) uint8; file k, channel c is biome ``4k + c``
+    """
+    if cells is None:
+        cells = cell_of_pixel(island, size)
+    size = cells.shape[0]
+    n_biomes = len(island.biome_names)
+    n_files = -(-n_biomes // _CHANNELS)
+    biome_px = np.asarray(island.biome, dtype=np.uint8)[cells]
+    padded = np.pad(biome_px, 2, mode="edge")
+    present = np.flatnonzero(np.bincount(biome_px.ravel(), minlength=n_biomes))
+    masks = np.zeros((n_files, size, size, _CHANNELS), dtype=np.uint8)
+    taps = np.array([1, 4, 6, 4, 1], dtype=np.uint16)
+    for b in present.tolist():
+        onehot = (padded == b).astype(np.uint16)
+        rows = sum(int(w) * onehot[:, k : k + size] for k, w in enumerate(taps))  # (size + 4, size)
+        blurred = sum(int(w) * rows[k : k + size, :] for k, w in enumerate(taps))  # (size, size), <= 256
+        blurred -= onehot[2:-2, 2:-2]  # the centre tap is 35, not 36
+        masks[b // _CHANNELS, :, :, b % _CHANNELS] = blurred
+    return masks

@@ -10,13 +10,16 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["staging_dir", "publish", "check_name", "check_out_dir", "ExportError"]
+__all__ = ["staging_dir", "publish", "check_name", "check_out_dir", "ExportError", "STAGING_PREFIX"]
 
-_STAGING_PREFIX = ".islandkit-staging-"
 
 
 class ExportError(RuntimeError):
     """A failure while writing files (disk full, permissions, a missing package)."""
+
+
+#: Prefix of the hidden staging folders (their names then carry the process id and a random part).
+STAGING_PREFIX = ".islandkit-staging-"
 
 
 def check_name(name: str) -> None:
@@ -44,7 +47,7 @@ def staging_dir(out_dir: Path) -> Iterator[Path]:
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         _remove_orphaned_stages(out_dir)
-        stage = Path(tempfile.mkdtemp(prefix=f"{_STAGING_PREFIX}{os.getpid()}-", dir=out_dir)).resolve()
+        stage = Path(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-", dir=out_dir)).resolve()
     except OSError as exc:
         raise ExportError(f"cannot write to output folder {str(out_dir)!r}: {exc.strerror or exc}") from None
     try:
@@ -54,8 +57,8 @@ def staging_dir(out_dir: Path) -> Iterator[Path]:
 
 
 def _remove_orphaned_stages(out_dir: Path) -> None:
-    for entry in out_dir.glob(f"{_STAGING_PREFIX}*"):
-        pid_text = entry.name[len(_STAGING_PREFIX):].split("-", 1)[0]
+    for entry in out_dir.glob(f"{STAGING_PREFIX}*"):
+        pid_text = entry.name[len(STAGING_PREFIX):].split("-", 1)[0]
         if pid_text.isdigit() and not _process_alive(int(pid_text)):
             shutil.rmtree(entry, ignore_errors=True)
 

@@ -1,0 +1,138 @@
+"""The heightmap: height in metres on a (2^k + 1)-square grid over the canvas, and its mapping to 16-bit values.
+
+Unity style: the corner pixels sit on the canvas corners, so pixel (row i, column j) samples canvas
+``(j * S / (N - 1), i * S / (N - 1))`` (row 0 is canvas y = 0, as in the texture). Heights are the
+cells' metres (:func:`exporters.heights.elevation_to_metres`) interpolated linearly across the
+Delaunay triangles of the cell sites; the 16-bit mapping puts the deepest cell at 0 and the highest
+at 65535. Shared by the png format (which writes it) and the region list (which records the mapping).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import LinearNDInterpolator
+from scipy.spatial import Delaunay
+
+from islandkit.cells import mirror_sources, reflect
+from islandkit.options import OptionSpec, option
+
+from .heights import HeightOptions, elevation_to_metres
+
+__all__ = ["HeightmapOptions", "HEIGHTMAP_SIZES", "heightmap_metres", "heightmap", "heightmap_mapping",
+           "MAX_VALUE"]
+
+#: Heightmap sides Unity terrain accepts: 2**k + 1 from 33 to 4097.
+HEIGHTMAP_SIZES = tuple(2**k + 1 for k in range(5, 13))
+MAX_VALUE = 65535
+_ROWS_PER_BAND = 256
+
+
+@dataclass(frozen=True)
+class HeightmapOptions(OptionSpec):
+    """The heightmap grid."""
+
+    heightmap_size: int = option(1025, "heightmap side in pixels", choices=HEIGHTMAP_SIZES,
+                                 allowed_text="2^k + 1, one of " + ", ".join(map(str, HEIGHTMAP_SIZES)),
+                                 metavar="PX")
+
+
+def heightmap_metres(island, size: int, options) -> np.ndarray:
+    """Height in metres at every heightmap pixel, linear across the Delaunay triangles of the sites.
+
+    Sites near the canvas border are mirrored across it (and across both edges near a corner), so
+    the triangulation covers the whole canvas and the surface meets the border flat instead of
+    being cut by the convex hull. The mirror band is at least three cell spacings and always reaches
+    the site nearest each canvas corner, which makes the corners (and so the canvas) lie inside the
+    hull of sites and mirrors.
+
+    Returns
+    -------
+    metres : (size, size) float64; row i, column j is canvas (j * S / (size - 1), i * S / (size - 1))
+    """
+    sites = np.asarray(island.sites, dtype=np.float64)
+    metres = elevation_to_metres(island.elevation, options.spec(HeightOptions))
+    canvas = float(island.canvas_size)
+    corners = np.array([[0.0, 0.0], [canvas, 0.0], [0.0, canvas], [canvas, canvas]])
+    corner_reach = np.abs(sites[None, :, :] - corners[:, None, :]).max(axis=2).min(axis=1).max()
+    band = max(3.0 * canvas / np.sqrt(len(sites)), float(corner_reach) * (1.0 + 1e-9))
+
+    source, across = mirror_sources(sites, canvas, band, corners=True)
+    points = np.concatenate([sites, reflect(sites, source, across, canvas)])
+    values = np.concatenate([metres, metres[source]])
+
+    axis = np.arange(size) * (canvas / (size - 1))
+    axis[-1] = canvas  # exactly on the corner, not a rounding error inside or outside it
+    surface = LinearNDInterpolator(Delaunay(points), values)
+    grid = np.empty((size, size))
+    # Row bands keep the query arrays small (a 4097 map queried at once needs ~0.7 GB).
+    for lo in range(0, size, _ROWS_PER_BAND):
+        gx, gy = np.meshgrid(axis, axis[lo : lo + _ROWS_PER_BAND])
+        grid[lo : lo + _ROWS_PER_BAND] = surface(np.column_stack([gx.ravel(), gy.ravel()])).reshape(gx.shape)
+    # The hull contains the canvas, so no NaN should remain; if rounding leaves one on the edge,
+    # the nearest cell's height is the honest value there.
+    missing = np.isnan(grid)
+    if missing.any():
+        from scipy.spatial import cKDTree
+
+        rows, cols = np.nonzero(missing)
+        _, idx = cKDTree(sites).query(np.column_stack([axis[cols], axis[rows]]))
+        grid[missing] = metres[idx]
+    # A linear interpolant stays within its data; clipping only removes rounding (-37.50000000000001).
+    return np.clip(grid, metres.min(), metres.max(), out=grid)
+
+
+def heightmap(island, options) -> tuple[np.ndarray, dict]:
+    """The 16-bit heightmap and its mapping to metres (:func:`heightmap_mapping`).
+
+    Returns
+    -------
+    values : (N, N) uint16, N = ``options.heightmap_size``
+    mapping : dict, as :func:`heightmap_mapping`
+    """
+    mapping = heightmap_mapping(island, options)
+    size = options.heightmap_size
+    grid = heightmap_metres(island, size, options)
+    if mapping["metres_per_value"] > 0.0:
+        scaled = np.subtract(grid, mapping["height_min_m"], out=grid)  # in place: 134 MB at 4097
+        scaled /= mapping["metres_per_value"]
+        values = np.clip(np.rint(scaled, out=scaled), 0, MAX_VALUE, out=scaled).astype(np.uint16)
+    else:
+        values = np.zeros((size, size), dtype=np.uint16)
+    return values, mapping
+
+
+def heightmap_mapping(island, options) -> dict:
+    """How the heightmap's 16-bit values map to metres, as recorded in its tEXt chunks.
+
+    Value 0 is the deepest sea floor and 65535 the highest peak of the island's cells (the heights
+    the 3D mesh uses too); the heightmap interpolates linearly between cell sites, so its pixels
+    stay within that range. The mapping depends on the cells only, not on the heightmap's size.
+
+    Keys: ``size``, ``bit_depth``, ``height_min_m`` (value 0), ``height_max_m`` (value 65535),
+    ``metres_per_value``, ``sea_level_value`` (the value of 0 m, rounded; it lies outside 0..65535
+    when the island has no sea or no land, and is None for a flat map not at sea level),
+    ``pixel_spacing`` (canvas units between pixel centres) and two descriptive strings.
+    A flat island (an all-sea map on the flat -1 sea floor) has ``metres_per_value`` 0 and all pixels 0.
+    """
+    metres = elevation_to_metres(island.elevation, options.spec(HeightOptions))
+    lo, hi = float(metres.min()), float(metres.max())
+    span = hi - lo
+    if span > 0.0:
+        sea_level = int(round(-lo * MAX_VALUE / span))
+    else:
+        sea_level = 0 if lo == 0.0 else None
+    size = options.heightmap_size
+    return {
+        "file_suffix": ".height.png",
+        "size": size,
+        "bit_depth": 16,
+        "height_min_m": lo,
+        "height_max_m": hi,
+        "metres_per_value": span / MAX_VALUE,
+        "sea_level_value": sea_level,
+        "pixel_spacing": float(island.canvas_size) / (size - 1),
+        "pixel_to_canvas": "row i, column j samples canvas (j * S / (N - 1), i * S / (N - 1)); "
+                           "corner pixels are the canvas corners",
+        "metres": "value * metres_per_value + height_min_m",
+    }

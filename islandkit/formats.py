@@ -1,0 +1,283 @@
+"""The export protocol: the format registry (entry points ``islandkit.formats``), shared work, and export_many.
+
+A format is a :class:`Format` object: its name, the files it writes, the option groups it reads,
+the packages it needs, and ``write(island, folder, name, options) -> [paths]``. Formats register
+through the Python entry-point group ``islandkit.formats`` (``name = "module:FORMAT"`` in a
+distribution's metadata; islandkit's own are in its ``pyproject.toml``, under ``exporters``), so a
+third-party package that declares one gets ``islandkit export --format NAME``, its options as
+flags, and a line in ``islandkit formats``. Entry points are loaded on first use, one format at a
+time; a format whose packages are missing fails with a message saying what to install while every
+other format keeps working. :func:`register_format` adds one in-process (tests, notebooks).
+
+All files of one export are written to a hidden staging folder first and renamed into place only
+when every requested format has finished (:mod:`islandkit.publish`), so a failure leaves nothing
+half-written. Within one export, :func:`memoized` computes each shared product (the texture, the
+mesh) once, keyed by the frozen option groups it was built from.
+"""
+from __future__ import annotations
+
+import importlib.util
+import sys
+from contextlib import contextmanager
+from contextvars import ContextVar
+from dataclasses import dataclass
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Any, Callable, Hashable, Iterable, Iterator, TypeVar
+
+from .options import ExportOptionError, ExportOptions, OptionSpec
+from .progress import reporting
+from .publish import ExportError, check_name, check_out_dir, publish, staging_dir
+
+__all__ = [
+    "Format",
+    "ENTRY_POINT_GROUP",
+    "register_format",
+    "unregister_format",
+    "get_format",
+    "available_formats",
+    "all_option_specs",
+    "resolve_formats",
+    "check_target",
+    "export",
+    "export_many",
+    "shared_work",
+    "memoized",
+    "ExportError",
+    "ExportOptionError",
+    "UnknownFormatError",
+]
+
+ENTRY_POINT_GROUP = "islandkit.formats"
+
+Writer = Callable[..., list[Path]]
+T = TypeVar("T")
+
+
+class UnknownFormatError(ExportOptionError):
+    """A format name that is not registered; the message lists the registered ones."""
+
+
+@dataclass(frozen=True)
+class Format:
+    """One file format.
+
+    Attributes
+    ----------
+    name : what ``--format`` takes
+    suffixes : what follows ``NAME`` in the files it writes (``.png``, ``.height.png``, ...;
+        ``/`` for a folder named ``NAME``), the longest first is not required
+    description : one line for ``islandkit formats``
+    write : ``write(island, folder, name, options) -> list[Path]``
+    options : the :class:`~islandkit.options.OptionSpec` groups it reads
+    requires : ``(import name, pip package)`` pairs it needs beyond islandkit's own dependencies
+    """
+
+    name: str
+    suffixes: tuple[str, ...]
+    description: str
+    write: Writer
+    options: tuple[type, ...] = ()
+    requires: tuple[tuple[str, str], ...] = ()
+
+    def check_requirements(self) -> None:
+        """Raise :class:`ExportError` naming the pip package of the first missing requirement."""
+        for import_name, package in self.requires:
+            if importlib.util.find_spec(import_name) is None:
+                raise ExportError(f"format {self.name!r} needs the Python package {package} "
+                                  f"(pip install {package}); the other formats work without it")
+
+
+# name -> Format, or the entry point not loaded yet.
+_REGISTRY: dict[str, Any] = {}
+_DISCOVERED = False
+
+
+def _discover() -> None:
+    global _DISCOVERED
+    if _DISCOVERED:
+        return
+    _DISCOVERED = True
+    for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=_entry_point_order):
+        _REGISTRY.setdefault(ep.name, ep)
+
+
+def _entry_point_order(ep) -> tuple:
+    # islandkit's own formats in their documented order, then plug-ins by name.
+    own = ("png", "json", "geojson", "gltf", "usd", "usdz", "obj", "stl", "ply")
+    return (0, own.index(ep.name), "") if ep.name in own else (1, 0, ep.name)
+
+
+def register_format(fmt: Format) -> None:
+    """Add a format in-process (or replace one of the same name), as an entry point would."""
+    _discover()
+    if not isinstance(fmt, Format):
+        raise TypeError(f"register_format takes a Format, got {type(fmt).__name__}")
+    _REGISTRY[fmt.name] = fmt
+
+
+def unregister_format(name: str) -> None:
+    """Remove a format from this process's registry (a no-op if it is not there)."""
+    _discover()
+    _REGISTRY.pop(name, None)
+
+
+def available_formats() -> list[str]:
+    """Registered format names: islandkit's own in their documented order, then plug-ins."""
+    _discover()
+    return list(_REGISTRY)
+
+
+def get_format(name: str) -> Format:
+    """The :class:`Format` called ``name``, loading its entry point on first use.
+
+    Raises
+    ------
+    UnknownFormatError
+        If no format has that name.
+    ExportError
+        If its entry point cannot be loaded (a plug-in with a missing dependency, say).
+    """
+    _discover()
+    try:
+        entry = _REGISTRY[name]
+    except KeyError:
+        raise UnknownFormatError(f"unknown format {name!r}; available: {', '.join(available_formats())}, all") from None
+    if isinstance(entry, Format):
+        return entry
+    try:
+        fmt = entry.load()
+    except ImportError as exc:
+        missing = getattr(exc, "name", None) or str(exc)
+        raise ExportError(f"format {name!r} cannot be loaded: it needs the Python module {missing!r} "
+                          f"(pip install the package that provides it)") from None
+    if not isinstance(fmt, Format):
+        raise ExportError(f"format {name!r}: entry point {entry.value!r} is not an islandkit Format")
+    _REGISTRY[name] = fmt
+    return fmt
+
+
+def loadable_formats() -> list[Format]:
+    """Every format that loads, in registry order; a plug-in that does not load is skipped with a
+    one-line warning on stderr (``--format`` with its name then says why)."""
+    result = []
+    for name in available_formats():
+        try:
+            result.append(get_format(name))
+        except ExportError as exc:
+            print(f"islandkit: warning: {exc}", file=sys.stderr)
+    return result
+
+
+def all_option_specs() -> tuple[type, ...]:
+    """Every option group some loadable format reads, each once, in first-use order."""
+    specs: dict[type, None] = {}
+    for fmt in loadable_formats():
+        for spec in fmt.options:
+            if not (isinstance(spec, type) and issubclass(spec, OptionSpec)):
+                raise ExportError(f"format {fmt.name!r}: option group {spec!r} is not an OptionSpec")
+            specs.setdefault(spec)
+    return tuple(specs)
+
+
+def resolve_formats(formats: Iterable[str]) -> list[str]:
+    """Expand ``all``, drop repeats, and reject unknown names (listing the valid ones)."""
+    result: list[str] = []
+    for fmt in formats:
+        names = available_formats() if fmt == "all" else [fmt]
+        for name in names:
+            if name not in available_formats():
+                raise UnknownFormatError(f"unknown format {fmt!r}; available: {', '.join(available_formats())}, all")
+            if name not in result:
+                result.append(name)
+    return result
+
+
+def check_target(out_dir: str | Path, name: str) -> None:
+    """Raise :class:`ExportOptionError` unless ``name`` is a plain file stem and ``out_dir`` is a
+    folder or does not exist yet. Called before any work, so a bad target costs nothing."""
+    try:
+        check_name(name)
+        check_out_dir(Path(out_dir))
+    except ValueError as exc:
+        raise ExportOptionError(str(exc)) from None
+
+
+def export(island: Any, fmt: str, out_dir: str | Path = ".", name: str | None = None, **options: Any) -> list[Path]:
+    """Write ``island`` in one format (or ``"all"``) and return every file written.
+
+    Parameters
+    ----------
+    island : islandkit.Island
+    fmt : a name from :func:`available_formats`, or ``"all"``
+    out_dir : folder for the files; created if missing
+    name : file stem, default ``island_<seed>``
+    **options : option values by name (``texture_size=1024``, ``mesh_style="smooth"``)
+    """
+    return export_many(island, [fmt], out_dir, name, ExportOptions(**options))
+
+
+def export_many(
+    island: Any,
+    formats: Iterable[str],
+    out_dir: str | Path = ".",
+    name: str | None = None,
+    options: ExportOptions | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> list[Path]:
+    """Write several formats as one export: all of them land, or none does.
+
+    ``progress(stage, done, total)`` is called with ``stage = "export <format>"`` as each format
+    finishes (and as streaming writers advance). Raises :class:`ExportOptionError` (bad arguments,
+    nothing written) or :class:`ExportError` (a failure while writing, nothing written).
+    """
+    names = resolve_formats(formats)
+    options = options or ExportOptions()
+    name = f"island_{island.seed}" if name is None else name
+    out_dir = Path(out_dir)
+    check_target(out_dir, name)
+    chosen = [get_format(fmt) for fmt in names]
+    for fmt in chosen:
+        fmt.check_requirements()
+    with staging_dir(out_dir) as stage, shared_work(), reporting(progress):
+        staged: list[Path] = []
+        for fmt in chosen:
+            try:
+                staged.extend(fmt.write(island, stage, name, options))
+            except OSError as exc:
+                raise ExportError(f"writing {fmt.name} failed: {exc.strerror or exc}") from None
+            if progress is not None:
+                progress(f"export {fmt.name}", 1, 1)
+        return publish(stage, staged, out_dir)
+
+
+# -- work shared between the formats of one export -----------------------------------------------
+
+_scope: ContextVar[dict | None] = ContextVar("islandkit_export_scope", default=None)
+
+
+@contextmanager
+def shared_work() -> Iterator[None]:
+    """A scope in which :func:`memoized` keeps results; :func:`export_many` opens one per export,
+    so ``--format all`` builds the texture and the mesh once, and nothing outlives the export."""
+    token = _scope.set({})
+    try:
+        yield
+    finally:
+        _scope.reset(token)
+
+
+def memoized(island: Any, key: Hashable, compute: Callable[[], T]) -> T:
+    """``compute()``, or its earlier result for the same island and key within this scope.
+
+    ``key`` is what the product was built from: a product name and the frozen option groups.
+    Results are shared, so callers must not modify them (arrays come back read-only where it matters).
+    """
+    scope = _scope.get()
+    if scope is None:
+        return compute()
+    full_key = (id(island), key)
+    if full_key not in scope:
+        # Keep the island itself in the entry so its id cannot be reused while the scope lives.
+        scope[full_key] = (island, compute())
+    return scope[full_key][1]

@@ -2,14 +2,7 @@
 
 Imported only when a USD format runs (pxr takes about a second to import).
 
-Layered layout (``usd_layout = "layered"``, the structure asset pipelines reference)::
-
-    NAME.usda            interface: defaultPrim /Island (Xform, kind component, assetInfo,
-                         extentsHint), provenance in customLayerData, payload @./NAME/payload.usda@
-    NAME/payload.usda    sublayers ./mtl.usda (stronger) over ./geo.usdc
-    NAME/geo.usdc        /Island/Geom/Terrain (+ /Island/Geom/Sea): points, normals, primvars, subsets
-    NAME/mtl.usda        /Island/Looks/* UsdPreviewSurface materials and the bindings onto the geometry
-    NAME/texture.png     the biome texture every terrain material reads
+The layout of the files is described in :mod:`exporters.usd`.
 
 Looks: ``Looks/Textured`` is bound to the whole terrain; a ``materialBind`` partition of GeomSubsets,
 one per biome present (plus ``freshwater`` when shown and ``base`` for the bottom cap), binds each

@@ -39,10 +39,12 @@ __all__ = [
     "ring_texts",
     "neighbor_texts",
     "attribute_texts",
+    "record_columns",
     "array_chunks",
     "write_streamed",
     "json_default",
     "json_header",
+    "biome_table",
     "ATTRIBUTE_DECIMALS",
     "attribute_schema",
     "category_rules",
@@ -83,6 +85,11 @@ class RoundedCells:
     sites: np.ndarray
     area: np.ndarray
     attributes: dict
+
+    def precision(self) -> dict:
+        """The ``precision`` member the JSON formats write."""
+        return {"coordinate_decimals": self.coordinate_decimals, "area_decimals": self.area_decimals,
+                "attribute_decimals": self.attribute_decimals}
 
 
 def _round(values: np.ndarray, decimals: int) -> np.ndarray:
@@ -172,6 +179,12 @@ def round_values(values, decimals: int) -> np.ndarray:
     return _round(values, decimals)
 
 
+def biome_table(island) -> list[dict]:
+    """The ``biomes`` member: ``{"id", "name", "color"}`` per biome id."""
+    return [{"id": i, "name": name, "color": color}
+            for i, (name, color) in enumerate(zip(island.biome_names, island.biome_colors))]
+
+
 def json_header(head: dict) -> str:
     """The indented JSON text of a file's header members (strict: no NaN, numpy values as plain ones)."""
     return json.dumps(head, indent=2, ensure_ascii=False, allow_nan=False, default=json_default)
@@ -234,6 +247,13 @@ def attribute_texts(island, rounded: RoundedCells, lo: int, hi: int) -> list[str
             labels = [f"{key}:{json.dumps(label)},{id_key}:{i}" for i, label in enumerate(spec.labels)]
             columns.append([labels[v] for v in values.tolist()])
     return [",".join(parts) for parts in zip(*columns)] if columns else [""] * (hi - lo)
+
+
+def record_columns(island, rounded: RoundedCells, lo: int, hi: int, closed: bool) -> tuple[list, list, list, list]:
+    """What every cell record of cells ``lo .. hi - 1`` holds, as texts and values ready to format:
+    polygon rings (:func:`ring_texts`), neighbour lists, rounded areas and attribute members."""
+    return (ring_texts(rounded, lo, hi, closed), neighbor_texts(island, lo, hi), rounded.area[lo:hi].tolist(),
+            attribute_texts(island, rounded, lo, hi))
 
 
 def array_chunks(n: int, chunk: int, stage: str, lines_of: Callable[[int, int], list[str]]) -> Iterator[str]:
@@ -320,15 +340,9 @@ def config_schema(groups) -> dict:
 
 def declared_cell_attributes() -> tuple:
     """Every per-cell attribute the pipeline's stages declare, in record order."""
-    from islandkit.attributes import AttributeTable
-    from islandkit.pipeline import STAGES
+    from islandkit.pipeline import declared_attributes
 
-    table = AttributeTable("cell", 0)
-    for stage in STAGES:
-        for spec in stage.attributes:
-            if spec.element == "cell":
-                table.add(spec, np.zeros(0))
-    return table.for_records()
+    return declared_attributes("cell", record_order=True)
 
 
 def schema_text(document: dict) -> str:

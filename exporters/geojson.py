@@ -24,8 +24,8 @@ from islandkit import provenance
 from islandkit.formats import Format
 
 from .celltext import (
-    CHUNK_CELLS, RoundedCells, array_chunks, attribute_schema, attribute_texts, category_rules,
-    declared_cell_attributes, json_header, neighbor_texts, ring_texts, round_cells, schema_text, write_streamed,
+    biome_table, CHUNK_CELLS, RoundedCells, array_chunks, attribute_schema, category_rules,
+    declared_cell_attributes, json_header, record_columns, round_cells, schema_text, write_streamed,
 )
 from .heights import UnitsOptions
 
@@ -61,25 +61,15 @@ def header(island, name: str, options, rounded: RoundedCells) -> dict:
                     "mirrored top to bottom relative to the PNG texture."
                 ),
             },
-            "precision": {
-                "coordinate_decimals": rounded.coordinate_decimals,
-                "area_decimals": rounded.area_decimals,
-                "attribute_decimals": rounded.attribute_decimals,
-            },
-            "biomes": [
-                {"id": i, "name": b, "color": c}
-                for i, (b, c) in enumerate(zip(island.biome_names, island.biome_colors))
-            ],
+            "precision": rounded.precision(),
+            "biomes": biome_table(island),
         },
     }
 
 
 def _feature_lines(island, rounded: RoundedCells, lo: int, hi: int) -> list[str]:
     """The ``features`` of cells ``lo .. hi - 1``, one GeoJSON Feature each."""
-    rings = ring_texts(rounded, lo, hi, closed=True)
-    neighbors = neighbor_texts(island, lo, hi)
-    area = rounded.area[lo:hi].tolist()
-    attributes = attribute_texts(island, rounded, lo, hi)
+    rings, neighbors, area, attributes = record_columns(island, rounded, lo, hi, closed=True)
     return [
         f'{{"type":"Feature","id":{i},"geometry":{{"type":"Polygon","coordinates":[[{r}]]}},'
         f'"properties":{{"id":{i},"area":{a!r},{at},"neighbors":[{nb}]}}}}'

@@ -16,7 +16,9 @@ for the frame: seen from above the island looks exactly like the PNG texture, wh
 - ``_CELL_ID`` is an application-specific attribute (glTF reserves leading-underscore names for
   those): FLOAT SCALAR, the cell id of every vertex (exact for ids below 2**24), ``-1`` on the
   bottom cap. Vertices are never shared between cells, so it is exact per face as well.
-- ``asset.extras`` holds ``seed``, ``config`` (the full island config) and ``islandkit_version``.
+- ``asset.extras`` holds ``seed``, ``config`` (the full island config) and ``islandkit_version``,
+  and ``cell_attributes``: name, kind, description (and unit, labels) of every cell attribute,
+  which NAME.regions.json lists per cell (the ``_CELL_ID`` of a hit is the region's ``id``).
 
 The file is written directly (json + one binary buffer) rather than through ``trimesh.exchange.gltf``:
 that exporter writes 8-bit colours, has no way to add a custom attribute, node names of our choosing,
@@ -100,6 +102,8 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
                 "up_axis": "+Y",
                 "mesh_style": options.mesh_style,
                 "cell_id_attribute": CELL_ID_ATTRIBUTE,
+                # What a _CELL_ID leads to: every attribute of the cell, in NAME.regions.json.
+                "cell_attributes": [_describe(spec) for spec in island.cell_data.specs],
             },
         },
         "scene": 0,
@@ -145,6 +149,15 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     doc["buffers"].append({"byteLength": len(blob)} if buffer_uri is None
                           else {"byteLength": len(blob), "uri": buffer_uri})
     return (doc, blob) if buffer_uri is None else (doc, blob, png)
+
+
+def _describe(spec) -> dict:
+    entry = {"name": spec.name, "kind": spec.kind, "description": spec.description}
+    if spec.unit:
+        entry["unit"] = spec.unit
+    if spec.labels:
+        entry["labels"] = list(spec.labels)
+    return entry
 
 
 def glb_bytes(doc: dict, blob: bytes) -> bytes:

@@ -48,7 +48,7 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     with ThreadPoolExecutor(max_workers=2) as pool:
         height = pool.submit(height_png)
         paths = [_write(folder / f"{name}.png", texture_png(island, options))]
-        masks = biome_masks(island, cells=texture_cells(island, options.texture_size))
+        masks = biome_masks(island, cells=texture_cells(island, options))
         names = mask_channel_names(island)
         encoded = []
         for k in range(masks.shape[0]):

@@ -28,8 +28,8 @@ from islandkit import provenance
 from islandkit.formats import Format
 
 from .celltext import (
-    ATTRIBUTE_DECIMALS, CHUNK_CELLS, RoundedCells, array_chunks, attribute_schema, attribute_texts,
-    category_rules, config_schema, declared_cell_attributes, json_header, neighbor_texts, ring_texts, round_cells,
+    biome_table, ATTRIBUTE_DECIMALS, CHUNK_CELLS, RoundedCells, array_chunks, attribute_schema,
+    category_rules, config_schema, declared_cell_attributes, json_header, record_columns, round_cells,
     round_values, schema_text, write_streamed,
 )
 from .heightmap import HeightmapOptions, heightmap_mapping
@@ -81,15 +81,8 @@ def header(island, options, rounded: RoundedCells) -> dict:
             "y_axis": "down",
             "winding": "counter-clockwise in (x, y): positive shoelace area",
         },
-        "precision": {
-            "coordinate_decimals": rounded.coordinate_decimals,
-            "area_decimals": rounded.area_decimals,
-            "attribute_decimals": rounded.attribute_decimals,
-        },
-        "biomes": [
-            {"id": i, "name": name, "color": color}
-            for i, (name, color) in enumerate(zip(island.biome_names, island.biome_colors))
-        ],
+        "precision": rounded.precision(),
+        "biomes": biome_table(island),
         "summary": summary(island, rounded),
         "heightmap": heightmap_mapping(island, options),
     }
@@ -98,10 +91,7 @@ def header(island, options, rounded: RoundedCells) -> dict:
 def _region_lines(island, rounded: RoundedCells, lo: int, hi: int) -> list[str]:
     """The ``regions`` entries of cells ``lo .. hi - 1``, one JSON object each."""
     site_x, site_y = rounded.sites[lo:hi, 0].tolist(), rounded.sites[lo:hi, 1].tolist()
-    rings = ring_texts(rounded, lo, hi, closed=False)
-    neighbors = neighbor_texts(island, lo, hi)
-    area = rounded.area[lo:hi].tolist()
-    attributes = attribute_texts(island, rounded, lo, hi)
+    rings, neighbors, area, attributes = record_columns(island, rounded, lo, hi, closed=False)
     return [
         f'{{"id":{i},"site":[{x!r},{y!r}],"polygon":[{r}],"neighbors":[{nb}],"area":{a!r},{at}}}'
         for i, x, y, r, nb, a, at in zip(range(lo, hi), site_x, site_y, rings, neighbors, area, attributes)

@@ -207,14 +207,17 @@ def biome_texture(island, size: int, *, outline: bool = False, show_freshwater: 
     return rgb
 
 
-def texture_cells(island, size: int) -> np.ndarray:
-    """:func:`cell_of_pixel` at ``size``, computed once per export: (size, size) int32, read-only."""
+def texture_cells(island, options) -> np.ndarray:
+    """:func:`cell_of_pixel` at the texture's size, computed once per export (keyed by the frozen
+    :class:`TextureOptions`): (size, size) int32, read-only."""
+    texture = options.spec(TextureOptions) if not isinstance(options, TextureOptions) else options
+
     def compute() -> np.ndarray:
-        cells = cell_of_pixel(island, size)
+        cells = cell_of_pixel(island, texture.texture_size)
         cells.flags.writeable = False
         return cells
 
-    return memoized(island, ("cell_of_pixel", size), compute)
+    return memoized(island, ("cell_of_pixel", texture), compute)
 
 
 def texture_png(island, options) -> bytes:
@@ -230,7 +233,7 @@ def texture_png(island, options) -> bytes:
 def _texture_png(island, texture: TextureOptions, colours: PaletteOptions) -> bytes:
     size = texture.texture_size
     rgb = biome_texture(island, size, outline=texture.outline, show_freshwater=colours.show_freshwater,
-                        cells=texture_cells(island, size))
+                        cells=texture_cells(island, texture))
     text = {**provenance.text_chunks(island),
             "islandkit:image": "biome texture; pixel (0, 0) = canvas (0, 0), x right, y down",
             "islandkit:outline": str(texture.outline).lower(),

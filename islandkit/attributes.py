@@ -13,7 +13,7 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
-__all__ = ["Attribute", "AttributeTable", "KINDS", "ELEMENTS"]
+__all__ = ["Attribute", "AttributeTable", "KINDS", "ELEMENTS", "markdown_table"]
 
 #: What an attribute holds. ``category`` is an integer id into ``labels`` (text formats write the
 #: label under the attribute's name and the id under ``<name>_id``).
@@ -125,3 +125,20 @@ class AttributeTable(Mapping[str, np.ndarray]):
 
     def __repr__(self) -> str:
         return f"AttributeTable({self.element}, {self.length}, [{', '.join(self._arrays)}])"
+
+
+def markdown_table(specs) -> str:
+    """The README's attribute table: one row per attribute (``islandkit attributes`` prints it)."""
+    rows = ["| attribute | kind | range | unit | what it is |", "|---|---|---|---|---|"]
+    for spec in specs:
+        if spec.kind == "category":
+            span = f"0..{len(spec.labels) - 1}"
+        elif spec.minimum is not None or spec.maximum is not None:
+            lo = "" if spec.minimum is None else f"{spec.minimum:g}"
+            hi = "" if spec.maximum is None else f"{spec.maximum:g}"
+            span = f"{lo}..{hi}"
+        else:
+            span = ""
+        rows.append(f"| `{spec.name}` | {spec.kind} | {span} | {spec.unit} | {spec.description} |")
+    return "\n".join(rows)
+

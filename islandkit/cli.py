@@ -134,6 +134,8 @@ def build_parser() -> argparse.ArgumentParser:
         out.add_argument("--verbose", "-v", action="store_true", help="print per-stage timings at the end")
     sub.add_parser("formats", help="list the formats: files written, options read, packages needed",
                    description="list the formats: files written, options read, packages needed")
+    sub.add_parser("attributes", help="list the cell attributes the stages make (a Markdown table)",
+                   description="list the cell attributes the stages make (a Markdown table)")
     return parser
 
 
@@ -178,6 +180,12 @@ def _summary(island, seconds: dict[str, float]) -> str:
 def _run(args: argparse.Namespace) -> int:
     if args.command == "formats":
         print(_formats_listing())
+        return EXIT_OK
+    if args.command == "attributes":
+        from .attributes import markdown_table
+        from .pipeline import declared_attributes
+
+        print(markdown_table(declared_attributes("cell")))
         return EXIT_OK
     from .pipeline import generate
     from .progress import StderrProgress

@@ -24,6 +24,7 @@ __all__ = [
     "CanvasConfig",
     "IslandConfig",
     "config_groups",
+    "field_groups",
     "check_int",
     "check_float",
     "check_choice",
@@ -105,32 +106,29 @@ class CanvasConfig:
 def config_groups() -> dict[str, type]:
     """Every config group, ``name -> settings class``: ``canvas``, then each stage's, in pipeline order.
 
-    Read from the stage declarations (``pipeline.STAGES``), so a new stage's settings become a
-    group of :class:`IslandConfig` and a TOML table without an edit here.
+    Read from the stage declarations (``pipeline.STAGES``) on every call (a few microseconds), so
+    a new stage's settings become a group of :class:`IslandConfig` and a TOML table without an edit
+    here.
     """
-    global _GROUP_CACHE
-    if _GROUP_CACHE is None:
-        from .pipeline import STAGES  # the stages import this module for its checks
+    from .pipeline import STAGES  # the stages import this module for its checks
 
-        groups: dict[str, type] = {"canvas": CanvasConfig}
-        for stage in STAGES:
-            if stage.group is None:
-                continue
-            if groups.setdefault(stage.group, stage.settings) is not stage.settings:
-                raise TypeError(f"config group {stage.group!r} is declared with two settings classes")
-        fields_seen: dict[str, str] = {}
-        for group, cls in groups.items():
-            for f in fields(cls):
-                if fields_seen.setdefault(f.name, group) != group:
-                    raise TypeError(f"config field {f.name!r} is in two groups: field names must be unique")
-        _GROUP_CACHE = groups
-        _FIELD_GROUP.update(fields_seen)
-    return _GROUP_CACHE
+    groups: dict[str, type] = {"canvas": CanvasConfig}
+    for stage in STAGES:
+        if stage.group is None:
+            continue
+        if groups.setdefault(stage.group, stage.settings) is not stage.settings:
+            raise TypeError(f"config group {stage.group!r} is declared with two settings classes")
+    return groups
 
 
-_GROUP_CACHE: dict[str, type] | None = None
-# Plain field name -> its group (field names are unique across groups), filled with the groups.
-_FIELD_GROUP: dict[str, str] = {}
+def field_groups() -> dict[str, str]:
+    """Plain field name -> its group; field names are unique across groups, so a name says its group."""
+    owner: dict[str, str] = {}
+    for group, cls in config_groups().items():
+        for f in fields(cls):
+            if owner.setdefault(f.name, group) != group:
+                raise TypeError(f"config field {f.name!r} is in two groups: field names must be unique")
+    return owner
 
 
 class IslandConfig:
@@ -287,10 +285,10 @@ class IslandConfig:
             if key in config_groups():
                 top[key] = value
                 continue
-            config_groups()
-            group = _FIELD_GROUP.get(key)
+            owner = field_groups()
+            group = owner.get(key)
             if group is None:
-                raise ConfigError(f"unknown setting {key!r}; allowed: {', '.join(sorted(['seed', *_FIELD_GROUP]))}")
+                raise ConfigError(f"unknown setting {key!r}; allowed: {', '.join(sorted(['seed', *owner]))}")
             per_group.setdefault(group, {})[key] = value
         for group, changes in per_group.items():
             top[group] = dataclasses.replace(top.get(group, self._groups[group]), **changes)

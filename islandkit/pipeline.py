@@ -16,7 +16,7 @@ from .config import IslandConfig
 from .island import Island
 from .stage import Stage, stage_rng
 
-__all__ = ["generate", "STAGES", "STAGE_NAMES", "ProgressCallback"]
+__all__ = ["generate", "STAGES", "STAGE_NAMES", "ProgressCallback", "declared_attributes"]
 
 #: The stages, in the order they run.
 STAGES: tuple[Stage, ...] = (
@@ -100,3 +100,14 @@ def generate(config: IslandConfig | None = None, *, progress: ProgressCallback |
     for spec, value in produced:
         cell_data.add(spec, value)
     return Island(config, topology, cell_data, stage_seconds=seconds)
+
+
+def declared_attributes(element: str = "cell", *, record_order: bool = False) -> tuple:
+    """The :class:`~islandkit.attributes.Attribute` declarations of every stage for ``element``,
+    in pipeline order (or, with ``record_order``, in the order text formats write them)."""
+    table = AttributeTable(element, 0)
+    for stage in STAGES:
+        for spec in stage.attributes:
+            if spec.element == element:
+                table.add(spec, [])
+    return table.for_records() if record_order else table.specs

@@ -1,4 +1,4 @@
-"""Import one glTF or USD file into a real Blender and write a JSON summary of what Blender built.
+"""Import one glTF, USD, OBJ, STL or PLY file into a real Blender and write a JSON summary of what Blender built.
 
 Runs inside a Blender executable or inside the PyPI ``bpy`` module::
 
@@ -6,7 +6,8 @@ Runs inside a Blender executable or inside the PyPI ``bpy`` module::
     python tests/tools/blender_summary.py FILE OUT.json          # a Python with ``bpy`` installed
 
 ``.glb``/``.gltf`` go through ``bpy.ops.import_scene.gltf``, ``.usd``/``.usda``/``.usdc``/``.usdz``
-through ``bpy.ops.wm.usd_import``. OUT.json gets: Blender version, operator result (or the error),
+through ``bpy.ops.wm.usd_import``, ``.obj``/``.stl``/``.ply`` through Blender's own mesh importers.
+OUT.json gets: Blender version, operator result (or the error),
 objects (name, type), per mesh its vertex/face counts, colour attributes and UV layers, the world
 bounding box of all meshes with its dimensions, materials (with the image feeding Base Color, if
 any) and images (with their size). Blender is Z-up and metric. Exit status 0 when the operator
@@ -31,6 +32,24 @@ import bpy  # noqa: E402
 
 GLTF = (".glb", ".gltf")
 USD = (".usd", ".usda", ".usdc", ".usdz")
+# Mesh formats: the operators moved between Blender versions (3.x import_mesh.*, 4.x wm.*_import).
+MESH_OPERATORS = {
+    ".obj": ("wm.obj_import", "import_scene.obj"),
+    ".stl": ("wm.stl_import", "import_mesh.stl"),
+    ".ply": ("wm.ply_import", "import_mesh.ply"),
+}
+
+
+def run_operator(names, path):
+    for name in names:
+        group, op = name.split(".")
+        operator = getattr(getattr(bpy.ops, group), op)
+        try:
+            operator.get_rna_type()
+        except (KeyError, AttributeError):
+            continue
+        return sorted(operator(filepath=path))
+    raise RuntimeError(f"this Blender has none of the operators {', '.join(names)}")
 
 
 def image_feeding(socket, seen=None):
@@ -99,8 +118,10 @@ def summarise(path):
             if not getattr(bpy.app.build_options, "usd", False):
                 raise RuntimeError(f"Blender {bpy.app.version_string} is built without USD support")
             out["result"] = sorted(bpy.ops.wm.usd_import(filepath=path))
+        elif ext in MESH_OPERATORS:
+            out["result"] = run_operator(MESH_OPERATORS[ext], path)
         else:
-            raise ValueError(f"not a glTF or USD file: {path}")
+            raise ValueError(f"not a glTF, USD, OBJ, STL or PLY file: {path}")
     except Exception as e:  # operators raise RuntimeError for the errors they report
         out["error"] = f"{type(e).__name__}: {e}"
         out["traceback"] = traceback.format_exc().splitlines()[-8:]

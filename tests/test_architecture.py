@@ -1,0 +1,246 @@
+"""The architecture: one-way layering, formats as entry-point plug-ins, a stage and its attributes declared once."""
+from __future__ import annotations
+
+import ast
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import exporters
+import islandkit
+from islandkit import pipeline
+from islandkit.attributes import Attribute, markdown_table
+from islandkit.config import check_float
+from islandkit.stage import Stage
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _imports(path: Path) -> set[str]:
+    """Every module a file imports (absolute names; relative ones resolved against its package)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    package = path.parent.name
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = f"{package}.{base}" if base else package
+            found.add(base)
+            found.update(f"{base}.{alias.name}" for alias in node.names)
+    return found
+
+
+def test_islandkit_never_imports_exporters():
+    offenders = {p.name: sorted(m for m in _imports(p) if m == "exporters" or m.startswith("exporters."))
+                 for p in (REPO / "islandkit").glob("*.py")}
+    assert {k: v for k, v in offenders.items() if v} == {}
+    # And textually, so no importlib trick slips through.
+    for p in (REPO / "islandkit").glob("*.py"):
+        text = p.read_text(encoding="utf-8")
+        assert "import exporters" not in text and "from exporters" not in text, p.name
+
+
+def test_a_format_module_never_imports_another_format_module():
+    format_modules = {ep.value.partition(":")[0] for ep in _own_entry_points()}
+    assert format_modules == {"exporters.png", "exporters.regions", "exporters.geojson", "exporters.gltf",
+                              "exporters.usd", "exporters.meshfiles"}
+    for module in format_modules:
+        path = REPO / (module.replace(".", "/") + ".py")
+        others = {m for m in _imports(path) if m in format_modules and m != module}
+        assert others == set(), f"{module} imports {others}"
+
+
+def _own_entry_points():
+    from importlib.metadata import entry_points
+
+    return [ep for ep in entry_points(group="islandkit.formats") if ep.value.startswith("exporters.")]
+
+
+def test_every_declared_format_is_registered_through_an_entry_point():
+    names = [ep.name for ep in _own_entry_points()]
+    assert names and set(names) <= set(exporters.available_formats())
+    for name in names:
+        fmt = exporters.get_format(name)
+        assert fmt.name == name and fmt.suffixes and callable(fmt.write)
+
+
+# -- a third-party format ------------------------------------------------------------------------------
+
+PLUGIN = '''
+"""A tiny islandkit format plug-in: NAME.sites.txt, one cell site per line."""
+from dataclasses import dataclass
+from pathlib import Path
+
+from islandkit.formats import Format
+from islandkit.options import OptionSpec, option
+
+
+@dataclass(frozen=True)
+class TxtOptions(OptionSpec):
+    txt_decimals: int = option(2, "decimals of the site coordinates", low=0, high=9, metavar="N")
+
+
+def write(island, folder, name, options):
+    path = Path(folder) / f"{name}.sites.txt"
+    d = options.txt_decimals
+    path.write_text("".join(f"{x:.{d}f} {y:.{d}f}\\n" for x, y in island.sites.tolist()))
+    return [path]
+
+
+FORMAT = Format("sitestxt", (".sites.txt",), "cell sites as text, one per line", write, options=(TxtOptions,))
+'''
+
+
+@pytest.fixture(scope="module")
+def plugin_path(tmp_path_factory) -> Path:
+    """A distribution on disk (module + dist-info with an entry point), as pip would have installed it."""
+    root = tmp_path_factory.mktemp("plugin")
+    (root / "islandkit_sitestxt.py").write_text(PLUGIN)
+    info = root / "islandkit_sitestxt-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: islandkit-sitestxt\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text("[islandkit.formats]\nsitestxt = islandkit_sitestxt:FORMAT\n")
+    return root
+
+
+def _cli(args, plugin_path, cwd) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(plugin_path), str(REPO)])}
+    return subprocess.run([sys.executable, "-m", "islandkit", *args], capture_output=True, text=True,
+                          env=env, cwd=cwd, timeout=120)
+
+
+def test_a_plugin_format_is_listed_exported_and_gets_its_own_flags(plugin_path, tmp_path):
+    listing = _cli(["formats"], plugin_path, tmp_path)
+    assert listing.returncode == 0, listing.stderr
+    assert "sitestxt: cell sites as text" in listing.stdout and "--txt-decimals" in listing.stdout
+    assert "--txt-decimals N" in _cli(["export", "--help"], plugin_path, tmp_path).stdout
+
+    run = _cli(["export", "--format", "sitestxt", "--format", "json", "--txt-decimals", "4", "--cells", "64",
+                "--lloyd", "1", "--out", "out", "--name", "isle", "--quiet"], plugin_path, tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == ["out/isle.sites.txt", "out/isle.regions.json"]
+    lines = (tmp_path / "out" / "isle.sites.txt").read_text().splitlines()
+    assert len(lines) == 64 and all(len(v.split(".")[1]) == 4 for v in lines[0].split())
+    # Its options are validated like the built-in ones: one line, exit 2, nothing written.
+    bad = _cli(["export", "--format", "sitestxt", "--txt-decimals", "12", "--cells", "64", "--out", "bad"],
+               plugin_path, tmp_path)
+    assert bad.returncode == 2 and bad.stderr.strip() == \
+        "islandkit: error: txt_decimals = 12: must be an integer from 0 to 9", bad.stderr
+    assert not (tmp_path / "bad").exists()
+
+
+def test_a_plugin_whose_module_does_not_import_says_so_and_the_rest_work(plugin_path, tmp_path):
+    broken = tmp_path / "broken"
+    (broken / "islandkit_broken-1.0.dist-info").mkdir(parents=True)
+    (broken / "islandkit_broken-1.0.dist-info" / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: islandkit-broken\nVersion: 1.0\n")
+    (broken / "islandkit_broken-1.0.dist-info" / "entry_points.txt").write_text(
+        "[islandkit.formats]\nbroken = islandkit_missing_module:FORMAT\n")
+    run = _cli(["export", "--format", "broken", "--cells", "64", "--out", "o"], broken, tmp_path)
+    assert run.returncode == 1 and "format 'broken' cannot be loaded" in run.stderr and "Traceback" not in run.stderr
+    ok = _cli(["export", "--format", "json", "--cells", "64", "--lloyd", "1", "--out", "o", "-q"], broken, tmp_path)
+    assert ok.returncode == 0 and ok.stdout.strip().endswith("island_1.regions.json")
+
+
+# -- a new stage is one module and one entry -------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GlowConfig:
+    strength: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_float("glow.strength", self.strength, 0.0, 10.0)
+
+
+def glow(sites: np.ndarray, size: float, is_land: np.ndarray, settings: GlowConfig, rng) -> np.ndarray:
+    """Distance from the canvas centre, on land, times the strength, plus a little noise."""
+    d = np.hypot(*(sites - size / 2).T) / size
+    return np.where(is_land, settings.strength * d + rng.uniform(0, 1e-3, len(sites)), 0.0)
+
+
+GLOW = Attribute("glow", "float", "a test attribute", unit="lm", minimum=0.0, maximum=20.0, decimals=4)
+GLOW_STAGE = Stage("glow", glow, reads=("sites", "canvas_size", "is_land"), writes=(GLOW,), group="glow",
+                   settings=GlowConfig, random=True)
+
+
+@pytest.fixture
+def with_glow(monkeypatch):
+    monkeypatch.setattr(pipeline, "STAGES", (*pipeline.STAGES, GLOW_STAGE))
+
+
+def test_a_new_stage_needs_no_edit_anywhere_else(with_glow, tmp_path):
+    config = islandkit.IslandConfig.from_dict({"seed": 3, "sites": {"cells": 300, "lloyd_iterations": 3},
+                                                "glow": {"strength": 2.0}})
+    assert config.glow.strength == 2.0 and config.replace(strength=3.0).glow.strength == 3.0
+    island = islandkit.generate(config)
+    assert island.glow.shape == (300,) and island.cell_data.spec("glow").unit == "lm"
+    assert "glow" in island.stage_seconds
+    paths = exporters.export(island, "all", tmp_path, "g", texture_size=64, heightmap_size=33)
+    regions = json.loads((tmp_path / "g.regions.json").read_text())
+    assert [r["glow"] for r in regions["regions"]] == np.round(island.glow, 4).tolist()
+    features = json.loads((tmp_path / "g.geojson").read_text())["features"]
+    assert features[5]["properties"]["glow"] == regions["regions"][5]["glow"]
+    from exporters.regions import schema
+    import jsonschema
+
+    assert "glow" in schema()["$defs"]["region"]["required"]
+    jsonschema.Draft202012Validator(schema()).validate(regions)
+    glb = (tmp_path / "g.glb").read_bytes()
+    json_len = int.from_bytes(glb[12:16], "little")
+    extras = json.loads(glb[20 : 20 + json_len])["asset"]["extras"]
+    assert {"name": "glow", "kind": "float", "description": "a test attribute", "unit": "lm"} in extras["cell_attributes"]
+    pytest.importorskip("pxr")
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(tmp_path / "g.usda"))
+    primvar = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/Island/Geom/Terrain")).GetPrimvar("glow")
+    assert primvar and primvar.GetInterpolation() == "uniform"
+    assert len(paths) == 16
+
+
+@pytest.fixture(scope="module")
+def glow_free():
+    return islandkit.generate(seed=5, cells=200, lloyd=2)
+
+
+def test_a_new_random_stage_reshuffles_no_other_stage(glow_free, with_glow):
+    with_it = islandkit.generate(seed=5, cells=200, lloyd=2)
+    assert list(with_it.cell_data) == [*glow_free.cell_data, "glow"]
+    for name, values in glow_free.cell_data.items():
+        np.testing.assert_array_equal(with_it.cell_data[name], values)
+    np.testing.assert_array_equal(with_it.sites, glow_free.sites)
+
+
+# -- generated contracts stay in sync ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("module", ["regions", "geojson"])
+def test_shipped_schemas_are_the_generated_ones(module):
+    mod = getattr(__import__(f"exporters.{module}"), module)
+    shipped = json.loads(mod.SCHEMA_PATH.read_text(encoding="utf-8"))
+    assert shipped == mod.schema(), f"regenerate it: python -m exporters.{module}"
+
+
+def test_readme_attribute_table_is_the_declared_one():
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    table = markdown_table(pipeline.declared_attributes("cell"))
+    assert table in readme, "paste the output of 'islandkit attributes' into the README's attribute table"
+
+
+def test_streams_are_named_and_the_seed_stages_keep_theirs():
+    from islandkit.stage import stream_key
+
+    keys = {s.name: stream_key(s) for s in pipeline.STAGES if s.random}
+    assert keys == {"sites": 0, "land": 1, "freshwater": 2}
+    assert stream_key(GLOW_STAGE) >= 1 << 32 and stream_key(GLOW_STAGE) == stream_key(GLOW_STAGE)

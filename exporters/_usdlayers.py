@@ -85,9 +85,13 @@ _ZIP_EPOCH = 315532800  # 1980-01-01 00:00:00 UTC
 
 
 def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
-    """Pack the single-layer asset and its texture into ``NAME.usdz`` (root layer first, as usdz requires)."""
+    """Pack the single-layer asset and its texture into ``NAME.usdz`` (root layer first, as usdz requires).
+
+    Always +Y up, whatever ``up_axis`` says: usdz is for AR viewers, and ARKit's rules (and
+    usd-core's ComplianceChecker) require ``upAxis = "Y"``.
+    """
     folder = Path(folder)
-    content = _Content(island, options)
+    content = _Content(island, options.replace(up_axis="Y"))
     target = folder / f"{name}.usdz"
     with tempfile.TemporaryDirectory(prefix=".usdz-", dir=folder) as tmp:
         root, tex = Path(tmp) / f"{name}.usdc", Path(tmp) / "texture.png"
@@ -293,6 +297,9 @@ class _Content:
             UsdShade.MaterialBindingAPI.Apply(stage.OverridePrim(SEA)).Bind(water)
 
 
+#: Roughness of the terrain materials, as in the glTF (matte ground).
+TERRAIN_ROUGHNESS = 1.0
+
 _PRIMVAR_TYPES = {
     "bool": (Sdf.ValueTypeNames.BoolArray, Vt.BoolArray, np.bool_),
     "int": (Sdf.ValueTypeNames.IntArray, Vt.IntArray, np.int32),
@@ -312,7 +319,7 @@ def _surface(stage: Usd.Stage, material: UsdShade.Material, roughness: float) ->
 def _textured_material(stage: Usd.Stage, path: str, texture: str, hex_color: str | None) -> UsdShade.Material:
     """UsdPreviewSurface whose diffuseColor reads ``texture`` through primvars:st."""
     material = UsdShade.Material.Define(stage, path)
-    shader = _surface(stage, material, 0.9)
+    shader = _surface(stage, material, TERRAIN_ROUGHNESS)
     reader = UsdShade.Shader.Define(stage, f"{path}/stReader")
     reader.CreateIdAttr("UsdPrimvarReader_float2")
     reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")

@@ -33,6 +33,7 @@ import json
 import struct
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 
@@ -54,6 +55,8 @@ class GltfOptions(OptionSpec):
     gltf_separate: bool = option(False, "write NAME.gltf + .bin + texture instead of one NAME.glb")
     vertex_colors: bool = option(True, "glTF: leave out COLOR_0 (viewers multiply it into the texture, "
                                  "darkening it)")
+    cell_id: bool = option(True, "glTF: leave out the _CELL_ID attribute (for loaders that fail on custom "
+                           "attributes, such as panda3d-gltf 1.3)")
 
 CELL_ID_ATTRIBUTE = "_CELL_ID"
 
@@ -74,12 +77,20 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
         path.write_bytes(glb_bytes(doc, blob))
         return [path]
     bin_name, png_name = f"{name}.bin", f"{name}.basecolor.png"
-    doc, blob, png = gltf_document(island, options, buffer_uri=bin_name, image_uri=png_name)
+    doc, blob, png = gltf_document(island, options, buffer_uri=file_uri(bin_name), image_uri=file_uri(png_name))
     gltf_path, bin_path, png_path = folder / f"{name}.gltf", folder / bin_name, folder / png_name
     gltf_path.write_text(_json_text(doc), encoding="utf-8")
     bin_path.write_bytes(blob)
     png_path.write_bytes(png)
     return [gltf_path, bin_path, png_path]
+
+
+def file_uri(file_name: str) -> str:
+    """A file name beside the .gltf as a relative URI reference (RFC 3986): every byte but the
+    unreserved ``A-Z a-z 0-9 - . _ ~`` percent-encoded from UTF-8, so ``a b``, ``%``, ``#``, ``?``
+    and ``:`` reach the reader as the file's own name (``a%20b.bin`` is ``a%2520b.bin``) and a
+    name with a colon is never read as a scheme."""
+    return quote(file_name, safe="")
 
 
 def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: str | None = None):
@@ -101,7 +112,7 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
                 "units": "metres",
                 "up_axis": "+Y",
                 "mesh_style": options.mesh_style,
-                "cell_id_attribute": CELL_ID_ATTRIBUTE,
+                **({"cell_id_attribute": CELL_ID_ATTRIBUTE} if options.cell_id else {}),
                 # What a _CELL_ID leads to: every attribute of the cell, in NAME.regions.json.
                 "cell_attributes": [_describe(spec) for spec in island.cell_data.specs],
             },
@@ -129,7 +140,7 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
         "buffers": [],
     }
     doc["meshes"].append(_mesh_entry(doc, buf, "Island", terrain, material=0, full=True,
-                                      vertex_colors=options.vertex_colors))
+                                      vertex_colors=options.vertex_colors, cell_id=options.cell_id))
     if options.sea:
         sea = build_sea_surface(island, options)
         sea_rgba = [*map(float, srgb_to_linear(np.array(_hex01(SEA_COLOR)))), SEA_ALPHA]
@@ -220,7 +231,7 @@ class _Buffer:
 
 
 def _mesh_entry(doc: dict, buf: _Buffer, name: str, mesh: IslandMesh, material: int, full: bool,
-                vertex_colors: bool = True) -> dict:
+                vertex_colors: bool = True, cell_id: bool = True) -> dict:
     """Accessors for one IslandMesh and the glTF mesh that draws it with ``material``."""
     normals = mesh.vertex_normals / np.linalg.norm(mesh.vertex_normals, axis=1, keepdims=True)
     attributes = {
@@ -233,7 +244,8 @@ def _mesh_entry(doc: dict, buf: _Buffer, name: str, mesh: IslandMesh, material: 
             # glTF multiplies COLOR_0 into the base colour, so with the texture the island renders
             # darker in viewers that honour both; vertex_colors=False leaves the texture alone.
             attributes["COLOR_0"] = buf.accessor(doc, mesh.vertex_colors_linear, _FLOAT, "VEC4", _ARRAY_BUFFER)
-        attributes[CELL_ID_ATTRIBUTE] = buf.accessor(doc, mesh.cell_of_vertex, _FLOAT, "SCALAR", _ARRAY_BUFFER)
+        if cell_id:
+            attributes[CELL_ID_ATTRIBUTE] = buf.accessor(doc, mesh.cell_of_vertex, _FLOAT, "SCALAR", _ARRAY_BUFFER)
     indices = buf.accessor(doc, mesh.faces.reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER)
     return {"name": name, "primitives": [{"attributes": attributes, "indices": indices,
                                           "material": material, "mode": 4}]}

@@ -11,21 +11,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import LinearNDInterpolator
 from scipy.spatial import Delaunay
 
 from islandkit.cells import mirror_sources, reflect
 from islandkit.options import OptionSpec, option
 
 from .heights import HeightOptions, elevation_to_metres
+from .trigrid import linear_on_delaunay
 
-__all__ = ["HeightmapOptions", "HEIGHTMAP_SIZES", "heightmap_metres", "heightmap", "heightmap_mapping",
-           "MAX_VALUE"]
+__all__ = ["HeightmapOptions", "HEIGHTMAP_SIZES", "heightmap_points", "heightmap_axis", "heightmap_metres", "heightmap",
+           "heightmap_mapping", "MAX_VALUE"]
 
 #: Heightmap sides Unity terrain accepts: 2**k + 1 from 33 to 4097.
 HEIGHTMAP_SIZES = tuple(2**k + 1 for k in range(5, 13))
 MAX_VALUE = 65535
-_ROWS_PER_BAND = 256
 
 
 @dataclass(frozen=True)
@@ -37,18 +36,21 @@ class HeightmapOptions(OptionSpec):
                                  metavar="PX")
 
 
-def heightmap_metres(island, size: int, options) -> np.ndarray:
-    """Height in metres at every heightmap pixel, linear across the Delaunay triangles of the sites.
+def heightmap_points(island, options) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """The points the heightmap interpolates between: the sites and their mirror images.
 
-    Sites near the canvas border are mirrored across it (and across both edges near a corner), so
-    the triangulation covers the whole canvas and the surface meets the border flat instead of
-    being cut by the convex hull. The mirror band is at least three cell spacings and always reaches
-    the site nearest each canvas corner, which makes the corners (and so the canvas) lie inside the
-    hull of sites and mirrors.
+    Sites near the canvas border are mirrored across it (and across both edges near a corner,
+    :func:`islandkit.cells.mirror_sources`), so the triangulation covers the whole canvas and the
+    surface meets the border flat instead of being cut by the convex hull. The mirror band is at
+    least three cell spacings and always reaches the site nearest each canvas corner, which makes
+    the corners (and so the canvas) lie inside the hull of sites and mirrors.
 
     Returns
     -------
-    metres : (size, size) float64; row i, column j is canvas (j * S / (size - 1), i * S / (size - 1))
+    points : (p, 2) float64, the n sites first
+    values : (p,) float64, metres at each point
+    metres : (n,) float64, metres of the cells (:func:`exporters.heights.elevation_to_metres`)
+    canvas : float, the canvas side S
     """
     sites = np.asarray(island.sites, dtype=np.float64)
     metres = elevation_to_metres(island.elevation, options.spec(HeightOptions))
@@ -56,19 +58,34 @@ def heightmap_metres(island, size: int, options) -> np.ndarray:
     corners = np.array([[0.0, 0.0], [canvas, 0.0], [0.0, canvas], [canvas, canvas]])
     corner_reach = np.abs(sites[None, :, :] - corners[:, None, :]).max(axis=2).min(axis=1).max()
     band = max(3.0 * canvas / np.sqrt(len(sites)), float(corner_reach) * (1.0 + 1e-9))
-
     source, across = mirror_sources(sites, canvas, band, corners=True)
     points = np.concatenate([sites, reflect(sites, source, across, canvas)])
-    values = np.concatenate([metres, metres[source]])
+    return points, np.concatenate([metres, metres[source]]), metres, canvas
 
-    axis = np.arange(size) * (canvas / (size - 1))
+
+def heightmap_axis(canvas: float, size: int) -> np.ndarray:
+    """Pixel coordinates along either heightmap axis: (size,) float64, ``j * S / (size - 1)``, the last exactly S."""
+    axis = np.arange(size) * (float(canvas) / (size - 1))
     axis[-1] = canvas  # exactly on the corner, not a rounding error inside or outside it
-    surface = LinearNDInterpolator(Delaunay(points), values)
-    grid = np.empty((size, size))
-    # Row bands keep the query arrays small (a 4097 map queried at once needs ~0.7 GB).
-    for lo in range(0, size, _ROWS_PER_BAND):
-        gx, gy = np.meshgrid(axis, axis[lo : lo + _ROWS_PER_BAND])
-        grid[lo : lo + _ROWS_PER_BAND] = surface(np.column_stack([gx.ravel(), gy.ravel()])).reshape(gx.shape)
+    return axis
+
+
+def heightmap_metres(island, size: int, options) -> np.ndarray:
+    """Height in metres at every heightmap pixel, linear across the Delaunay triangles of the sites
+    and their mirror images (:func:`heightmap_points`).
+
+    The triangles are rasterised with barycentric weights in numpy (:mod:`exporters.trigrid`):
+    the same surface scipy's ``LinearNDInterpolator`` gives (to 1e-13 m; the uint16 values are
+    identical), without its LAPACK call per triangle, whose BLAS threads spin-wait between calls
+    and made the heightmap 10-100x slower whenever another process was busy.
+
+    Returns
+    -------
+    metres : (size, size) float64; row i, column j is canvas (j * S / (size - 1), i * S / (size - 1))
+    """
+    points, values, metres, canvas = heightmap_points(island, options)
+    axis = heightmap_axis(canvas, size)
+    grid = linear_on_delaunay(Delaunay(points), values, axis, axis)
     # The hull contains the canvas, so no NaN should remain; if rounding leaves one on the edge,
     # the nearest cell's height is the honest value there.
     missing = np.isnan(grid)
@@ -76,7 +93,7 @@ def heightmap_metres(island, size: int, options) -> np.ndarray:
         from scipy.spatial import cKDTree
 
         rows, cols = np.nonzero(missing)
-        _, idx = cKDTree(sites).query(np.column_stack([axis[cols], axis[rows]]))
+        _, idx = cKDTree(np.asarray(island.sites, dtype=np.float64)).query(np.column_stack([axis[cols], axis[rows]]))
         grid[missing] = metres[idx]
     # A linear interpolant stays within its data; clipping only removes rounding (-37.50000000000001).
     return np.clip(grid, metres.min(), metres.max(), out=grid)

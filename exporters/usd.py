@@ -37,7 +37,8 @@ USD_LAYOUTS = ("layered", "single")
 class UsdOptions(OptionSpec):
     """The USD stage's frame and layer layout."""
 
-    up_axis: str = option("Y", "USD up axis: Y or Z (glTF is always +Y up)", choices=UP_AXES, metavar="AXIS")
+    up_axis: str = option("Y", "USD up axis: Y or Z (glTF and usdz are always +Y up)", choices=UP_AXES,
+                          metavar="AXIS")
     usd_layout: str = option("layered", "USD: layered (interface + payload layers) or single (one NAME.usdc)",
                              choices=USD_LAYOUTS, metavar="LAYOUT")
 

@@ -199,7 +199,7 @@ def _run(args: argparse.Namespace) -> int:
         options = ExportOptions(**given)
         names = formats.resolve_formats(args.formats)
         name = args.name if args.name is not None else f"island_{config.seed}"
-        formats.check_target(args.out, name)
+        formats.check_target(args.out, name, names)
     progress = StderrProgress(quiet=args.quiet)
     try:
         island = generate(config, progress=progress)

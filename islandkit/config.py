@@ -42,8 +42,9 @@ MAX_CELLS = 5_000_000
 #: Peak memory of generating and exporting every format, per cell (benchmarks/bench_export.py
 #: measured about 3 kB at 1,000,000 cells); used to refuse impossible requests up front.
 PEAK_BYTES_PER_CELL = 3_000
-#: Largest seed accepted: numpy's SeedSequence takes any non-negative int, TOML stops at 2**63 - 1.
-MAX_SEED = 2**63 - 1
+#: Largest seed accepted: 2**53 - 1, the largest integer every JSON reader keeps exactly (JavaScript
+#: numbers are doubles), so the seed a file records is the seed that made it, in any consumer.
+MAX_SEED = 2**53 - 1
 #: Upper bound of the file size read by :meth:`IslandConfig.from_toml`; configs are a few hundred bytes.
 MAX_TOML_BYTES = 1_000_000
 

@@ -25,6 +25,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any, Callable, Hashable, Iterable, Iterator, TypeVar
 
+from .blas import single_blas_thread
 from .options import ExportOptionError, ExportOptions, OptionSpec
 from .progress import reporting
 from .publish import ExportError, check_name, check_out_dir, publish, staging_dir
@@ -193,11 +194,13 @@ def resolve_formats(formats: Iterable[str]) -> list[str]:
     return result
 
 
-def check_target(out_dir: str | Path, name: str) -> None:
-    """Raise :class:`ExportOptionError` unless ``name`` is a plain file stem and ``out_dir`` is a
-    folder or does not exist yet. Called before any work, so a bad target costs nothing."""
+def check_target(out_dir: str | Path, name: str, formats: Iterable[str] = ()) -> None:
+    """Raise :class:`ExportOptionError` unless ``name`` is a plain file stem whose files (for
+    ``formats``: every file name they write must fit 255 bytes) can be written, and ``out_dir`` is
+    a folder or does not exist yet. Called before any work, so a bad target costs nothing."""
+    suffixes = tuple(s for fmt in formats for s in get_format(fmt).suffixes)
     try:
-        check_name(name)
+        check_name(name, suffixes)
         check_out_dir(Path(out_dir))
     except ValueError as exc:
         raise ExportOptionError(str(exc)) from None
@@ -235,11 +238,11 @@ def export_many(
     options = options or ExportOptions()
     name = f"island_{island.seed}" if name is None else name
     out_dir = Path(out_dir)
-    check_target(out_dir, name)
+    check_target(out_dir, name, names)
     chosen = [get_format(fmt) for fmt in names]
     for fmt in chosen:
         fmt.check_requirements()
-    with staging_dir(out_dir) as stage, shared_work(), reporting(progress):
+    with staging_dir(out_dir) as stage, shared_work(), reporting(progress), single_blas_thread():
         staged: list[Path] = []
         for fmt in chosen:
             try:

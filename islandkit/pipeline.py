@@ -12,6 +12,7 @@ from typing import Any, Callable
 
 from . import biomes, cells, lloyd, sampling, terrain, water
 from .attributes import AttributeTable
+from .blas import single_blas_thread
 from .config import IslandConfig
 from .island import Island
 from .stage import Stage, stage_rng
@@ -64,6 +65,11 @@ def generate(config: IslandConfig | None = None, *, progress: ProgressCallback |
     config = config or IslandConfig()
     if overrides:
         config = config.replace(**overrides)
+    with single_blas_thread():
+        return _run_stages(config, progress)
+
+
+def _run_stages(config: IslandConfig, progress: ProgressCallback | None) -> Island:
     report = progress or (lambda stage, done, total: None)
     values: dict[str, Any] = {"canvas_size": config.canvas.size}
     produced: list[tuple[Any, Any]] = []

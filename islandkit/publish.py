@@ -10,7 +10,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["staging_dir", "publish", "check_name", "check_out_dir", "ExportError", "STAGING_PREFIX"]
+__all__ = ["staging_dir", "publish", "check_name", "check_out_dir", "ExportError", "STAGING_PREFIX", "MAX_NAME_BYTES"]
 
 
 
@@ -22,16 +22,46 @@ class ExportError(RuntimeError):
 STAGING_PREFIX = ".islandkit-staging-"
 
 
-def check_name(name: str) -> None:
-    """Raise ValueError unless ``name`` is a plain file stem (no folders, no NUL, not empty)."""
+#: Longest file name (one path component) Linux file systems take, in bytes.
+MAX_NAME_BYTES = 255
+
+
+def _is_control(ch: str) -> bool:
+    code = ord(ch)
+    return code < 0x20 or 0x7F <= code <= 0x9F
+
+
+def check_name(name: str, suffixes: tuple[str, ...] = ()) -> None:
+    """Raise ValueError unless ``name`` is a plain file stem that every file named from it can carry.
+
+    Refused: empty names, leading or trailing spaces, folders (``/``, ``\\``, ``.``, ``..``, a
+    leading ``.``), NUL and every other control character (C0, DEL, C1: they break "one path a
+    line" and terminals), and names whose longest file (``name`` + the longest of ``suffixes``; a
+    suffix starting with ``/`` is a file inside a folder ``name``) would not fit
+    :data:`MAX_NAME_BYTES` bytes of UTF-8.
+    """
     if not isinstance(name, str) or not name or name.strip() != name:
         raise ValueError(f"name {name!r}: must be a non-empty file stem without leading or trailing spaces")
     if "/" in name or "\\" in name or "\0" in name or name in (".", "..") or name.startswith("."):
         raise ValueError(f"name {name!r}: must be a plain file stem without '/', '\\', NUL or a leading '.'")
+    bad = next((ch for ch in name if _is_control(ch)), None)
+    if bad is not None:
+        raise ValueError(f"name {name!r}: must not contain control characters (found U+{ord(bad):04X})")
+    longest = max([len(name.encode("utf-8"))] + [
+        len(name.encode("utf-8")) + len(s.encode("utf-8")) for s in suffixes if not s.startswith("/")
+    ] + [len(s[1:].encode("utf-8")) for s in suffixes if s.startswith("/")])
+    if longest > MAX_NAME_BYTES:
+        room = MAX_NAME_BYTES - max([0] + [len(s.encode("utf-8")) for s in suffixes if not s.startswith("/")])
+        raise ValueError(f"name {name[:40]!r}... is {len(name.encode('utf-8'))} bytes of UTF-8: the files it names "
+                         f"would be {longest} bytes, more than the {MAX_NAME_BYTES} a file name may have; "
+                         f"use at most {room} bytes for these formats")
 
 
 def check_out_dir(out_dir: Path) -> None:
     """Raise ValueError if ``out_dir`` exists but is not a folder (nothing could be written there)."""
+    if out_dir.is_symlink() and not out_dir.exists():
+        raise ValueError(f"output folder {str(out_dir)!r} is a dangling symlink (it points to "
+                         f"{os.readlink(out_dir)!r}, which does not exist); remove it or create its target")
     if out_dir.exists() and not out_dir.is_dir():
         raise ValueError(f"output folder {str(out_dir)!r} is a file; give a folder (it is created if missing)")
 

@@ -7,15 +7,7 @@ import pytest
 
 import islandkit
 from islandkit import cells, lloyd, sampling
-
-
-def shoelace(poly: np.ndarray) -> tuple[float, np.ndarray]:
-    """Signed area and centroid of a polygon, the seed report's formula (section 5.2)."""
-    x, y = poly[:, 0], poly[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    area = 0.5 * cross.sum()
-    return area, np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)
+from helpers import shoelace
 
 
 @pytest.fixture(scope="module", params=[("uniform", 0), ("uniform", 50), ("poisson", 3)], ids=str)

@@ -11,22 +11,7 @@ import islandkit
 from exporters import ExportOptions, export
 from exporters import geojson as geojson_writer
 from exporters import regions
-
-jsonschema = pytest.importorskip("jsonschema", reason="jsonschema (in the test extra) validates the exported files")
-Validator = jsonschema.Draft202012Validator
-SCHEMA_DIR = regions.SCHEMA_PATH.parent
-
-
-def geojson_validator() -> "jsonschema.Validator":
-    """The islandkit GeoJSON profile schema, with the regions schema it refers to registered."""
-    from referencing import Registry, Resource
-
-    schemas = [json.loads((SCHEMA_DIR / f).read_text(encoding="utf-8"))
-               for f in ("geojson.schema.json", "regions.schema.json")]
-    for schema in schemas:
-        Validator.check_schema(schema)
-    registry = Registry().with_resources([(s["$id"], Resource.from_contents(s)) for s in schemas])
-    return Validator(schemas[0], registry=registry, format_checker=Validator.FORMAT_CHECKER)
+from helpers import geojson_validator, shoelace
 
 
 def write_geojson(island, folder, name="island", **options):
@@ -41,11 +26,6 @@ def exported(small_island, tmp_path_factory):
     path = write_geojson(small_island, folder)
     (rpath,) = regions.write(small_island, folder, "island", ExportOptions())
     return path, json.loads(path.read_text(encoding="utf-8")), json.loads(rpath.read_text(encoding="utf-8"))
-
-
-def _shoelace(ring: np.ndarray) -> float:
-    p, q = ring[:-1], ring[1:]
-    return 0.5 * float(np.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]))
 
 
 # -- validators ----------------------------------------------------------------------------------
@@ -130,7 +110,7 @@ def test_rings_are_closed_counter_clockwise_and_the_regions_polygons(exported):
         (ring,) = feature["geometry"]["coordinates"]
         assert ring[0] == ring[-1]
         assert ring[:-1] == region["polygon"]
-        assert _shoelace(np.array(ring)) > 0  # RFC 7946 3.1.6: exterior rings counter-clockwise
+        assert shoelace(ring)[0] > 0  # RFC 7946 3.1.6: exterior rings counter-clockwise
 
 
 def test_properties_are_the_regions_attributes(exported):

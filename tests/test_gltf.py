@@ -2,10 +2,6 @@
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import struct
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -17,32 +13,9 @@ import islandkit  # noqa: E402
 from exporters import gltf  # noqa: E402
 from exporters.mesh import build_mesh, build_sea_surface  # noqa: E402
 from exporters import ExportOptions  # noqa: E402
-from importers import blender_summary, godot_summary  # noqa: E402
+from helpers import blender_summary, godot_summary, gltf_validator_report, read_accessor, read_glb  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[1]
-VALIDATOR_SCRIPT = REPO / "tests" / "tools" / "validate_gltf.mjs"
 SMALL = dict(texture_size=256)
-
-
-def _read_glb(path: Path) -> tuple[dict, bytes]:
-    data = path.read_bytes()
-    magic, version, total = struct.unpack_from("<III", data, 0)
-    assert (magic, version, total) == (0x46546C67, 2, len(data))
-    json_len, json_type = struct.unpack_from("<II", data, 12)
-    assert json_type == 0x4E4F534A and json_len % 4 == 0
-    bin_len, bin_type = struct.unpack_from("<II", data, 20 + json_len)
-    assert bin_type == 0x004E4942 and bin_len % 4 == 0
-    assert 28 + json_len + bin_len == len(data)
-    return json.loads(data[20 : 20 + json_len]), data[28 + json_len :]
-
-
-def _accessor(doc: dict, blob: bytes, index: int) -> np.ndarray:
-    acc = doc["accessors"][index]
-    view = doc["bufferViews"][acc["bufferView"]]
-    dtype = {5126: np.float32, 5125: np.uint32}[acc["componentType"]]
-    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[acc["type"]]
-    flat = np.frombuffer(blob, dtype=dtype, count=acc["count"] * width, offset=view["byteOffset"])
-    return flat.reshape(acc["count"], width) if width > 1 else flat
 
 
 @pytest.fixture(scope="module")
@@ -61,37 +34,9 @@ def exported(small_island, tmp_path_factory) -> dict[str, list[Path]]:
 # -- the validator ----------------------------------------------------------------------------------
 
 
-VALIDATOR_PACKAGE = "gltf-validator@2.0.0-dev.3.10"
-
-
-def _run_validator(node: str, path: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([node, str(VALIDATOR_SCRIPT), str(path)], capture_output=True, text=True, timeout=60)
-
-
-def _validator_report(path: Path) -> dict:
-    node = shutil.which("node")
-    if node is None:
-        pytest.skip("node is not installed, so the Khronos glTF-Validator cannot run")
-    run = _run_validator(node, path)
-    if run.returncode == 3 and not os.environ.get("GLTF_VALIDATOR_DIR") and shutil.which("npm"):
-        # First use on this checkout: install the validator where the script looks for it.
-        subprocess.run(["npm", "install", "--silent", "--no-audit", "--no-fund", "--prefix",
-                        str(REPO / ".tools" / "node"), VALIDATOR_PACKAGE], capture_output=True, timeout=300)
-        run = _run_validator(node, path)
-    if run.returncode == 3:
-        where = os.environ.get("GLTF_VALIDATOR_DIR") or REPO / ".tools" / "node"
-        pytest.fail(
-            f"node is present but gltf-validator is not installed in {where}; install it with\n"
-            f"  npm install --prefix {REPO / '.tools' / 'node'} {VALIDATOR_PACKAGE}\n"
-            f"({run.stderr.strip()})"
-        )
-    assert run.returncode == 0, run.stderr
-    return json.loads(run.stdout)
-
-
 @pytest.mark.parametrize("variant", ["terraced", "smooth_sea", "separate", "texture_only"])
 def test_khronos_validator_reports_nothing(exported, variant):
-    report = _validator_report(exported[variant][0])
+    report = gltf_validator_report(exported[variant][0])
     issues = report["issues"]
     found = [(m["code"], m.get("pointer")) for m in issues["messages"]]
     assert (issues["numErrors"], issues["numWarnings"], issues["numInfos"], issues["numHints"]) == (0, 0, 0, 0), found
@@ -106,7 +51,7 @@ def test_khronos_validator_reports_nothing(exported, variant):
 
 
 def test_glb_layout_names_and_provenance(exported, small_island):
-    doc, blob = _read_glb(exported["smooth_sea"][0])
+    doc, blob = read_glb(exported["smooth_sea"][0])
     assert doc["asset"]["version"] == "2.0"
     assert doc["asset"]["generator"] == f"islandkit {islandkit.__version__}"
     extras = doc["asset"]["extras"]
@@ -130,19 +75,19 @@ def test_glb_layout_names_and_provenance(exported, small_island):
 
 
 def test_attributes_are_the_mesh_in_memory(exported, small_island):
-    doc, blob = _read_glb(exported["terraced"][0])
+    doc, blob = read_glb(exported["terraced"][0])
     mesh = build_mesh(small_island, ExportOptions(**SMALL))
     prim = doc["meshes"][0]["primitives"][0]
     attr = prim["attributes"]
-    np.testing.assert_array_equal(_accessor(doc, blob, attr["POSITION"]), mesh.vertices.astype(np.float32))
-    np.testing.assert_array_equal(_accessor(doc, blob, prim["indices"]).reshape(-1, 3), mesh.faces)
-    np.testing.assert_array_equal(_accessor(doc, blob, attr["_CELL_ID"]), mesh.cell_of_vertex)
-    np.testing.assert_array_equal(_accessor(doc, blob, attr["TEXCOORD_0"]), mesh.uv.astype(np.float32))
+    np.testing.assert_array_equal(read_accessor(doc, blob, attr["POSITION"]), mesh.vertices.astype(np.float32))
+    np.testing.assert_array_equal(read_accessor(doc, blob, prim["indices"]).reshape(-1, 3), mesh.faces)
+    np.testing.assert_array_equal(read_accessor(doc, blob, attr["_CELL_ID"]), mesh.cell_of_vertex)
+    np.testing.assert_array_equal(read_accessor(doc, blob, attr["TEXCOORD_0"]), mesh.uv.astype(np.float32))
     # COLOR_0 is linear: the sRGB biome colour decoded.
-    np.testing.assert_allclose(_accessor(doc, blob, attr["COLOR_0"]), mesh.vertex_colors_linear, atol=1e-7)
+    np.testing.assert_allclose(read_accessor(doc, blob, attr["COLOR_0"]), mesh.vertex_colors_linear, atol=1e-7)
     ocean = np.flatnonzero(mesh.cell_of_vertex == int(np.flatnonzero(small_island.biome == 0)[0]))[0]
-    srgb = 0x5F / 255
-    assert _accessor(doc, blob, attr["COLOR_0"])[ocean, 1] == pytest.approx(((srgb + 0.055) / 1.055) ** 2.4, abs=1e-6)
+    # Ocean #2b5f8a: green 0x5F = 95 is 0.1144354 in linear light (IEC 61966-2-1, worked out to 30 digits).
+    assert read_accessor(doc, blob, attr["COLOR_0"])[ocean, 1] == pytest.approx(0.1144354, abs=1e-6)
     pos = doc["accessors"][attr["POSITION"]]
     np.testing.assert_array_equal(pos["min"], mesh.vertices.min(axis=0).astype(np.float32))
     np.testing.assert_array_equal(pos["max"], mesh.vertices.max(axis=0).astype(np.float32))
@@ -183,7 +128,7 @@ def test_same_config_gives_identical_bytes(small_island, tmp_path):
 def test_degenerate_islands_export_cleanly(request, fixture, tmp_path):
     island = request.getfixturevalue(fixture)
     path = gltf.write(island, tmp_path, fixture, ExportOptions(**SMALL, sea=True))[0]
-    issues = _validator_report(path)["issues"]
+    issues = gltf_validator_report(path)["issues"]
     assert (issues["numErrors"], issues["numWarnings"]) == (0, 0)
     assert len(trimesh.load(path, process=False).geometry["Island"].vertices) == len(
         build_mesh(island, ExportOptions()).vertices
@@ -240,8 +185,8 @@ def test_godot_imports_it_upright_and_textured(exported, small_island, variant):
 
 
 def test_vertex_colors_can_be_left_out_so_the_texture_shows_unchanged(exported):
-    with_colors, _ = _read_glb(exported["terraced"][0])
-    texture_only, _ = _read_glb(exported["texture_only"][0])
+    with_colors, _ = read_glb(exported["terraced"][0])
+    texture_only, _ = read_glb(exported["texture_only"][0])
     assert "COLOR_0" in with_colors["meshes"][0]["primitives"][0]["attributes"]
     attributes = texture_only["meshes"][0]["primitives"][0]["attributes"]
     assert "COLOR_0" not in attributes and "TEXCOORD_0" in attributes

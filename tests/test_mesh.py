@@ -10,7 +10,8 @@ pytest.importorskip("trimesh")
 
 from exporters import texture  # noqa: E402
 from exporters.heights import elevation_to_metres  # noqa: E402
-from exporters.mesh import BASE, BASE_MARGIN, TOP, WALL, build_mesh, build_sea_surface, weld  # noqa: E402
+from exporters.mesh import BASE, BASE_COLOR, BASE_MARGIN, TOP, WALL, build_mesh, build_sea_surface, weld  # noqa: E402
+from islandkit.biomes import hex_to_rgb  # noqa: E402
 from exporters import ExportOptions  # noqa: E402
 
 STYLES = ("terraced", "smooth")
@@ -18,7 +19,9 @@ ISLANDS = ("small_island", "no_land_island", "all_land_island")
 
 
 def _base(options: ExportOptions) -> float:
-    return -(options.depth_scale + BASE_MARGIN) * options.height_scale
+    """The base plane: BASE_MARGIN * height_scale below the deepest possible sea floor (elevation -1)."""
+    deepest = float(elevation_to_metres(np.array([-1.0]), options)[0])
+    return deepest - BASE_MARGIN * options.height_scale
 
 
 @pytest.mark.parametrize("style", STYLES)
@@ -160,7 +163,11 @@ def test_to_trimesh_keeps_split_vertices_and_attributes(small_island):
     tm = mesh.to_trimesh()
     assert len(tm.vertices) == len(mesh.vertices) and len(tm.faces) == len(mesh.faces)
     np.testing.assert_allclose(tm.bounds, mesh.bounds)
-    np.testing.assert_array_equal(tm.visual.vertex_colors[:, :3], np.round(mesh.vertex_colors[:, :3] * 255))
+    # 8-bit sRGB: each cell's palette colour (texture.cell_colors, the biome texture's), the base's BASE_COLOR.
+    base_rgb = np.array(hex_to_rgb(BASE_COLOR), dtype=np.uint8)
+    cell = mesh.cell_of_vertex
+    expected = np.where((cell >= 0)[:, None], texture.cell_colors(small_island)[np.maximum(cell, 0)], base_rgb)
+    np.testing.assert_array_equal(tm.visual.vertex_colors[:, :3], expected)
 
 
 def test_linear_colours_are_darker_except_black_and_white(small_island):

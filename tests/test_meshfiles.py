@@ -8,7 +8,9 @@ trimesh = pytest.importorskip("trimesh")
 
 import exporters  # noqa: E402
 from exporters import ExportOptions  # noqa: E402
-from exporters.mesh import build_mesh, island_scene  # noqa: E402
+from exporters import texture  # noqa: E402
+from exporters.mesh import BASE_COLOR, build_mesh, island_scene  # noqa: E402
+from islandkit.biomes import hex_to_rgb  # noqa: E402
 from helpers import blender_summary  # noqa: E402
 
 FORMATS = ("obj", "stl", "ply")
@@ -45,7 +47,10 @@ def test_trimesh_reads_back_the_same_solid(written, small_island, fmt):
     np.testing.assert_allclose(welded.volume, exporters_volume(mesh), rtol=1e-5)
     if fmt in ("obj", "ply"):
         colors = np.asarray(loaded.visual.vertex_colors)[:, :3]
-        expected = np.round(mesh.vertex_colors[:, :3] * 255).astype(np.uint8)
+        # 8-bit sRGB: each cell's palette colour (the biome texture's), the base's BASE_COLOR.
+        cell = mesh.cell_of_vertex
+        expected = np.where((cell >= 0)[:, None], texture.cell_colors(small_island)[np.maximum(cell, 0)],
+                            np.array(hex_to_rgb(BASE_COLOR), dtype=np.uint8))
         assert len(colors) == len(expected) and (colors == expected).mean() > 0.99
 
 

@@ -125,10 +125,10 @@ def test_outline_darkens_only_thin_cell_borders(small_island, tmp_path):
     assert changed.any()
     assert np.all(b[changed] < a[changed] + 1) and np.all(b[changed].sum(axis=1) < a[changed].sum(axis=1))
     cells = cell_of_pixel(small_island, 256)
-    border = np.zeros_like(changed)
-    border[:, :-1] |= cells[:, :-1] != cells[:, 1:]
-    border[:-1, :] |= cells[:-1, :] != cells[1:, :]
-    np.testing.assert_array_equal(changed, border)
+    # On a border: the pixel's right or lower neighbour lies in another cell (none past the image edge).
+    right_differs = np.diff(cells, axis=1, append=cells[:, -1:]) != 0
+    below_differs = np.diff(cells, axis=0, append=cells[-1:, :]) != 0
+    np.testing.assert_array_equal(changed, right_differs | below_differs)
     # Thin: a one-pixel line per border, a small share of the image at this cell size.
     assert changed.mean() < 0.2
 
@@ -162,8 +162,12 @@ def test_heightmap_text_records_the_mapping_to_metres(written, small_island):
     lo, hi = float(text["islandkit:height_min_m"]), float(text["islandkit:height_max_m"])
     metres = elevation_to_metres(small_island.elevation, SMALL)
     assert lo == metres.min() < 0 < hi == metres.max()
-    assert int(text["islandkit:sea_level_value"]) == round(-lo / (hi - lo) * 65535)
-    assert float(text["islandkit:metres_per_value"]) == pytest.approx((hi - lo) / 65535)
+    # Decoded with the rule the file states (value * metres_per_value + height_min_m): 65535 is the
+    # highest cell, and the sea level value is the 16-bit value nearest 0 m.
+    per_value = float(text["islandkit:metres_per_value"])
+    sea_level = int(text["islandkit:sea_level_value"])
+    assert 65535 * per_value == pytest.approx(hi - lo)
+    assert abs(sea_level * per_value + lo) <= 0.5 * per_value * (1 + 1e-9)
     mapping = heightmap.heightmap_mapping(small_island, SMALL)
     assert mapping["height_min_m"] == lo and mapping["height_max_m"] == hi
     assert mapping["sea_level_value"] == int(text["islandkit:sea_level_value"])
@@ -261,7 +265,7 @@ def test_all_sea_island_exports_a_flat_heightmap(no_land_island, tmp_path):
     values = np.array(Image.open(paths[1]))
     text = Image.open(paths[1]).text
     assert np.all(values == 0)
-    sea_floor = -SMALL.depth_scale * SMALL.height_scale
+    sea_floor = float(elevation_to_metres(np.array([-1.0]), SMALL)[0])  # the deepest sea floor, elevation -1
     assert float(text["islandkit:height_min_m"]) == float(text["islandkit:height_max_m"]) == sea_floor
     assert float(text["islandkit:metres_per_value"]) == 0.0
     assert text["islandkit:sea_level_value"] == "none"  # no value of a flat map below the sea is 0 m

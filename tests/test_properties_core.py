@@ -9,7 +9,7 @@ import islandkit
 
 configs = st.fixed_dictionaries(
     {
-        "seed": st.integers(0, 2**63 - 1),
+        "seed": st.integers(0, islandkit.config.MAX_SEED),
         "cells": st.integers(islandkit.config.MIN_CELLS, 1500),
         "lloyd": st.integers(0, 60),
         "sampling": st.sampled_from(["uniform", "poisson"]),

@@ -19,15 +19,13 @@ import exporters
 import islandkit
 from exporters.mesh import build_mesh, weld
 
-from test_gltf import _validator_report
-from test_regions import regions_validator
-from test_usd import validate as usd_validate
+from helpers import gltf_validator_report, regions_validator, usd_validate
 
 REPO = Path(__file__).resolve().parents[1]
 
 island_settings = st.fixed_dictionaries(
     {
-        "seed": st.integers(0, 2**63 - 1),
+        "seed": st.integers(0, islandkit.config.MAX_SEED),
         "cells": st.integers(islandkit.config.MIN_CELLS, 400),
         "lloyd": st.integers(0, 10),
         "sampling": st.sampled_from(["uniform", "poisson", "hex"]),
@@ -95,7 +93,7 @@ def test_3d_formats_pass_the_real_validators(settings, options, tmp_path_factory
     island = islandkit.generate(**settings)
     out = tmp_path_factory.mktemp("prop3d")
     written = exporters.export_many(island, ["gltf", "usd"], out, "v", exporters.ExportOptions(**options))
-    report = _validator_report(out / "v.glb")
+    report = gltf_validator_report(out / "v.glb")
     issues = report["issues"]
     assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), report
     for layer in ("v.usda", "v/payload.usda", "v/geo.usdc", "v/mtl.usda"):

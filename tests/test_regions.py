@@ -12,15 +12,7 @@ import pytest
 import islandkit
 from exporters import ExportError, ExportOptions, export
 from exporters import celltext, regions
-
-jsonschema = pytest.importorskip("jsonschema", reason="jsonschema (in the test extra) validates the exported files")
-Validator = jsonschema.Draft202012Validator
-
-
-def regions_validator() -> "jsonschema.Validator":
-    schema = json.loads(regions.SCHEMA_PATH.read_text(encoding="utf-8"))
-    Validator.check_schema(schema)
-    return Validator(schema, format_checker=Validator.FORMAT_CHECKER)
+from helpers import regions_validator, shoelace
 
 
 def write_json(island, folder, name="island", **options):
@@ -55,16 +47,19 @@ def test_export_validates_against_the_shipped_schema(exported):
 
 def test_schema_knows_the_same_biomes_as_the_code():
     schema = json.loads(regions.SCHEMA_PATH.read_text(encoding="utf-8"))
-    assert schema["$defs"]["biome_name"]["enum"] == [b.name for b in islandkit.BIOMES]
-    assert schema["$defs"]["biome_id"]["maximum"] == len(islandkit.BIOMES) - 1
-    pairs = [(o["properties"]["biome_id"]["const"], o["properties"]["biome"]["const"])
-             for o in schema["$defs"]["biome_matches_id"]["oneOf"]]
+    region = schema["$defs"]["region"]["properties"]
+    assert region["biome"]["enum"] == [b.name for b in islandkit.BIOMES]
+    assert region["biome_id"]["maximum"] == len(islandkit.BIOMES) - 1
+    (rule,) = [schema["$defs"][r["$ref"].rsplit("/", 1)[1]] for r in schema["$defs"]["region"]["allOf"]
+               if "oneOf" in schema["$defs"][r["$ref"].rsplit("/", 1)[1]]]
+    pairs = [(o["properties"]["biome_id"]["const"], o["properties"]["biome"]["const"]) for o in rule["oneOf"]]
     assert pairs == [(b.id, b.name) for b in islandkit.BIOMES]
 
 
 def test_schema_knows_the_same_sampling_methods_as_the_config():
-    text = regions.SCHEMA_PATH.read_text(encoding="utf-8")
-    assert f'"sampling": {{"enum": {json.dumps(list(islandkit.config.SAMPLING_METHODS))}}}' in text
+    schema = json.loads(regions.SCHEMA_PATH.read_text(encoding="utf-8"))
+    sites = schema["$defs"]["config"]["properties"]["sites"]["properties"]
+    assert sites["sampling"]["enum"] == list(islandkit.sampling.SAMPLERS)
 
 
 def _broken(doc, change):
@@ -137,15 +132,17 @@ def test_header_records_how_the_file_was_made(exported, small_island):
 
 def test_summary_matches_the_island(exported, small_island):
     s = exported[1]["summary"]
-    counts = np.bincount(small_island.biome, minlength=len(islandkit.BIOMES))
-    areas = np.bincount(small_island.biome, weights=small_island.area, minlength=len(islandkit.BIOMES))
+    # Per biome, counted and summed cell by cell (regions.summary uses np.bincount).
+    in_biome = [small_island.biome == b.id for b in islandkit.BIOMES]
+    counts = [int(mask.sum()) for mask in in_biome]
+    areas = [float(small_island.area[mask].sum()) for mask in in_biome]
     assert s["n_cells"] == small_island.n_cells == len(exported[1]["regions"])
     assert s["land_cells"] == small_island.is_land.sum() > 0
     assert s["land_cells"] + s["sea_cells"] == small_island.n_cells
     assert s["freshwater_cells"] == small_island.is_freshwater.sum() > 0
     assert s["land_fraction"] == pytest.approx(small_island.land_fraction, abs=1e-6)
-    assert s["biome_cells"] == counts.tolist()
-    assert s["biome_area"] == pytest.approx(areas.tolist(), abs=0.005)
+    assert s["biome_cells"] == counts
+    assert s["biome_area"] == pytest.approx(areas, abs=0.005)
     assert s["total_area"] == pytest.approx(small_island.canvas_size**2, abs=0.005)
 
 
@@ -182,16 +179,26 @@ def test_area_has_six_significant_digits_in_every_cell(exported, small_island):
 def test_polygons_are_the_cell_polygons_rounded(exported, small_island):
     doc = exported[1]
     decimals = doc["precision"]["coordinate_decimals"]
+    step = half_step(decimals)
     for i, region in enumerate(doc["regions"]):
-        expected = np.round(small_island.cell_polygon(i), decimals) + 0.0
-        # Rounding may merge corners closer than the step; the file writes such a corner once.
-        keep = np.any(expected != np.roll(expected, -1, axis=0), axis=1)
-        assert region["polygon"] == expected[keep].tolist(), i
+        corners = small_island.cell_polygon(i)
+        rounded = celltext.round_values(corners, decimals).tolist()
+        # Rounding may merge corners closer than the step; the file writes such a corner once:
+        # every run of equal consecutive corners (the ring wraps around) becomes one point.
+        expected = [point for k, point in enumerate(rounded) if k == 0 or point != rounded[k - 1]]
+        if len(expected) > 1 and expected[-1] == expected[0]:
+            expected.pop()
+        assert region["polygon"] == expected, i
         assert len(region["polygon"]) >= 3
+        # Independently of the rounding function: each written corner lies within half a step of
+        # a corner of the cell (the one nearest it).
+        written = np.array(region["polygon"])
+        nearest = np.abs(written[:, None, :] - corners[None, :, :]).max(axis=2).min(axis=1)
+        assert nearest.max() <= step, i
 
 
 def test_polygons_stay_counter_clockwise_and_tile_the_canvas(exported, small_island):
-    areas = np.array([_shoelace(np.array(r["polygon"])) for r in exported[1]["regions"]])
+    areas = np.array([shoelace(r["polygon"])[0] for r in exported[1]["regions"]])
     assert areas.min() > 0
     assert areas.sum() == pytest.approx(small_island.canvas_size**2, rel=1e-9)
     # Moving every corner by at most d changes the area by at most about perimeter * d.
@@ -217,11 +224,6 @@ def test_neighbors_are_the_islands_and_symmetric(exported, small_island):
 
 def _perimeter(p: np.ndarray) -> float:
     return float(np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1).sum())
-
-
-def _shoelace(p: np.ndarray) -> float:
-    q = np.roll(p, -1, axis=0)
-    return 0.5 * float(np.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]))
 
 
 # -- rounding safety ---------------------------------------------------------------------------------

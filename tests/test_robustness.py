@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from helpers import read_glb
+
 REPO = Path(__file__).resolve().parents[1]
 BIG = ["--cells", "40000", "--lloyd", "2", "--texture-size", "1024"]
 
@@ -75,9 +77,7 @@ def _seed_of_every_file(out: Path, name: str) -> set[int]:
 
     seeds = {json.loads((out / f"{name}.regions.json").read_text())["seed"]}
     seeds.add(int(Image.open(out / f"{name}.png").text["islandkit:seed"]))
-    glb = (out / f"{name}.glb").read_bytes()
-    json_len = int.from_bytes(glb[12:16], "little")
-    seeds.add(json.loads(glb[20 : 20 + json_len])["asset"]["extras"]["seed"])
+    seeds.add(read_glb(out / f"{name}.glb")[0]["asset"]["extras"]["seed"])
     from pxr import Sdf
 
     layer = Sdf.Layer.OpenAsAnonymous(str(out / f"{name}.usda"))

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 pxr = pytest.importorskip("pxr", reason="usd-core is not installed (pip install usd-core)")
-from pxr import Sdf, Usd, UsdGeom, UsdShade, UsdUtils, UsdValidation  # noqa: E402
+from pxr import Sdf, Usd, UsdGeom, UsdShade  # noqa: E402
 
 import exporters  # noqa: E402
 from exporters import ExportError  # noqa: E402
 from exporters.mesh import build_mesh, build_sea_surface  # noqa: E402
 from exporters import ExportOptions  # noqa: E402
-from importers import bpy_summary  # noqa: E402
+from helpers import assert_usd_valid, bpy_summary, usd_asset_paths, usd_material_of, usd_referenced  # noqa: E402
 
 NAME = "isle"
 OPTS = dict(texture_size=256, sea=True, show_freshwater=True)
@@ -26,63 +26,6 @@ LAYERED = [f"{NAME}.usda", f"{NAME}/payload.usda", f"{NAME}/geo.usdc", f"{NAME}/
 
 
 # -- helpers ------------------------------------------------------------------------------------------
-
-
-def validate(path: Path) -> tuple[list[str], list[str]]:
-    """Run every registered UsdValidation validator (as today's usdchecker does) over the stage at
-    ``path``; return (errors, warnings) as readable lines."""
-    stage = Usd.Stage.Open(str(path))
-    assert stage, f"{path} does not open"
-    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
-    assert len(validators) >= 20, "the validator plugins did not load"
-    delegate = UsdUtils.CoalescingDiagnosticDelegate()  # keeps resolver chatter out of the test log
-    results = UsdValidation.ValidationContext(validators).Validate(stage)
-    del delegate
-    errors, warnings = [], []
-    for r in results:
-        if r.HasNoError():
-            continue
-        line = f"{path.name}: [{r.GetIdentifier()}] {r.GetMessage()}"
-        (errors if r.GetType() == UsdValidation.ValidationErrorType.Error else warnings).append(line)
-    return errors, warnings
-
-
-def assert_valid(path: Path) -> None:
-    errors, warnings = validate(path)
-    for w in warnings:
-        print("USD validation warning:", w)
-    assert errors == []
-
-
-def referenced(path: Path, load: bool = True) -> tuple[Usd.Stage, Usd.Prim]:
-    """The asset referenced through its defaultPrim into a fresh in-memory stage, as a pipeline does."""
-    stage = Usd.Stage.CreateInMemory(load=Usd.Stage.LoadAll if load else Usd.Stage.LoadNone)
-    prim = stage.DefinePrim("/World/Isle")
-    assert prim.GetReferences().AddReference(str(path))
-    return stage, prim
-
-
-def asset_paths(layer: Sdf.Layer) -> list[str]:
-    """Every asset path a layer authors: sublayers, payloads, references, asset-valued fields."""
-    found = list(layer.subLayerPaths)
-
-    def visit(path: Sdf.Path) -> None:
-        spec = layer.GetObjectAtPath(path)
-        if isinstance(spec, Sdf.PrimSpec):
-            found.extend(p.assetPath for p in spec.payloadList.GetAddedOrExplicitItems())
-            found.extend(r.assetPath for r in spec.referenceList.GetAddedOrExplicitItems())
-            info = spec.assetInfo or {}
-            found.extend(v.path for v in info.values() if isinstance(v, Sdf.AssetPath))
-        elif isinstance(spec, Sdf.AttributeSpec) and spec.typeName == Sdf.ValueTypeNames.Asset:
-            found.append(spec.default.path)
-
-    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
-    return found
-
-
-def material_of(prim: Usd.Prim) -> str:
-    material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
-    return str(material.GetPath()) if material else ""
 
 
 def export(island, folder: Path, **options) -> list[Path]:
@@ -163,7 +106,7 @@ def test_payload_loads_on_demand(layered, mesh):
 
 @pytest.mark.parametrize("rel", [f for f in LAYERED if not f.endswith(".png")])
 def test_every_layer_passes_every_registered_validator(layered, rel):
-    assert_valid(layered / rel)
+    assert_usd_valid(layered / rel)
 
 
 def test_only_relative_asset_paths_that_resolve(layered, single, tmp_path):
@@ -173,7 +116,7 @@ def test_only_relative_asset_paths_that_resolve(layered, single, tmp_path):
     layers = [moved / f for f in LAYERED if not f.endswith(".png")] + [moved / "single" / f"{NAME}.usdc"]
     counts = {}
     for path in layers:
-        assets = asset_paths(Sdf.Layer.FindOrOpen(str(path)))
+        assets = usd_asset_paths(Sdf.Layer.FindOrOpen(str(path)))
         counts[path.name] = len(assets)
         for asset in assets:
             assert asset.startswith("./"), f"{path.name}: {asset!r} is not relative"
@@ -242,7 +185,7 @@ def test_sea_is_its_own_mesh_beside_the_terrain(layered, small_island):
     sea = stage.GetPrimAtPath("/Island/Geom/Sea")
     assert sea.GetTypeName() == "Mesh" and sea.GetParent().GetPath() == "/Island/Geom"
     assert len(UsdGeom.Mesh(sea).GetPointsAttr().Get()) == len(build_sea_surface(small_island, ExportOptions()).vertices)
-    assert material_of(sea) == "/Island/Looks/Water"
+    assert usd_material_of(sea) == "/Island/Looks/Water"
     gprims = [p for p in stage.Traverse() if p.IsA(UsdGeom.Gprim)]
     assert all(not p.GetParent().IsA(UsdGeom.Gprim) for p in gprims)
 
@@ -251,9 +194,9 @@ def test_sea_is_its_own_mesh_beside_the_terrain(layered, small_island):
 
 
 def test_biome_subsets_partition_the_faces_and_carry_the_biome_materials(layered, mesh, small_island):
-    stage, ref = referenced(layered / f"{NAME}.usda")
+    stage, ref = usd_referenced(layered / f"{NAME}.usda")
     terrain = UsdGeom.Mesh(stage.GetPrimAtPath(ref.GetPath().AppendPath("Geom/Terrain")))
-    assert material_of(terrain.GetPrim()).endswith("/Isle/Looks/Textured")
+    assert usd_material_of(terrain.GetPrim()).endswith("/Isle/Looks/Textured")
     subsets = UsdShade.MaterialBindingAPI(terrain).GetMaterialBindSubsets()
     assert UsdGeom.Subset.GetFamilyType(terrain, "materialBind") == "partition"
     assert UsdGeom.Subset.ValidateFamily(terrain, "face", "materialBind")[0]
@@ -263,7 +206,7 @@ def test_biome_subsets_partition_the_faces_and_carry_the_biome_materials(layered
         faces = np.array(subset.GetIndicesAttr().Get())
         seen[faces] += 1
         name = subset.GetPrim().GetName()
-        assert material_of(subset.GetPrim()).endswith(f"/Isle/Looks/{name}")
+        assert usd_material_of(subset.GetPrim()).endswith(f"/Isle/Looks/{name}")
         cells = mesh.cell_of_face[faces]
         if name == "base":
             assert (cells == -1).all()
@@ -277,7 +220,7 @@ def test_biome_subsets_partition_the_faces_and_carry_the_biome_materials(layered
 
 
 def test_materials_use_preview_surface_with_sdr_types_and_the_relative_texture(layered):
-    stage, ref = referenced(layered / f"{NAME}.usda")
+    stage, ref = usd_referenced(layered / f"{NAME}.usda")
     looks = stage.GetPrimAtPath(ref.GetPath().AppendChild("Looks"))
     grass = UsdShade.Shader(looks.GetChild("grassland").GetChild("PreviewSurface"))
     assert grass.GetIdAttr().Get() == "UsdPreviewSurface"
@@ -308,7 +251,7 @@ def test_referenced_asset_still_validates(layered, tmp_path):
     isle = stage.DefinePrim("/World/Isle")
     isle.GetReferences().AddReference(os.path.relpath(layered / f"{NAME}.usda", tmp_path))
     stage.Save()
-    assert_valid(tmp_path / "shot.usda")
+    assert_usd_valid(tmp_path / "shot.usda")
 
 
 # -- options and other layouts ------------------------------------------------------------------------
@@ -322,7 +265,7 @@ def test_same_config_gives_the_same_bytes(small_island, layered, tmp_path):
 
 def test_up_axis_z_turns_the_island_without_mirroring_it(small_island, mesh, tmp_path):
     export(small_island, tmp_path, up_axis="Z", **OPTS)
-    assert_valid(tmp_path / f"{NAME}.usda")
+    assert_usd_valid(tmp_path / f"{NAME}.usda")
     stage = Usd.Stage.Open(str(tmp_path / f"{NAME}.usda"))
     assert UsdGeom.GetStageUpAxis(stage) == "Z"
     points = np.array(UsdGeom.Mesh(stage.GetPrimAtPath("/Island/Geom/Terrain")).GetPointsAttr().Get())
@@ -342,11 +285,11 @@ def test_single_layout_is_one_self_contained_layer(single, mesh):
     assert sorted(p.name for p in single.iterdir()) == [f"{NAME}.texture.png", f"{NAME}.usdc"]
     layer = Sdf.Layer.FindOrOpen(str(single / f"{NAME}.usdc"))
     assert layer.GetFileFormat().formatId == "usdc" and not layer.subLayerPaths
-    assert_valid(single / f"{NAME}.usdc")
-    stage, ref = referenced(single / f"{NAME}.usdc")
+    assert_usd_valid(single / f"{NAME}.usdc")
+    stage, ref = usd_referenced(single / f"{NAME}.usdc")
     terrain = stage.GetPrimAtPath(ref.GetPath().AppendPath("Geom/Terrain"))
     assert len(UsdGeom.Mesh(terrain).GetPointsAttr().Get()) == len(mesh.vertices)
-    assert material_of(terrain).endswith("/Looks/Textured")
+    assert usd_material_of(terrain).endswith("/Looks/Textured")
     assert Usd.ModelAPI(stage.GetPrimAtPath(ref.GetPath())).GetKind() == "component"
 
 
@@ -354,8 +297,8 @@ def test_usdz_packs_the_asset_validly_and_repeatably(usdz, small_island, tmp_pat
     with zipfile.ZipFile(usdz) as z:
         assert z.namelist() == [f"{NAME}.usdc", "texture.png"]
         assert all(i.compress_type == zipfile.ZIP_STORED for i in z.infolist())
-    assert_valid(usdz)  # includes the usdz package rules (alignment, no compression, file types)
-    stage, ref = referenced(usdz)
+    assert_usd_valid(usdz)  # includes the usdz package rules (alignment, no compression, file types)
+    stage, ref = usd_referenced(usdz)
     terrain = stage.GetPrimAtPath(ref.GetPath().AppendPath("Geom/Terrain"))
     assert len(UsdGeom.Mesh(terrain).GetPointsAttr().Get()) == len(mesh.vertices)
     tex = stage.GetPrimAtPath(ref.GetPath().AppendPath("Looks/Textured/BiomeTexture"))
@@ -396,4 +339,4 @@ def test_blender_imports_the_island_upright_with_its_texture(small_island, tmp_p
 def test_smooth_style_validates_too(small_island, tmp_path):
     export(small_island, tmp_path, mesh_style="smooth", up_axis="Z", texture_size=64)
     for rel in (f"{NAME}.usda", f"{NAME}/geo.usdc", f"{NAME}/mtl.usda"):
-        assert_valid(tmp_path / rel)
+        assert_usd_valid(tmp_path / rel)

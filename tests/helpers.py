@@ -1,0 +1,327 @@
+"""Shared test helpers: the glTF validator and GLB reader, JSON Schema validators, USD checks, a shoelace oracle, importer drivers.
+
+In full: the Khronos glTF-Validator runner, the GLB and accessor readers, the JSON Schema validators
+for the region list and GeoJSON, the USD validation and stage helpers, a shoelace area/centroid
+oracle, and the real-importer drivers (Blender, Blender-as-a-module, Godot).
+
+Test modules import what they need from here (``from helpers import ...``; pytest puts ``tests/``
+on ``sys.path``) and never from each other. Importing this module needs nothing beyond numpy and
+pytest: node, jsonschema, usd-core, Blender and Godot are looked for only when a helper that needs
+one is called, and the calling test is skipped, saying what is missing, when it is not there.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import struct
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pytest
+
+if TYPE_CHECKING:  # only for the annotations; pxr and jsonschema are imported when used
+    import jsonschema
+    from pxr import Sdf, Usd
+
+__all__ = [
+    "REPO",
+    "TOOLS",
+    # glTF
+    "VALIDATOR_SCRIPT",
+    "VALIDATOR_PACKAGE",
+    "gltf_validator_report",
+    "read_glb",
+    "read_accessor",
+    # JSON Schema
+    "regions_validator",
+    "geojson_validator",
+    # USD
+    "usd_validate",
+    "assert_usd_valid",
+    "usd_referenced",
+    "usd_asset_paths",
+    "usd_material_of",
+    # geometry oracle
+    "shoelace",
+    # real importers
+    "IMPORTER_TIMEOUT",
+    "BPY_VENV_PYTHON",
+    "blender_summary",
+    "bpy_python",
+    "bpy_summary",
+    "godot_summary",
+]
+
+REPO = Path(__file__).resolve().parents[1]
+TOOLS = REPO / "tests" / "tools"
+
+
+# -- glTF: the Khronos validator and a GLB reader ------------------------------------------------------
+
+VALIDATOR_SCRIPT = TOOLS / "validate_gltf.mjs"
+VALIDATOR_PACKAGE = "gltf-validator@2.0.0-dev.3.10"
+
+
+def _run_validator(node: str, path: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([node, str(VALIDATOR_SCRIPT), str(path)], capture_output=True, text=True, timeout=60)
+
+
+def gltf_validator_report(path: Path) -> dict:
+    """The Khronos glTF-Validator's JSON report on ``path`` (.glb or .gltf), run through node.
+
+    Skips the test when node is not installed. On first use in a checkout it installs the validator
+    with npm into ``<repo>/.tools/node`` (or uses env GLTF_VALIDATOR_DIR); when node is there but the
+    validator cannot be found, the test fails saying how to install it.
+    """
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("node is not installed, so the Khronos glTF-Validator cannot run")
+    run = _run_validator(node, path)
+    if run.returncode == 3 and not os.environ.get("GLTF_VALIDATOR_DIR") and shutil.which("npm"):
+        # First use on this checkout: install the validator where the script looks for it.
+        subprocess.run(["npm", "install", "--silent", "--no-audit", "--no-fund", "--prefix",
+                        str(REPO / ".tools" / "node"), VALIDATOR_PACKAGE], capture_output=True, timeout=300)
+        run = _run_validator(node, path)
+    if run.returncode == 3:
+        where = os.environ.get("GLTF_VALIDATOR_DIR") or REPO / ".tools" / "node"
+        pytest.fail(
+            f"node is present but gltf-validator is not installed in {where}; install it with\n"
+            f"  npm install --prefix {REPO / '.tools' / 'node'} {VALIDATOR_PACKAGE}\n"
+            f"({run.stderr.strip()})"
+        )
+    assert run.returncode == 0, run.stderr
+    return json.loads(run.stdout)
+
+
+def read_glb(path: Path) -> tuple[dict, bytes]:
+    """(JSON chunk parsed, BIN chunk bytes) of a GLB file, asserting the container layout on the way:
+    magic ``glTF``, version 2, the total length, a JSON then a BIN chunk, both 4-byte aligned."""
+    data = Path(path).read_bytes()
+    magic, version, total = struct.unpack_from("<III", data, 0)
+    assert (magic, version, total) == (0x46546C67, 2, len(data))
+    json_len, json_type = struct.unpack_from("<II", data, 12)
+    assert json_type == 0x4E4F534A and json_len % 4 == 0
+    bin_len, bin_type = struct.unpack_from("<II", data, 20 + json_len)
+    assert bin_type == 0x004E4942 and bin_len % 4 == 0
+    assert 28 + json_len + bin_len == len(data)
+    return json.loads(data[20 : 20 + json_len]), data[28 + json_len :]
+
+
+def read_accessor(doc: dict, blob: bytes, index: int) -> np.ndarray:
+    """Accessor ``index`` of a GLB (FLOAT or UNSIGNED_INT, tightly packed) as an (count,) or
+    (count, width) array."""
+    acc = doc["accessors"][index]
+    view = doc["bufferViews"][acc["bufferView"]]
+    dtype = {5126: np.float32, 5125: np.uint32}[acc["componentType"]]
+    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[acc["type"]]
+    flat = np.frombuffer(blob, dtype=dtype, count=acc["count"] * width, offset=view["byteOffset"])
+    return flat.reshape(acc["count"], width) if width > 1 else flat
+
+
+# -- JSON Schema validators ----------------------------------------------------------------------------
+
+
+def _jsonschema():
+    return pytest.importorskip("jsonschema", reason="jsonschema (in the test extra) validates the exported files")
+
+
+def regions_validator() -> "jsonschema.Validator":
+    """A draft 2020-12 validator (with format checks) for the shipped regions.json schema, itself checked."""
+    from exporters import regions
+
+    validator = _jsonschema().Draft202012Validator
+    schema = json.loads(regions.SCHEMA_PATH.read_text(encoding="utf-8"))
+    validator.check_schema(schema)
+    return validator(schema, format_checker=validator.FORMAT_CHECKER)
+
+
+def geojson_validator() -> "jsonschema.Validator":
+    """The islandkit GeoJSON profile schema, with the regions schema it refers to registered."""
+    validator = _jsonschema().Draft202012Validator
+    from exporters import regions
+    from referencing import Registry, Resource
+
+    schemas = [json.loads((regions.SCHEMA_PATH.parent / f).read_text(encoding="utf-8"))
+               for f in ("geojson.schema.json", "regions.schema.json")]
+    for schema in schemas:
+        validator.check_schema(schema)
+    registry = Registry().with_resources([(s["$id"], Resource.from_contents(s)) for s in schemas])
+    return validator(schemas[0], registry=registry, format_checker=validator.FORMAT_CHECKER)
+
+
+# -- USD -----------------------------------------------------------------------------------------------
+
+
+def _pxr():
+    """The pxr package; skips the calling test when usd-core is not installed."""
+    return pytest.importorskip("pxr", reason="usd-core is not installed (pip install usd-core)")
+
+
+def usd_validate(path: Path) -> tuple[list[str], list[str]]:
+    """Run every registered UsdValidation validator (as today's usdchecker does) over the stage at
+    ``path``; return (errors, warnings) as readable lines."""
+    _pxr()
+    from pxr import Usd, UsdUtils, UsdValidation
+
+    stage = Usd.Stage.Open(str(path))
+    assert stage, f"{path} does not open"
+    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+    assert len(validators) >= 20, "the validator plugins did not load"
+    delegate = UsdUtils.CoalescingDiagnosticDelegate()  # keeps resolver chatter out of the test log
+    results = UsdValidation.ValidationContext(validators).Validate(stage)
+    del delegate
+    errors, warnings = [], []
+    for r in results:
+        if r.HasNoError():
+            continue
+        line = f"{Path(path).name}: [{r.GetIdentifier()}] {r.GetMessage()}"
+        (errors if r.GetType() == UsdValidation.ValidationErrorType.Error else warnings).append(line)
+    return errors, warnings
+
+
+def assert_usd_valid(path: Path) -> None:
+    """No validator reports an error on the stage at ``path`` (warnings are printed)."""
+    errors, warnings = usd_validate(path)
+    for w in warnings:
+        print("USD validation warning:", w)
+    assert errors == []
+
+
+def usd_referenced(path: Path, load: bool = True) -> tuple["Usd.Stage", "Usd.Prim"]:
+    """The asset referenced through its defaultPrim into a fresh in-memory stage at /World/Isle,
+    as a pipeline does."""
+    _pxr()
+    from pxr import Usd
+
+    stage = Usd.Stage.CreateInMemory(load=Usd.Stage.LoadAll if load else Usd.Stage.LoadNone)
+    prim = stage.DefinePrim("/World/Isle")
+    assert prim.GetReferences().AddReference(str(path))
+    return stage, prim
+
+
+def usd_asset_paths(layer: "Sdf.Layer") -> list[str]:
+    """Every asset path a layer authors: sublayers, payloads, references, asset-valued fields."""
+    _pxr()
+    from pxr import Sdf
+
+    found = list(layer.subLayerPaths)
+
+    def visit(path: Sdf.Path) -> None:
+        spec = layer.GetObjectAtPath(path)
+        if isinstance(spec, Sdf.PrimSpec):
+            found.extend(p.assetPath for p in spec.payloadList.GetAddedOrExplicitItems())
+            found.extend(r.assetPath for r in spec.referenceList.GetAddedOrExplicitItems())
+            info = spec.assetInfo or {}
+            found.extend(v.path for v in info.values() if isinstance(v, Sdf.AssetPath))
+        elif isinstance(spec, Sdf.AttributeSpec) and spec.typeName == Sdf.ValueTypeNames.Asset:
+            found.append(spec.default.path)
+
+    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
+    return found
+
+
+def usd_material_of(prim: "Usd.Prim") -> str:
+    """Path of the material bound to ``prim`` (as resolved by UsdShade), or "" when none is."""
+    _pxr()
+    from pxr import UsdShade
+
+    material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+    return str(material.GetPath()) if material else ""
+
+
+# -- geometry oracle -----------------------------------------------------------------------------------
+
+
+def shoelace(points) -> tuple[float, np.ndarray]:
+    """Signed area and area centroid of a simple polygon, the seed report's formula (section 5.2):
+
+        A = 1/2 sum(x_i y_{i+1} - x_{i+1} y_i),  C = sum((p_i + p_{i+1}) cross_i) / (6 A)
+
+    ``points`` is (k, 2), open (first corner not repeated) or closed (last == first, as GeoJSON
+    rings are): a repeated closing point adds a zero-length edge, which contributes exactly 0.
+    The area is positive for counter-clockwise corners in (x, y); the centroid is NaN when the
+    area is 0. Independent of the production code, which builds cells from Delaunay triangles.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    x, y = p[:, 0], p[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = 0.5 * float(cross.sum())
+    moments = np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()])
+    centroid = moments / (6.0 * area) if area != 0.0 else np.full(2, np.nan)
+    return area, centroid
+
+
+# -- real third-party importers ------------------------------------------------------------------------
+#
+# Each driver runs one script from tests/tools/ in its own process and returns the JSON summary it
+# wrote (see tests/tools/blender_summary.py and tests/tools/godot_import.py for the fields). When the
+# program is not installed the calling test is skipped, saying what is missing; when it is installed
+# but the import fails, the test fails with the importer's own error and the end of its log.
+
+BPY_VENV_PYTHON = REPO / ".tools" / "bpyvenv" / "bin" / "python"
+IMPORTER_TIMEOUT = 300  # seconds; imports take 1-3 s here, a first start on a cold disk can take much longer
+
+
+def _blender_driver(command: list[str], path: Path) -> dict:
+    with tempfile.TemporaryDirectory(prefix="islandkit_blender_") as tmp:
+        out = Path(tmp) / "summary.json"
+        run = subprocess.run([*command, str(path), str(out)], capture_output=True, text=True,
+                             timeout=IMPORTER_TIMEOUT)
+        log = (run.stdout + run.stderr)[-3000:]
+        if not out.exists():
+            pytest.fail(f"{command[0]} wrote no summary for {path.name} (exit {run.returncode}):\n{log}")
+        summary = json.loads(out.read_text())
+    if summary["error"] is not None:
+        pytest.fail(f"{command[0]} could not import {path.name}: {summary['error']}\n"
+                    + "\n".join(summary.get("traceback", [])) + f"\n{log}")
+    return summary
+
+
+def blender_summary(path: Path) -> dict:
+    """What the ``blender`` executable on PATH (glTF, OBJ, STL, PLY importers) makes of ``path``."""
+    blender = shutil.which("blender")
+    if blender is None:
+        pytest.skip("blender is not on PATH (Debian: apt-get install blender python3-numpy)")
+    return _blender_driver([blender, "-b", "--factory-startup", "--python-exit-code", "1",
+                            "--python", str(TOOLS / "blender_summary.py"), "--"], path)
+
+
+def bpy_python() -> Path | None:
+    """The Python with PyPI ``bpy``: env BPY_PYTHON, else <repo>/.tools/bpyvenv/bin/python."""
+    candidate = Path(os.environ["BPY_PYTHON"]) if os.environ.get("BPY_PYTHON") else BPY_VENV_PYTHON
+    return candidate if candidate.exists() else None
+
+
+def bpy_summary(path: Path) -> dict:
+    """What Blender-as-a-module (PyPI ``bpy``, built with USD support) makes of ``path``."""
+    python = bpy_python()
+    if python is None and os.environ.get("BPY_PYTHON"):
+        pytest.skip(f"BPY_PYTHON={os.environ['BPY_PYTHON']} does not exist")
+    if python is None:
+        pytest.skip(f"no Python with bpy: set BPY_PYTHON, or python3 -m venv {REPO / '.tools' / 'bpyvenv'} "
+                    f"&& {BPY_VENV_PYTHON} -m pip install 'bpy==4.5.*'")
+    return _blender_driver([str(python), str(TOOLS / "blender_summary.py")], path)
+
+
+def godot_summary(path: Path) -> dict:
+    """What Godot 3's editor importer (``godot3-server`` on PATH, or env GODOT) makes of ``path``."""
+    godot = os.environ.get("GODOT", "godot3-server")
+    if shutil.which(godot) is None:
+        pytest.skip(f"{godot} is not on PATH (Debian: apt-get install godot3-server)")
+    run = subprocess.run([sys.executable, str(TOOLS / "godot_import.py"), str(path)],
+                         capture_output=True, text=True, timeout=IMPORTER_TIMEOUT, env={**os.environ, "GODOT": godot})
+    try:
+        summary, _ = json.JSONDecoder().raw_decode(run.stdout)
+    except json.JSONDecodeError:
+        pytest.fail(f"godot_import.py printed no summary for {path.name} (exit {run.returncode}):\n"
+                    f"{(run.stdout + run.stderr)[-3000:]}")
+    if summary.get("error") is not None:
+        pytest.fail(f"Godot could not import {path.name}: {summary['error']} ({summary.get('import_status')})\n"
+                    + "\n".join(summary.get("import_errors", []) + summary.get("log", [])))
+    return summary

@@ -150,7 +150,8 @@ class IslandMesh:
             process=False,
             validate=False,
         )
-        mesh.vertex_attributes["cell_id"] = self.cell_of_vertex
+        # int32: PLY's "int" (trimesh would write numpy's int64 as "int64", which no PLY reader knows).
+        mesh.vertex_attributes["cell_id"] = self.cell_of_vertex.astype(np.int32)
         mesh.metadata["uv"] = self.uv
         return mesh
 

@@ -78,3 +78,14 @@ def test_blender_imports_each_mesh_format_at_its_size(written, small_island, fmt
     # forward -Z, up Y), so the canvas spans X and Y and the height Z.
     dims = sorted(summary["bbox"]["dimensions"])
     np.testing.assert_allclose(dims, sorted(size), rtol=1e-3)
+
+
+def test_ply_header_uses_only_the_types_the_ply_format_defines(written):
+    # PLY 1.0 names char..double and the sized aliases int8..float64; numpy's "int64" is neither,
+    # and Blender's PLY importer fails on it.
+    allowed = {"char", "uchar", "short", "ushort", "int", "uint", "float", "double", "int8", "uint8", "int16",
+               "uint16", "int32", "uint32", "float32", "float64"}
+    header = written["ply"].read_bytes().split(b"end_header")[0].decode("ascii").splitlines()
+    types = [word for line in header if line.startswith("property") for word in line.split()[1:-1]
+             if word != "list"]
+    assert types and set(types) <= allowed, types

@@ -98,6 +98,26 @@ def gltf_validator_report(path: Path) -> dict:
     return json.loads(run.stdout)
 
 
+AJV_PACKAGES = ("ajv-cli@5.0.0", "ajv-formats@3.0.1")
+
+
+def ajv(*args: str) -> subprocess.CompletedProcess:
+    """Run ajv-cli (the JSON Schema validator JavaScript tools use) with ``args``.
+
+    Skips without node; installs ajv-cli with npm into ``<repo>/.tools/node`` on first use.
+    """
+    if shutil.which("node") is None:
+        pytest.skip("node is not installed, so ajv cannot run")
+    binary = REPO / ".tools" / "node" / "node_modules" / ".bin" / "ajv"
+    if not binary.exists() and shutil.which("npm"):
+        subprocess.run(["npm", "install", "--silent", "--no-audit", "--no-fund", "--prefix",
+                        str(REPO / ".tools" / "node"), *AJV_PACKAGES], capture_output=True, timeout=300)
+    if not binary.exists():
+        pytest.fail(f"ajv-cli is not installed; install it with npm install --prefix {REPO / '.tools' / 'node'} "
+                    + " ".join(AJV_PACKAGES))
+    return subprocess.run([str(binary), *args], capture_output=True, text=True, timeout=120)
+
+
 def read_glb(path: Path) -> tuple[dict, bytes]:
     """(JSON chunk parsed, BIN chunk bytes) of a GLB file, asserting the container layout on the way:
     magic ``glTF``, version 2, the total length, a JSON then a BIN chunk, both 4-byte aligned."""

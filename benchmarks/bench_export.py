@@ -1,43 +1,56 @@
-"""The whole job, generate + every exporter (``--format all``), timed per stage, against the seed pipeline.
+"""The whole job, generate + the six file formats, timed per stage and as a user runs it, against the seed pipeline.
 
 Usage (from the repository root, with islandkit installed)::
 
     python benchmarks/bench_export.py [--repeat 3] [--million] [--baseline ../shared/baseline/seed_reference.py]
 
-Each run is a child process, so its peak RSS is its own. Printed:
+Printed:
 
-1. the seed pipeline (50 Lloyd iterations) at 5000 and 20,000 cells: generation + its one PNG,
-   against islandkit's whole job with the default settings, medians of ``--repeat`` runs;
-2. islandkit's default pipeline (uniform sites, 50 Lloyd steps) at 5000, 20,000 and 100,000 cells
-   and the ``large`` preset (jittered hexagonal sites, 2 Lloyd steps) at 5000, 100,000 and, with
-   ``--million``, 1,000,000 cells: time per stage and per exporter, total, time per cell, peak RSS;
-3. cell regularity (coefficient of variation of cell areas, share of six-sided cells) of both;
-4. every file's size for the largest run.
+1. **whole process** (what a user waits for: interpreter start-up, imports, generation, every
+   file): the wall time of ``islandkit export --format png --format json --format geojson
+   --format gltf --format usd --format usdz --cells 5000 --out TMP -q`` against the seed's own
+   process ``python seed_reference.py 5000 50 TMP/seed.png``, both run in turn in this run,
+   medians of ``--repeat``, and their ratio;
+2. **in process**, per stage (each run a child process, formats imported before the clock):
+   islandkit's default pipeline (``reference`` preset: uniform sites, 50 Lloyd steps) at 5000,
+   20,000 and 100,000 cells and the ``large`` preset (jittered hexagonal sites, 2 Lloyd steps) at
+   5000 and 100,000 cells: time per stage and per format, total, time per cell, peak RSS, cell
+   regularity (coefficient of variation of the areas, share of six-sided cells);
+3. with ``--million``: the issue's job, ``islandkit export --preset large --cells 1000000`` with
+   the six formats and ``-v``, as one process: wall time, the per-stage lines it prints and its
+   peak RSS (``os.wait4``'s rusage of that child), and every file's size.
+
+``--quick`` runs only part 1.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import re
+import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_generate import DEFAULT_BASELINE, load_baseline, time_baseline  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_BASELINE = ROOT.parent / "shared" / "baseline" / "seed_reference.py"
+FORMATS = ("png", "json", "geojson", "gltf", "usd", "usdz")
 
 _CHILD = r"""
 import json, resource, sys, time
 from pathlib import Path
-import numpy as np
 import exporters, islandkit
 
-n, preset, out = int(sys.argv[1]), sys.argv[2], Path(sys.argv[3])
-for fmt in exporters.available_formats():  # imports happen before the clock, as for the baseline
-    exporters._FORMATS[fmt].load()
-config = islandkit.IslandConfig().replace(cells=n).with_preset(preset)
+n, preset, out, formats = int(sys.argv[1]), sys.argv[2], Path(sys.argv[3]), sys.argv[4].split(",")
+for fmt in formats:  # imports happen before the clock
+    exporters.get_format(fmt)
+if "usd" in formats or "usdz" in formats:
+    import exporters._usdlayers  # pxr, imported lazily by the usd formats
+config = islandkit.IslandConfig().with_preset(preset).replace(cells=n)
 stages, last = {}, [time.perf_counter()]
 
 def progress(stage, done, total):
@@ -48,7 +61,7 @@ def progress(stage, done, total):
 
 start = time.perf_counter()
 island = islandkit.generate(config, progress=progress)
-paths = exporters.export_many(island, ["all"], out, "bench", progress=progress)
+paths = exporters.export_many(island, formats, out, "bench", progress=progress)
 total = time.perf_counter() - start
 area = island.area
 print(json.dumps({
@@ -61,9 +74,53 @@ print(json.dumps({
 """
 
 
+def timed_process(cmd: list[str], **kwargs) -> tuple[float, float, subprocess.CompletedProcess]:
+    """Run ``cmd`` to the end: (wall seconds, peak RSS MB of that process, result)."""
+    start = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs)
+    # wait4 gives this child's own rusage (ru_maxrss in kB on Linux); communicate() then reads
+    # whatever is left in the pipes, so the outputs must stay small (they do: -q / -v lines).
+    out_text, err_text = "", ""
+    if proc.stdout is not None:
+        out_text = proc.stdout.read()
+    if proc.stderr is not None:
+        err_text = proc.stderr.read()
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    done = subprocess.CompletedProcess(cmd, proc.returncode, out_text, err_text)
+    if done.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({done.returncode}):\n{err_text[-2000:]}")
+    return wall, usage.ru_maxrss / 1024, done
+
+
+def islandkit_cli() -> list[str]:
+    exe = shutil.which("islandkit", path=os.path.dirname(sys.executable)) or shutil.which("islandkit")
+    return [exe] if exe else [sys.executable, "-m", "islandkit"]
+
+
+def whole_process(n: int, repeat: int, baseline: Path) -> dict:
+    """Median wall times of the islandkit CLI job and of the seed's script, alternated."""
+    ours, seed, ours_rss = [], [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeat):
+            out = Path(tmp) / "out"
+            shutil.rmtree(out, ignore_errors=True)
+            fmt_args = [a for f in FORMATS for a in ("--format", f)]
+            wall, rss, _ = timed_process([*islandkit_cli(), "export", *fmt_args, "--cells", str(n),
+                                          "--out", str(out), "-q"])
+            ours.append(wall)
+            ours_rss.append(rss)
+            wall, _, _ = timed_process([sys.executable, str(baseline), str(n), "50", str(Path(tmp) / "seed.png")],
+                                       cwd=str(baseline.parent))
+            seed.append(wall)
+    return {"ours": statistics.median(ours), "seed": statistics.median(seed), "ours_runs": ours,
+            "seed_runs": seed, "ours_rss": max(ours_rss)}
+
+
 def run_job(n: int, preset: str) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        done = subprocess.run([sys.executable, "-c", _CHILD, str(n), preset, tmp],
+        done = subprocess.run([sys.executable, "-c", _CHILD, str(n), preset, tmp, ",".join(FORMATS)],
                               capture_output=True, text=True)
         if done.returncode != 0:
             raise SystemExit(f"benchmark child failed for {n} cells ({preset}):\n{done.stderr}")
@@ -78,60 +135,89 @@ def median_job(n: int, preset: str, repeat: int) -> dict:
     return best
 
 
+_STAGE_LINE = re.compile(r"islandkit: (.+?) done in ([0-9.]+) s")
+
+
+def million_job(repeat: int) -> dict:
+    """The issue's 1M-cell CLI job as one process: wall, peak RSS, stage lines, file sizes."""
+    runs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeat):
+            out = Path(tmp) / "out"
+            shutil.rmtree(out, ignore_errors=True)
+            fmt_args = [a for f in FORMATS for a in ("--format", f)]
+            wall, rss, done = timed_process([*islandkit_cli(), "export", "--preset", "large", "--cells", "1000000",
+                                             *fmt_args, "--out", str(out), "-v"])
+            stages = {m.group(1): float(m.group(2)) for m in _STAGE_LINE.finditer(done.stderr)}
+            files = {str(p.relative_to(out)): p.stat().st_size for p in sorted(out.rglob("*")) if p.is_file()}
+            runs.append({"wall": wall, "rss_mb": rss, "stages": stages, "files": files})
+    best = sorted(runs, key=lambda r: r["wall"])[len(runs) // 2]
+    best["wall_median"] = statistics.median(r["wall"] for r in runs)
+    best["rss_max_mb"] = max(r["rss_mb"] for r in runs)
+    return best
+
+
+def load_average() -> str:
+    try:
+        return " ".join(Path("/proc/loadavg").read_text().split()[:3])
+    except OSError:
+        return "?"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--million", action="store_true", help="also export 1,000,000 cells with the large preset")
+    ap.add_argument("--million", action="store_true", help="also run the 1,000,000-cell large-preset CLI job")
     ap.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE)
-    ap.add_argument("--compare-only", action="store_true", help="only the comparison with the seed pipeline")
+    ap.add_argument("--quick", action="store_true", help="only the whole-process comparison at 5000 cells")
+    ap.add_argument("--cells", type=int, default=5000, help="cells of the whole-process comparison")
     args = ap.parse_args()
-    seed_ref = load_baseline(args.baseline)
     import islandkit
 
-    print(f"islandkit {islandkit.__version__}, {os.cpu_count()} cpus, medians of {args.repeat} runs, "
-          "whole job = generate + --format all with default export options")
+    print(f"islandkit {islandkit.__version__}, {os.cpu_count()} cpus, load average {load_average()}, "
+          f"medians of {args.repeat} runs; formats: {', '.join(FORMATS)}")
 
-    jobs: list[tuple[int, str]] = [(5000, "seed"), (20000, "seed"), (100000, "seed"),
-                                   (5000, "large"), (100000, "large")]
-    if args.million:
-        jobs.append((1_000_000, "large"))
-    if args.compare_only:
-        jobs = [(5000, "seed"), (20000, "seed")]
-    results = {}
-    for n, preset in jobs:
-        repeat = args.repeat if n <= 20000 else 1
-        results[(n, preset)] = median_job(n, preset, repeat)
-
-    print("\nagainst the seed pipeline (its generation + one PNG, 50 Lloyd iterations), same run:")
-    print(f"{'cells':>8} {'seed s':>8} {'islandkit all s':>16} {'ratio':>7}")
-    for n in (5000, 20000):
-        base_runs = [time_baseline(seed_ref, n, 50)[1] for _ in range(args.repeat if n <= 5000 else 1)]
-        base = statistics.median(base_runs)
-        ours = results[(n, "seed")]["total_median"]
-        print(f"{n:>8} {base:>8.2f} {ours:>16.2f} {ours / base:>6.2f}x")
-
-    stage_names: list[str] = []
-    for r in results.values():
-        for k in r["stages"]:
-            if k not in stage_names:
-                stage_names.append(k)
-    print("\nper stage, seconds (whole job):")
-    header = f"{'stage':<16}" + "".join(f"{f'{n} {p}':>15}" for n, p in results)
-    print(header)
-    for stage in stage_names:
-        print(f"{stage:<16}" + "".join(f"{r['stages'].get(stage, 0.0):>15.3f}" for r in results.values()))
-    print(f"{'total':<16}" + "".join(f"{r['total_median']:>15.3f}" for r in results.values()))
-    print(f"{'us per cell':<16}" + "".join(f"{1e6 * r['total_median'] / n:>15.1f}" for (n, _), r in results.items()))
-    print(f"{'peak RSS MB':<16}" + "".join(f"{r['peak_rss_mb']:>15.0f}" for r in results.values()))
-    print(f"{'area CV':<16}" + "".join(f"{r['area_cv']:>15.4f}" for r in results.values()))
-    print(f"{'six-sided':<16}" + "".join(f"{r['six_sided']:>15.3f}" for r in results.values()))
-
-    if args.compare_only:
+    whole = whole_process(args.cells, args.repeat, args.baseline.resolve())
+    print(f"\nwhole process, {args.cells} cells (start-up and imports included), same run:")
+    print(f"  islandkit export (6 formats): {whole['ours']:.2f} s  (runs {', '.join(f'{t:.2f}' for t in whole['ours_runs'])};"
+          f" peak RSS {whole['ours_rss']:.0f} MB)")
+    print(f"  seed_reference.py {args.cells} 50: {whole['seed']:.2f} s  (runs {', '.join(f'{t:.2f}' for t in whole['seed_runs'])})")
+    print(f"  ratio islandkit / seed: {whole['ours'] / whole['seed']:.2f}x")
+    if args.quick and not args.million:
         return
-    largest = max(results, key=lambda k: k[0])
-    print(f"\nfiles of the {largest[0]} cell ({largest[1]}) export:")
-    for name, size in results[largest]["files"].items():
-        print(f"  {name:<28} {size / 1e6:>10.2f} MB")
+
+    results = {}
+    if not args.quick:
+        jobs: list[tuple[int, str]] = [(5000, "reference"), (20000, "reference"), (100000, "reference"),
+                                       (5000, "large"), (100000, "large")]
+        for n, preset in jobs:
+            repeat = args.repeat if n <= 20000 else 1
+            results[(n, preset)] = median_job(n, preset, repeat)
+
+        stage_names: list[str] = []
+        for r in results.values():
+            for k in r["stages"]:
+                if k not in stage_names:
+                    stage_names.append(k)
+        print("\nin process, per stage, seconds:")
+        print(f"{'stage':<16}" + "".join(f"{f'{n} {p}':>17}" for n, p in results))
+        for stage in stage_names:
+            print(f"{stage:<16}" + "".join(f"{r['stages'].get(stage, 0.0):>17.3f}" for r in results.values()))
+        print(f"{'total':<16}" + "".join(f"{r['total_median']:>17.3f}" for r in results.values()))
+        print(f"{'us per cell':<16}" + "".join(f"{1e6 * r['total_median'] / n:>17.1f}" for (n, _), r in results.items()))
+        print(f"{'peak RSS MB':<16}" + "".join(f"{r['peak_rss_mb']:>17.0f}" for r in results.values()))
+        print(f"{'area CV':<16}" + "".join(f"{r['area_cv']:>17.4f}" for r in results.values()))
+        print(f"{'six-sided':<16}" + "".join(f"{r['six_sided']:>17.3f}" for r in results.values()))
+
+    if args.million:
+        big = million_job(1 if args.repeat < 3 else args.repeat)
+        print(f"\n1,000,000 cells, large preset, CLI job (-v), load average {load_average()}:")
+        for stage, seconds in big["stages"].items():
+            print(f"  {stage:<16} {seconds:>8.2f} s")
+        print(f"  {'wall':<16} {big['wall_median']:>8.2f} s   peak RSS {big['rss_max_mb'] / 1024:.2f} GB")
+        print("  files:")
+        for name, size in big["files"].items():
+            print(f"    {name:<32} {size / 1e6:>10.2f} MB")
 
 
 if __name__ == "__main__":

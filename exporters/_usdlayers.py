@@ -40,6 +40,7 @@ from islandkit.biomes import FRESHWATER_COLOR, hex_to_rgb
 from . import mesh as _mesh
 from .mesh import build_mesh, build_sea_surface, srgb_to_linear
 from .texture import texture_png
+from .watermesh import WATER_ALPHA, WATER_COLOR, build_water
 
 __all__ = ["write", "write_usdz", "ROOT"]
 
@@ -50,7 +51,11 @@ LOOKS = ROOT + "/Looks"
 TERRAIN = GEOM + "/Terrain"
 SEA = GEOM + "/Sea"
 TEXTURED = LOOKS + "/Textured"
+SEA_LOOK = LOOKS + "/Sea"
 WATER = LOOKS + "/Water"
+WATER_GEOM = GEOM + "/Water"
+RIVERS = WATER_GEOM + "/Rivers"
+LAKES = WATER_GEOM + "/Lakes"
 #: Look names beyond the biomes: freshwater cells (when the texture shows them) and the bottom cap.
 FRESHWATER = "freshwater"
 BASE = "base"
@@ -113,6 +118,53 @@ def _linear(hex_color: str) -> Gf.Vec3f:
     return Gf.Vec3f(*(float(v) for v in srgb_to_linear(np.array(hex_to_rgb(hex_color)) / 255.0)))
 
 
+#: Rows converted at a time from the mesh's float64 arrays to the float32 Vt arrays.
+_ROW_CHUNK = 1 << 20
+
+
+def _mesh_specs(options) -> tuple:
+    """The frozen option groups a mesh (terrain or sea) is built from: the key of its Vt arrays."""
+    from .heights import HeightOptions, UnitsOptions
+    from .mesh import MeshOptions
+    from .texture import PaletteOptions
+
+    return tuple(options.spec(cls) for cls in (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions))
+
+
+def _float32_rows(source: np.ndarray, width: int, convert) -> np.ndarray:
+    """(len(source), width) float32 filled a chunk of rows at a time with ``convert(rows)``,
+    so no float64 temporary of the whole mesh is made."""
+    out = np.empty((len(source), width), dtype=np.float32)
+    for lo in range(0, len(source), _ROW_CHUNK):
+        out[lo : lo + _ROW_CHUNK] = convert(source[lo : lo + _ROW_CHUNK])
+    return out
+
+
+def _mesh_arrays(m, points) -> dict:
+    """The Vt arrays of one mesh prim (``points`` maps (v, 3) float64 into the stage's frame):
+    the same values as converting each whole array at once, made chunk by chunk."""
+    from .mesh import _linear_colors
+
+    arrays = {}
+    arrays["points"] = Vt.Vec3fArray.FromNumpy(_float32_rows(np.asarray(m.vertices), 3, points))
+    faces = np.asarray(m.faces)
+    arrays["counts"] = Vt.IntArray.FromNumpy(np.full(len(faces), 3, dtype=np.int32))
+    arrays["indices"] = Vt.IntArray.FromNumpy(np.ascontiguousarray(faces, dtype=np.int32).reshape(-1))
+    arrays["normals"] = Vt.Vec3fArray.FromNumpy(_float32_rows(np.asarray(m.vertex_normals), 3, points))
+    srgb = np.asarray(m.vertex_colors)
+    arrays["colors"] = Vt.Vec3fArray.FromNumpy(_float32_rows(srgb, 3, lambda rows: _linear_colors(rows)[:, :3]))
+    alpha = np.ascontiguousarray(srgb[:, 3], dtype=np.float32)
+    arrays["opacity"] = Vt.FloatArray.FromNumpy(alpha) if (alpha < 1.0).any() else None
+    del alpha
+
+    def st(rows: np.ndarray) -> np.ndarray:
+        rows = np.asarray(rows, dtype=np.float64)
+        return np.column_stack([rows[:, 0], 1.0 - rows[:, 1]])  # glTF's top-left origin to USD's bottom-left
+
+    arrays["st"] = Vt.Vec2fArray.FromNumpy(_float32_rows(np.asarray(m.uv), 2, st))
+    return arrays
+
+
 class _Content:
     """Everything one export needs, computed once, and the layers built from it."""
 
@@ -131,7 +183,8 @@ class _Content:
         if options.show_freshwater:
             group = np.where(island.is_freshwater[cell], self._n_biomes, group)
         self.face_group = np.where(self.on_cell, group, self._n_biomes + 1)
-        self.groups = [int(g) for g in np.unique(self.face_group)]
+        # (bincount, not np.unique: numpy's hash-based unique of integers is slow on millions)
+        self.groups = [int(g) for g in np.flatnonzero(np.bincount(self.face_group))]
 
     @property
     def provenance(self) -> dict:
@@ -247,31 +300,60 @@ class _Content:
         UsdGeom.Subset.SetFamilyType(mesh, UsdShade.Tokens.materialBind, UsdGeom.Tokens.partition)
         if self.sea is not None:
             self._author_mesh(stage, SEA, self.sea)
+        self._author_water(stage)
+
+    def _author_water(self, stage: Usd.Stage) -> None:
+        """Rivers as linear BasisCurves (widths per point, metres) and lakes as one flat Mesh."""
+        water = build_water(self.island, self.options)
+        if water.is_empty:
+            return
+        UsdGeom.Scope.Define(stage, WATER_GEOM)
+        if water.curves:
+            curves = UsdGeom.BasisCurves.Define(stage, RIVERS)
+            points = np.concatenate([self._points(c.points) for c in water.curves]).astype(np.float32)
+            curves.CreateTypeAttr(UsdGeom.Tokens.linear)
+            curves.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points))
+            curves.CreateCurveVertexCountsAttr(Vt.IntArray([len(c.points) for c in water.curves]))
+            widths = np.concatenate([c.widths for c in water.curves]).astype(np.float32)
+            curves.CreateWidthsAttr(Vt.FloatArray.FromNumpy(widths))
+            curves.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
+            curves.CreateExtentAttr(UsdGeom.Boundable.ComputeExtentFromPlugins(curves, Usd.TimeCode.Default()))
+        lake_faces = water.faces[water.face_kind == 0]
+        if len(lake_faces):
+            used, inverse = np.unique(lake_faces, return_inverse=True)
+            lakes = UsdGeom.Mesh.Define(stage, LAKES)
+            lakes.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(self._points(water.vertices[used]).astype(np.float32)))
+            lakes.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(lake_faces), 3, dtype=np.int32)))
+            lakes.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(inverse.reshape(-1).astype(np.int32)))
+            lakes.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
+            lakes.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+            lakes.CreateExtentAttr(UsdGeom.Boundable.ComputeExtentFromPlugins(lakes, Usd.TimeCode.Default()))
 
     def _author_mesh(self, stage: Usd.Stage, path: str, m) -> UsdGeom.Mesh:
+        from islandkit.formats import memoized
+
         mesh = UsdGeom.Mesh.Define(stage, path)
-        faces = np.asarray(m.faces, dtype=np.int32)
-        mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(self._points(m.vertices).astype(np.float32)))
-        mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(faces), 3, dtype=np.int32)))
-        mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(faces.ravel()))
+        # The Vt arrays are built once per export (usd and usdz share them: VtArrays are
+        # copy-on-write, so a second layer holding them costs no memory).
+        arrays = memoized(self.island, ("usd mesh arrays", path, self.options.up_axis, *_mesh_specs(self.options)),
+                          lambda: _mesh_arrays(m, self._points))
+        mesh.CreatePointsAttr(arrays["points"])
+        mesh.CreateFaceVertexCountsAttr(arrays["counts"])
+        mesh.CreateFaceVertexIndicesAttr(arrays["indices"])
         mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
         mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)  # a game mesh, not a subdivision cage
         mesh.CreateDoubleSidedAttr(False)
-        mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(self._points(m.vertex_normals).astype(np.float32)))
+        mesh.CreateNormalsAttr(arrays["normals"])
         mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
-        mesh.CreateExtentAttr(UsdGeom.Boundable.ComputeExtentFromPlugins(mesh, Usd.TimeCode.Default()))
+        if "extent" not in arrays:
+            arrays["extent"] = UsdGeom.Boundable.ComputeExtentFromPlugins(mesh, Usd.TimeCode.Default())
+        mesh.CreateExtentAttr(arrays["extent"])
         pv = UsdGeom.PrimvarsAPI(mesh)
-        colors = np.ascontiguousarray(m.vertex_colors_linear[:, :3], dtype=np.float32)
-        pv.CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex).Set(
-            Vt.Vec3fArray.FromNumpy(colors))
-        alpha = np.ascontiguousarray(m.vertex_colors[:, 3], dtype=np.float32)
-        if (alpha < 1.0).any():
+        pv.CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex).Set(arrays["colors"])
+        if arrays["opacity"] is not None:
             pv.CreatePrimvar("displayOpacity", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex).Set(
-                Vt.FloatArray.FromNumpy(alpha))
-        uv = np.asarray(m.uv, dtype=np.float64)
-        st = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])  # glTF's top-left origin to USD's bottom-left
-        pv.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex).Set(
-            Vt.Vec2fArray.FromNumpy(st.astype(np.float32)))
+                arrays["opacity"])
+        pv.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex).Set(arrays["st"])
         return mesh
 
     def _author_looks(self, stage: Usd.Stage, texture: str) -> None:
@@ -290,11 +372,20 @@ class _Content:
             subset = stage.OverridePrim(f"{TERRAIN}/{self.group_prim(g)}")
             UsdShade.MaterialBindingAPI.Apply(subset).Bind(mat)
         if self.sea is not None:
-            water = UsdShade.Material.Define(stage, WATER)
-            shader = _surface(stage, water, 0.1)
+            sea = UsdShade.Material.Define(stage, SEA_LOOK)
+            shader = _surface(stage, sea, 0.1)
             shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(_linear(_mesh.SEA_COLOR))
             shader.CreateInput("opacity", Sdf.ValueTypeNames.Float).Set(float(_mesh.SEA_ALPHA))
-            UsdShade.MaterialBindingAPI.Apply(stage.OverridePrim(SEA)).Bind(water)
+            UsdShade.MaterialBindingAPI.Apply(stage.OverridePrim(SEA)).Bind(sea)
+        water = build_water(self.island, self.options)
+        if not water.is_empty:
+            material = UsdShade.Material.Define(stage, WATER)
+            shader = _surface(stage, material, 0.05)
+            shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(_linear(WATER_COLOR))
+            shader.CreateInput("opacity", Sdf.ValueTypeNames.Float).Set(float(WATER_ALPHA))
+            for path, present in ((RIVERS, bool(water.curves)), (LAKES, bool((water.face_kind == 0).any()))):
+                if present:
+                    UsdShade.MaterialBindingAPI.Apply(stage.OverridePrim(path)).Bind(material)
 
 
 #: Roughness of the terrain materials, as in the glTF (matte ground).

@@ -45,6 +45,7 @@ __all__ = [
     "json_default",
     "json_header",
     "biome_table",
+    "water_records",
     "ATTRIBUTE_DECIMALS",
     "attribute_schema",
     "category_rules",
@@ -183,6 +184,27 @@ def biome_table(island) -> list[dict]:
     """The ``biomes`` member: ``{"id", "name", "color"}`` per biome id."""
     return [{"id": i, "name": name, "color": color}
             for i, (name, color) in enumerate(zip(island.biome_names, island.biome_colors))]
+
+
+def water_records(island, rounded: RoundedCells) -> dict[str, list[dict]]:
+    """The island's ``rivers`` and ``lakes`` products as JSON-ready records, rounded like the cells
+    (points to the coordinate decimals, flows and widths to 3, levels to 6); ``{}`` without hydrology."""
+    if "lake" not in island.cell_data:
+        return {}
+    d = rounded.coordinate_decimals
+    rivers = [{
+        "id": int(r.id), "cells": np.asarray(r.cells).tolist(), "points": _round(r.points, d).tolist(),
+        "flow_per_point": _round(r.flow, 3).tolist(), "width_per_point": _round(r.width, 3).tolist(),
+        "mouth": r.mouth,
+        "mouth_cell": int(r.mouth_cell), "joins": int(r.joins), "strahler": int(r.strahler),
+        "length": float(_round(r.length, d)),
+    } for r in island.products.get("rivers", ())]
+    lakes = [{
+        "id": int(lake.id), "cells": np.asarray(lake.cells).tolist(),
+        "level": float(_round(lake.level, ATTRIBUTE_DECIMALS)), "outlet": int(lake.outlet),
+        "area": float(_round(lake.area, rounded.area_decimals)),
+    } for lake in island.products.get("lakes", ())]
+    return {"rivers": rivers, "lakes": lakes}
 
 
 def json_header(head: dict) -> str:

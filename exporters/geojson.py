@@ -18,13 +18,17 @@ island's ``cell_data``) and ``neighbors``, rounded as in :mod:`exporters.celltex
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
+
+import numpy as np
 
 from islandkit import provenance
 from islandkit.formats import Format
+from islandkit.pipeline import optional_attributes
 
 from .celltext import (
-    biome_table, CHUNK_CELLS, RoundedCells, array_chunks, attribute_schema, category_rules,
+    biome_table, water_records, CHUNK_CELLS, RoundedCells, array_chunks, attribute_schema, category_rules,
     declared_cell_attributes, json_header, record_columns, round_cells, schema_text, write_streamed,
 )
 from .heights import UnitsOptions
@@ -32,9 +36,9 @@ from .heights import UnitsOptions
 __all__ = ["FORMAT", "FORMAT_NAME", "FORMAT_VERSION", "SCHEMA_PATH", "header", "schema", "write"]
 
 FORMAT_NAME = "islandkit.geojson"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 SCHEMA_PATH = Path(__file__).parent / "schemas" / "geojson.schema.json"
-_REGIONS = "urn:islandkit:schema:regions:1"
+_REGIONS = "urn:islandkit:schema:regions:2"
 
 
 def header(island, name: str, options, rounded: RoundedCells) -> dict:
@@ -72,7 +76,7 @@ def _feature_lines(island, rounded: RoundedCells, lo: int, hi: int) -> list[str]
     rings, neighbors, area, attributes = record_columns(island, rounded, lo, hi, closed=True)
     return [
         f'{{"type":"Feature","id":{i},"geometry":{{"type":"Polygon","coordinates":[[{r}]]}},'
-        f'"properties":{{"id":{i},"area":{a!r},{at},"neighbors":[{nb}]}}}}'
+        f'"properties":{{"kind":"cell","id":{i},"area":{a!r},{at},"neighbors":[{nb}]}}}}'
         for i, r, nb, a, at in zip(range(lo, hi), rings, neighbors, area, attributes)
     ]
 
@@ -92,7 +96,54 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     path = Path(folder) / f"{name}.geojson"
     chunks = array_chunks(island.n_cells, CHUNK_CELLS, "export geojson",
                           lambda lo, hi: _feature_lines(island, rounded, lo, hi))
-    return [write_streamed(path, head, "features", chunks)]
+    water = _water_lines(island, rounded)
+    return [write_streamed(path, head, "features", _then(chunks, water))]
+
+
+def _then(chunks, lines: list[str]):
+    yield from chunks
+    if lines:
+        yield ",\n" + ",\n".join(lines)
+
+
+def _water_lines(island, rounded: RoundedCells) -> list[str]:
+    """River LineString and lake Polygon features (ids after the cells': n + river id, then
+    n + rivers + lake id), each with ``kind`` and its record's members."""
+    records = water_records(island, rounded)
+    if not records:
+        return []
+    n, lines = island.n_cells, []
+    for river in records["rivers"]:
+        geometry = ({"type": "LineString", "coordinates": river["points"]} if len(river["points"]) > 1
+                    else {"type": "Point", "coordinates": river["points"][0]})
+        props = {"kind": "river", **{k: v for k, v in river.items() if k != "points"}}
+        lines.append(_feature_text(n + river["id"], geometry, props))
+    base = n + len(records["rivers"])
+    for lake, outline in zip(records["lakes"], _lake_outlines(island, rounded)):
+        lines.append(_feature_text(base + lake["id"], outline, {"kind": "lake", **lake}))
+    return lines
+
+
+def _feature_text(fid: int, geometry: dict, properties: dict) -> str:
+    return json.dumps({"type": "Feature", "id": fid, "geometry": geometry, "properties": properties},
+                      separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+
+
+def _lake_outlines(island, rounded: RoundedCells) -> list[dict]:
+    """Every lake as the union of its cells (shapely): a Polygon or MultiPolygon, exterior rings
+    counter-clockwise and holes clockwise in the written (x, y), as RFC 7946 asks."""
+    lakes = island.products.get("lakes", ())
+    if not lakes:
+        return []
+    import shapely
+
+    offsets, ids, corners = rounded.polygon_offsets, rounded.polygon_corners, rounded.corners
+    outlines = []
+    for lake in lakes:
+        cells = [shapely.Polygon(corners[ids[offsets[c]:offsets[c + 1]]]) for c in np.asarray(lake.cells).tolist()]
+        union = shapely.set_precision(shapely.union_all(cells), 10.0 ** -rounded.coordinate_decimals)
+        outlines.append(shapely.geometry.mapping(shapely.orient_polygons(union, exterior_cw=False)))
+    return [json.loads(json.dumps(o)) for o in outlines]
 
 
 def schema() -> dict:
@@ -110,7 +161,7 @@ def schema() -> dict:
     rules += [{"$ref": f"{ref}/rule_{i}"} for i in range(len(category_rules(specs)))]
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "$id": "urn:islandkit:schema:geojson:1",
+        "$id": f"urn:islandkit:schema:geojson:{FORMAT_VERSION}",
         "title": f"islandkit GeoJSON (NAME.geojson), format_version {FORMAT_VERSION}",
         "description": (
             "The RFC 7946 FeatureCollection islandkit writes: one Polygon feature per cell, a single closed exterior "
@@ -156,7 +207,10 @@ def schema() -> dict:
         },
         "$defs": {
             "position": {"type": "array", "minItems": 2, "maxItems": 2, "items": {"type": "number", "minimum": 0}},
-            "feature": {
+            "ring": {"type": "array", "minItems": 4, "items": {"$ref": "#/$defs/position"}},
+            "feature": {"oneOf": [{"$ref": "#/$defs/cell_feature"}, {"$ref": "#/$defs/river_feature"},
+                                  {"$ref": "#/$defs/lake_feature"}]},
+            "cell_feature": {
                 "type": "object", "additionalProperties": False,
                 "required": ["type", "id", "geometry", "properties"],
                 "properties": {
@@ -168,13 +222,55 @@ def schema() -> dict:
                             "type": {"const": "Polygon"},
                             "coordinates": {
                                 "description": "Exactly one ring: the cell's exterior, closed (first position repeated last).",
-                                "type": "array", "minItems": 1, "maxItems": 1,
-                                "items": {"type": "array", "minItems": 4, "items": {"$ref": "#/$defs/position"}},
+                                "type": "array", "minItems": 1, "maxItems": 1, "items": {"$ref": "#/$defs/ring"},
                             },
                         },
                     },
-                    "properties": {"type": "object", "additionalProperties": False, "required": list(properties),
-                                   "properties": properties, "allOf": rules},
+                    "properties": {"type": "object", "additionalProperties": False,
+                                   "required": ["kind", *[k for k in properties if k not in optional_attributes("cell")]],
+                                   "properties": {"kind": {"const": "cell"}, **properties}, "allOf": rules},
+                },
+            },
+            "river_feature": {
+                "description": "A river polyline (hydrology), with the members of the region list's river record.",
+                "type": "object", "additionalProperties": False, "required": ["type", "id", "geometry", "properties"],
+                "properties": {
+                    "type": {"const": "Feature"},
+                    "id": {"type": "integer", "minimum": 0},
+                    "geometry": {
+                        "type": "object", "additionalProperties": False, "required": ["type", "coordinates"],
+                        "properties": {"type": {"enum": ["LineString", "Point"]},
+                                       "coordinates": {"type": "array", "minItems": 2}},
+                    },
+                    "properties": {
+                        "type": "object", "additionalProperties": False,
+                        "required": ["kind", "id", "cells", "flow_per_point", "width_per_point", "mouth",
+                                     "mouth_cell", "joins", "strahler", "length"],
+                        "properties": {"kind": {"const": "river"},
+                                       **{k: {"$ref": f"{_REGIONS}#/$defs/river/properties/{k}"}
+                                          for k in ("id", "cells", "flow_per_point", "width_per_point", "mouth",
+                                                    "mouth_cell", "joins", "strahler", "length")}},
+                    },
+                },
+            },
+            "lake_feature": {
+                "description": "A lake (hydrology): the union of its cells, valid, holes where islands stand in it.",
+                "type": "object", "additionalProperties": False, "required": ["type", "id", "geometry", "properties"],
+                "properties": {
+                    "type": {"const": "Feature"},
+                    "id": {"type": "integer", "minimum": 0},
+                    "geometry": {
+                        "type": "object", "additionalProperties": False, "required": ["type", "coordinates"],
+                        "properties": {"type": {"enum": ["Polygon", "MultiPolygon"]},
+                                       "coordinates": {"type": "array", "minItems": 1}},
+                    },
+                    "properties": {
+                        "type": "object", "additionalProperties": False,
+                        "required": ["kind", "id", "cells", "level", "outlet", "area"],
+                        "properties": {"kind": {"const": "lake"},
+                                       **{k: {"$ref": f"{_REGIONS}#/$defs/lake/properties/{k}"}
+                                          for k in ("id", "cells", "level", "outlet", "area")}},
+                    },
                 },
             },
         },

@@ -6,6 +6,8 @@ Layout of the asset::
       node "Island"  mesh "Island": POSITION, NORMAL, TEXCOORD_0, COLOR_0, _CELL_ID, UNSIGNED_INT indices
                      material "Island": PBR, baseColorTexture = the biome texture, metallic 0, roughness 1
       node "Sea"     (``options.sea``) a flat square at 0 m, material "Sea": translucent blue, BLEND
+      node "Water"   (islands with rivers or lakes) lake surfaces at their level and river ribbons on
+                     the terrain (:mod:`exporters.watermesh`), material "Water": blue, BLEND, glossy
 
 Conventions: +Y up, metres, right-handed, counter-clockwise front faces (see :mod:`exporters.mesh`
 for the frame: seen from above the island looks exactly like the PNG texture, which is sampled with
@@ -40,12 +42,15 @@ import numpy as np
 from islandkit import provenance
 from islandkit.formats import Format
 from islandkit.options import OptionSpec, option
+from islandkit.progress import report
 
 from .heights import HeightOptions, UnitsOptions
 from .mesh import SEA_ALPHA, SEA_COLOR, IslandMesh, MeshOptions, build_mesh, build_sea_surface, srgb_to_linear
 from .texture import PaletteOptions, TextureOptions, texture_png
+from .watermesh import WATER_ALPHA, WATER_COLOR, build_water
+from .water import WaterOptions
 
-__all__ = ["write", "gltf_document", "glb_bytes", "CELL_ID_ATTRIBUTE", "GltfOptions", "FORMAT"]
+__all__ = ["write", "gltf_document", "write_glb", "glb_bytes", "GltfBuffer", "CELL_ID_ATTRIBUTE", "GltfOptions", "FORMAT"]
 
 
 @dataclass(frozen=True)
@@ -72,15 +77,17 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     ``NAME.basecolor.png`` (relative URIs); return the paths written."""
     folder = Path(folder)
     if not options.gltf_separate:
-        doc, blob = gltf_document(island, options)
+        doc, buffer = gltf_document(island, options)
         path = folder / f"{name}.glb"
-        path.write_bytes(glb_bytes(doc, blob))
+        with open(path, "wb") as fh:
+            write_glb(fh, doc, buffer)
         return [path]
     bin_name, png_name = f"{name}.bin", f"{name}.basecolor.png"
-    doc, blob, png = gltf_document(island, options, buffer_uri=file_uri(bin_name), image_uri=file_uri(png_name))
+    doc, buffer, png = gltf_document(island, options, buffer_uri=file_uri(bin_name), image_uri=file_uri(png_name))
     gltf_path, bin_path, png_path = folder / f"{name}.gltf", folder / bin_name, folder / png_name
     gltf_path.write_text(_json_text(doc), encoding="utf-8")
-    bin_path.write_bytes(blob)
+    with open(bin_path, "wb") as fh:
+        buffer.write_to(fh)
     png_path.write_bytes(png)
     return [gltf_path, bin_path, png_path]
 
@@ -94,15 +101,15 @@ def file_uri(file_name: str) -> str:
 
 
 def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: str | None = None):
-    """The glTF JSON (a dict) and its binary buffer.
+    """The glTF JSON (a dict) and its binary buffer (a :class:`GltfBuffer`, written piece by piece).
 
     With ``buffer_uri`` / ``image_uri`` unset the texture is embedded in the buffer (for GLB) and
-    ``(doc, blob)`` is returned; with them set the buffer and image are referenced by those
-    relative URIs and ``(doc, blob, png)`` is returned.
+    ``(doc, buffer)`` is returned; with them set the buffer and image are referenced by those
+    relative URIs and ``(doc, buffer, png)`` is returned.
     """
     terrain = build_mesh(island, options)
     png = texture_png(island, options)
-    buf = _Buffer()
+    buf = GltfBuffer()
     doc: dict = {
         "asset": {
             "version": "2.0",
@@ -149,17 +156,42 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
             "pbrMetallicRoughness": {"baseColorFactor": sea_rgba, "metallicFactor": 0.0, "roughnessFactor": 0.1},
             "alphaMode": "BLEND",
         })
-        doc["meshes"].append(_mesh_entry(doc, buf, "Sea", sea, material=1, full=False))
-        doc["nodes"].append({"name": "Sea", "mesh": 1})
-        doc["scenes"][0]["nodes"].append(1)
+        doc["meshes"].append(_mesh_entry(doc, buf, "Sea", sea, material=len(doc["materials"]) - 1, full=False))
+        doc["nodes"].append({"name": "Sea", "mesh": len(doc["meshes"]) - 1})
+        doc["scenes"][0]["nodes"].append(len(doc["nodes"]) - 1)
+    water = build_water(island, options)
+    if not water.is_empty:
+        # Lakes and rivers: one blue, translucent, glossy material engines render as water.
+        water_rgba = [*map(float, srgb_to_linear(np.array(_hex01(WATER_COLOR)))), WATER_ALPHA]
+        doc["materials"].append({
+            "name": "Water",
+            "pbrMetallicRoughness": {"baseColorFactor": water_rgba, "metallicFactor": 0.0, "roughnessFactor": 0.05},
+            "alphaMode": "BLEND",
+            "doubleSided": True,
+        })
+        surface = _Surface(water.vertices, water.faces)
+        doc["meshes"].append(_mesh_entry(doc, buf, "Water", surface, material=len(doc["materials"]) - 1, full=False))
+        doc["nodes"].append({"name": "Water", "mesh": len(doc["meshes"]) - 1})
+        doc["scenes"][0]["nodes"].append(len(doc["nodes"]) - 1)
     if image_uri is None:
         doc["images"].append({"name": "biome texture", "bufferView": buf.view(doc, png), "mimeType": "image/png"})
     else:
         doc["images"].append({"name": "biome texture", "uri": image_uri, "mimeType": "image/png"})
-    blob = buf.bytes()
-    doc["buffers"].append({"byteLength": len(blob)} if buffer_uri is None
-                          else {"byteLength": len(blob), "uri": buffer_uri})
-    return (doc, blob) if buffer_uri is None else (doc, blob, png)
+    doc["buffers"].append({"byteLength": len(buf)} if buffer_uri is None
+                          else {"byteLength": len(buf), "uri": buffer_uri})
+    return (doc, buf) if buffer_uri is None else (doc, buf, png)
+
+
+@dataclass(frozen=True, eq=False)
+class _Surface:
+    """A flat-shaded, upward-facing triangle surface (the water) as _mesh_entry reads it."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+
+    @property
+    def vertex_normals(self) -> np.ndarray:
+        return np.tile([0.0, 1.0, 0.0], (len(self.vertices), 1))
 
 
 def _describe(spec) -> dict:
@@ -171,17 +203,30 @@ def _describe(spec) -> dict:
     return entry
 
 
-def glb_bytes(doc: dict, blob: bytes) -> bytes:
-    """A GLB container: 12-byte header, JSON chunk padded with spaces, BIN chunk padded with zeros."""
+def write_glb(fh, doc: dict, buffer: "GltfBuffer") -> None:
+    """Write a GLB container to the binary file ``fh``: 12-byte header, JSON chunk padded with
+    spaces, BIN chunk padded with zeros. The buffer goes out piece by piece, never joined in
+    memory (a million-cell island's buffer is over a gigabyte)."""
     text = _json_text(doc).encode("utf-8")
     text += b" " * (-len(text) % 4)
-    blob += b"\0" * (-len(blob) % 4)
-    total = 12 + 8 + len(text) + 8 + len(blob)
-    return b"".join([
-        struct.pack("<III", _GLB_MAGIC, _GLB_VERSION, total),
-        struct.pack("<II", len(text), _CHUNK_JSON), text,
-        struct.pack("<II", len(blob), _CHUNK_BIN), blob,
-    ])
+    length = len(buffer)
+    pad = -length % 4
+    total = 12 + 8 + len(text) + 8 + length + pad
+    fh.write(struct.pack("<III", _GLB_MAGIC, _GLB_VERSION, total))
+    fh.write(struct.pack("<II", len(text), _CHUNK_JSON))
+    fh.write(text)
+    fh.write(struct.pack("<II", length + pad, _CHUNK_BIN))
+    buffer.write_to(fh)
+    fh.write(b"\0" * pad)
+
+
+def glb_bytes(doc: dict, buffer: "GltfBuffer") -> bytes:
+    """The GLB container of :func:`write_glb` as bytes (for small assets and tests)."""
+    import io
+
+    out = io.BytesIO()
+    write_glb(out, doc, buffer)
+    return out.getvalue()
 
 
 def _json_text(doc: dict) -> str:
@@ -193,60 +238,136 @@ def _hex01(color: str) -> list[float]:
     return [int(color[i : i + 2], 16) / 255.0 for i in (1, 3, 5)]
 
 
-class _Buffer:
-    """The binary buffer under construction: every piece starts on a 4-byte boundary."""
+#: Rows converted at a time when an array piece is written (bounded working memory: a few tens of MB).
+_ROW_CHUNK = 1 << 20
+
+
+class _Converted:
+    """An array piece stored as ``dtype``, converted (and optionally transformed) chunk by chunk
+    when it is written, so the buffer never holds a converted copy of a mesh array."""
+
+    def __init__(self, source: np.ndarray, dtype, transform=None) -> None:
+        self.source = source
+        self.dtype = np.dtype(dtype)
+        self.transform = transform
+        width = int(np.prod(source.shape[1:], dtype=np.int64))
+        self.nbytes = len(source) * width * self.dtype.itemsize
+
+    def __len__(self) -> int:
+        return len(self.source)
+
+    def chunks(self):
+        for lo in range(0, len(self.source), _ROW_CHUNK):
+            part = self.source[lo : lo + _ROW_CHUNK]
+            if self.transform is not None:
+                part = self.transform(part)
+            yield np.ascontiguousarray(part, dtype=self.dtype)
+
+
+class GltfBuffer:
+    """The binary buffer under construction: every piece starts on a 4-byte boundary.
+
+    Pieces are kept as they are (bytes, arrays already in their stored dtype, or arrays to be
+    converted) and written out one by one by :meth:`write_to`; conversions to the stored dtype
+    (float64 to float32, int64 to uint32, ...) happen chunk by chunk while writing, so a
+    million-cell mesh adds tens of MB, not a second copy of itself.
+    """
 
     def __init__(self) -> None:
-        self._parts: list[bytes] = []
+        self._parts: list = []
         self._length = 0
 
-    def view(self, doc: dict, data: bytes, target: int | None = None) -> int:
+    def __len__(self) -> int:
+        return self._length
+
+    def view(self, doc: dict, data, target: int | None = None) -> int:
+        """Append ``data`` (bytes, or a C-contiguous array) as a bufferView; returns its index."""
+        size = data.nbytes if isinstance(data, (np.ndarray, _Converted)) else len(data)
         pad = -self._length % 4
         if pad:
             self._parts.append(b"\0" * pad)
             self._length += pad
-        entry = {"buffer": 0, "byteOffset": self._length, "byteLength": len(data)}
+        entry = {"buffer": 0, "byteOffset": self._length, "byteLength": size}
         if target is not None:
             entry["target"] = target
         self._parts.append(data)
-        self._length += len(data)
+        self._length += size
         doc["bufferViews"].append(entry)
         return len(doc["bufferViews"]) - 1
 
+    def write_to(self, fh) -> None:
+        for part in self._parts:
+            if isinstance(part, _Converted):
+                for chunk in part.chunks():
+                    fh.write(memoryview(chunk).cast("B"))
+            elif isinstance(part, np.ndarray):
+                fh.write(memoryview(part).cast("B"))
+            else:
+                fh.write(part)
+
     def bytes(self) -> bytes:
-        return b"".join(self._parts)
+        import io
+
+        out = io.BytesIO()
+        self.write_to(out)
+        return out.getvalue()
 
     def accessor(self, doc: dict, array: np.ndarray, component: int, kind: str, target: int,
-                 bounds: bool = False) -> int:
-        dtype = np.float32 if component == _FLOAT else np.uint32
-        data = np.ascontiguousarray(array, dtype=dtype)
-        entry = {"bufferView": self.view(doc, data.tobytes(), target), "componentType": component,
+                 bounds: bool = False, transform=None) -> int:
+        """An accessor of ``array`` stored as float32 (``_FLOAT``) or uint32; ``transform``, if
+        given, maps a chunk of rows of ``array`` to the values to store (row by row)."""
+        dtype = np.dtype(np.float32 if component == _FLOAT else np.uint32)
+        array = np.asarray(array)
+        if transform is None and array.dtype == dtype and array.flags.c_contiguous:
+            data = array
+        else:
+            data = _Converted(array, dtype, transform)
+        entry = {"bufferView": self.view(doc, data, target), "componentType": component,
                  "count": len(data), "type": kind}
         if bounds:
             # min/max of the float32 values actually stored, which the validator compares exactly.
-            entry["min"] = [float(v) for v in data.min(axis=0)]
-            entry["max"] = [float(v) for v in data.max(axis=0)]
+            chunks = data.chunks() if isinstance(data, _Converted) else [data]
+            lo = hi = None
+            for chunk in chunks:
+                if len(chunk) == 0:
+                    continue
+                c_lo, c_hi = chunk.min(axis=0), chunk.max(axis=0)
+                lo = c_lo if lo is None else np.minimum(lo, c_lo)
+                hi = c_hi if hi is None else np.maximum(hi, c_hi)
+            entry["min"] = [float(v) for v in lo]
+            entry["max"] = [float(v) for v in hi]
         doc["accessors"].append(entry)
         return len(doc["accessors"]) - 1
 
 
-def _mesh_entry(doc: dict, buf: _Buffer, name: str, mesh: IslandMesh, material: int, full: bool,
+def _unit_rows(normals: np.ndarray) -> np.ndarray:
+    return normals / np.linalg.norm(normals, axis=1, keepdims=True)
+
+
+def _mesh_entry(doc: dict, buf: GltfBuffer, name: str, mesh: IslandMesh, material: int, full: bool,
                 vertex_colors: bool = True, cell_id: bool = True) -> dict:
-    """Accessors for one IslandMesh and the glTF mesh that draws it with ``material``."""
-    normals = mesh.vertex_normals / np.linalg.norm(mesh.vertex_normals, axis=1, keepdims=True)
+    """Accessors for one IslandMesh and the glTF mesh that draws it with ``material``.
+
+    The attributes reference the mesh's own arrays and are converted to float32 / uint32 chunk
+    by chunk as the buffer is written (normals normalised, colours made linear on the way).
+    """
+    from .mesh import _linear_colors
+
     attributes = {
         "POSITION": buf.accessor(doc, mesh.vertices, _FLOAT, "VEC3", _ARRAY_BUFFER, bounds=True),
-        "NORMAL": buf.accessor(doc, normals, _FLOAT, "VEC3", _ARRAY_BUFFER),
+        "NORMAL": buf.accessor(doc, mesh.vertex_normals, _FLOAT, "VEC3", _ARRAY_BUFFER, transform=_unit_rows),
     }
     if full:
         attributes["TEXCOORD_0"] = buf.accessor(doc, mesh.uv, _FLOAT, "VEC2", _ARRAY_BUFFER)
         if vertex_colors:
             # glTF multiplies COLOR_0 into the base colour, so with the texture the island renders
             # darker in viewers that honour both; vertex_colors=False leaves the texture alone.
-            attributes["COLOR_0"] = buf.accessor(doc, mesh.vertex_colors_linear, _FLOAT, "VEC4", _ARRAY_BUFFER)
+            # (Linear colours as IslandMesh.vertex_colors_linear, a chunk at a time.)
+            attributes["COLOR_0"] = buf.accessor(doc, mesh.vertex_colors, _FLOAT, "VEC4", _ARRAY_BUFFER,
+                                                 transform=_linear_colors)
         if cell_id:
             attributes[CELL_ID_ATTRIBUTE] = buf.accessor(doc, mesh.cell_of_vertex, _FLOAT, "SCALAR", _ARRAY_BUFFER)
-    indices = buf.accessor(doc, mesh.faces.reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER)
+    indices = buf.accessor(doc, np.asarray(mesh.faces).reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER)
     return {"name": name, "primitives": [{"attributes": attributes, "indices": indices,
                                           "material": material, "mode": 4}]}
 
@@ -254,5 +375,5 @@ def _mesh_entry(doc: dict, buf: _Buffer, name: str, mesh: IslandMesh, material: 
 FORMAT = Format(
     "gltf", (".glb", ".gltf", ".bin", ".basecolor.png"),
     "elevation mesh as binary glTF 2.0 with embedded biome texture", write,
-    options=(MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, GltfOptions),
+    options=(MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, GltfOptions),
 )

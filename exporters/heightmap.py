@@ -19,7 +19,7 @@ from islandkit.options import OptionSpec, option
 from .heights import HeightOptions, elevation_to_metres
 from .trigrid import linear_on_delaunay
 
-__all__ = ["HeightmapOptions", "HEIGHTMAP_SIZES", "heightmap_points", "heightmap_axis", "heightmap_metres", "heightmap",
+__all__ = ["HeightmapOptions", "HEIGHTMAP_SIZES", "surface_elevation", "heightmap_points", "heightmap_axis", "heightmap_metres", "heightmap",
            "heightmap_mapping", "MAX_VALUE"]
 
 #: Heightmap sides Unity terrain accepts: 2**k + 1 from 33 to 4097.
@@ -34,6 +34,12 @@ class HeightmapOptions(OptionSpec):
     heightmap_size: int = option(1025, "heightmap side in pixels", choices=HEIGHTMAP_SIZES,
                                  allowed_text="2^k + 1, one of " + ", ".join(map(str, HEIGHTMAP_SIZES)),
                                  metavar="PX")
+
+
+def surface_elevation(island) -> np.ndarray:
+    """The elevation the heightmap shows: ``carved_elevation`` (river beds carved, lakes at their
+    surface) when the island has hydrology, else ``elevation``: (n,) float64."""
+    return island.cell_data.get("carved_elevation", island.elevation)
 
 
 def heightmap_points(island, options) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
@@ -53,7 +59,7 @@ def heightmap_points(island, options) -> tuple[np.ndarray, np.ndarray, np.ndarra
     canvas : float, the canvas side S
     """
     sites = np.asarray(island.sites, dtype=np.float64)
-    metres = elevation_to_metres(island.elevation, options.spec(HeightOptions))
+    metres = elevation_to_metres(surface_elevation(island), options.spec(HeightOptions))
     canvas = float(island.canvas_size)
     corners = np.array([[0.0, 0.0], [canvas, 0.0], [0.0, canvas], [canvas, canvas]])
     corner_reach = np.abs(sites[None, :, :] - corners[:, None, :]).max(axis=2).min(axis=1).max()
@@ -132,7 +138,7 @@ def heightmap_mapping(island, options) -> dict:
     ``pixel_spacing`` (canvas units between pixel centres) and two descriptive strings.
     A flat island (an all-sea map on the flat -1 sea floor) has ``metres_per_value`` 0 and all pixels 0.
     """
-    metres = elevation_to_metres(island.elevation, options.spec(HeightOptions))
+    metres = elevation_to_metres(surface_elevation(island), options.spec(HeightOptions))
     lo, hi = float(metres.min()), float(metres.max())
     span = hi - lo
     if span > 0.0:

@@ -33,6 +33,7 @@ import numpy as np
 from islandkit.biomes import hex_to_rgb, palette
 from islandkit.formats import memoized
 from islandkit.options import OptionSpec, option
+from islandkit.progress import report
 
 from .heights import HeightOptions, UnitsOptions, elevation_to_metres
 from .texture import PaletteOptions
@@ -125,9 +126,7 @@ class IslandMesh:
     @property
     def vertex_colors_linear(self) -> np.ndarray:
         """(v, 4) float32: RGB converted from sRGB to linear, alpha unchanged."""
-        out = self.vertex_colors.copy()
-        out[:, :3] = srgb_to_linear(out[:, :3])
-        return out
+        return _linear_colors(self.vertex_colors)
 
     @property
     def bounds(self) -> np.ndarray:
@@ -160,6 +159,42 @@ def srgb_to_linear(c: np.ndarray) -> np.ndarray:
     """The sRGB transfer function inverted (IEC 61966-2-1), elementwise on values in [0, 1]."""
     c = np.asarray(c, dtype=np.float64)
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+#: The float32 values ``k / 255`` (k = 0..255) and their linear counterparts: the vertex colours
+#: are 8-bit biome colours over 255, so the transfer function is looked up, not evaluated per vertex.
+_BYTE_LEVELS = (np.arange(256) / 255.0).astype(np.float32)
+_BYTE_LEVELS_LINEAR = srgb_to_linear(_BYTE_LEVELS)
+_COLOR_CHUNK = 1 << 20
+
+
+def _linear_colors(srgb: np.ndarray) -> np.ndarray:
+    """``srgb`` (v, 4) float32 with RGB made linear, in row chunks: a 256-entry table lookup where
+    a value is exactly ``k / 255`` in float32 (always, for the biome colours), else the formula.
+    Both give the same float32 bits, since :func:`srgb_to_linear` works value by value."""
+    out = np.array(srgb, dtype=np.float32, copy=True)
+    for lo in range(0, len(out), _COLOR_CHUNK):
+        rgb = out[lo : lo + _COLOR_CHUNK, :3]
+        code = np.rint(rgb * np.float32(255.0))
+        np.clip(code, 0, 255, out=code)
+        code = code.astype(np.uint8)
+        if np.array_equal(_BYTE_LEVELS[code], rgb):
+            rgb[...] = _BYTE_LEVELS_LINEAR[code]
+        else:
+            rgb[...] = srgb_to_linear(rgb)
+    return out
+
+
+def _sorted_unique(values: np.ndarray) -> np.ndarray:
+    """``np.unique(values)`` for a 1-D array, by sorting: numpy 2.3+'s hash-based ``unique`` of
+    integers is over 100 times slower than a sort on millions of values."""
+    s = np.sort(values, kind="stable")
+    if len(s) < 2:
+        return s
+    keep = np.empty(len(s), dtype=bool)
+    keep[0] = True
+    np.not_equal(s[1:], s[:-1], out=keep[1:])
+    return s[keep]
 
 
 def weld(mesh: IslandMesh):
@@ -199,14 +234,23 @@ def _build_mesh(island, mesh: MeshOptions, heights: HeightOptions, units: UnitsO
     height = elevation_to_metres(island.elevation, heights)
     base = -(heights.depth_scale + BASE_MARGIN) * heights.height_scale
     colors = _cell_colors(island, colours.show_freshwater)
+    # Progress as its own stage: the mesh is built by whichever 3D format comes first.
+    report("mesh", 0, 4)
     if mesh.mesh_style == "terraced":
-        parts = [_terraced_tops(island, height), _terraced_walls(island, height, base)]
+        parts = [_terraced_tops(island, height)]
+        report("mesh", 1, 4)
+        parts.append(_terraced_walls(island, height, base))
     elif mesh.mesh_style == "smooth":
         parts = [*_smooth_top_and_skirt(island, height, base)]
+        report("mesh", 1, 4)
     else:
         raise ValueError(f"unknown mesh_style {mesh.mesh_style!r}")
+    report("mesh", 2, 4)
     parts.append(_bottom_cap(island, base))
-    return _assemble(island, units.meters_per_unit, parts, colors)
+    report("mesh", 3, 4)
+    result = _assemble(island, units.meters_per_unit, parts, colors)
+    report("mesh", 4, 4)
+    return result
 
 
 def island_scene(island, options):
@@ -236,12 +280,11 @@ def build_sea_surface(island, options) -> IslandMesh:
         y=np.zeros(4),
         # Corners 0-1-2-3 run counter-clockwise in (x, y); reversed they face +Y (see _terraced_tops).
         faces=np.array([[0, 2, 1], [0, 3, 2]], dtype=np.int64),
-        face_normals=np.tile([0.0, 1.0, 0.0], (2, 1)),
-        vertex_normals=np.tile([0.0, 1.0, 0.0], (4, 1)),
+        face_normals=np.array([0.0, 1.0, 0.0]),
+        vertex_normals=np.array([0.0, 1.0, 0.0]),
         cell_of_vertex=np.full(4, -1, dtype=np.int64),
         cell_of_face=np.full(2, -1, dtype=np.int64),
         kind=TOP,
-        uv_xy=xy,
     )
     sea = np.array([*hex_to_rgb(SEA_COLOR)], dtype=np.float64) / 255.0
     mesh = _assemble(island, options.meters_per_unit, [part], np.empty((0, 3)))
@@ -251,17 +294,31 @@ def build_sea_surface(island, options) -> IslandMesh:
 
 @dataclass
 class _Part:
-    """One piece of the mesh in canvas (x, y) plus height, before the pieces are concatenated."""
+    """One piece of the mesh in canvas (x, y) plus height, before the pieces are concatenated.
+
+    Normals may be given compactly: a (3,) row shared by every element, or ``(table, index)``
+    meaning ``table[index]`` (one row per wall, gathered straight into the assembled mesh), so
+    no part holds a (v, 3) copy of what is one vector per wall.
+    """
 
     xy: np.ndarray  # (v, 2) canvas units
     y: np.ndarray  # (v,) metres
     faces: np.ndarray  # (f, 3) local vertex indices
-    face_normals: np.ndarray  # (f, 3) in the output frame (X, Y, Z)
-    vertex_normals: np.ndarray  # (v, 3)
+    face_normals: object  # (f, 3) in the output frame (X, Y, Z), a (3,) row, or (table, index)
+    vertex_normals: object  # (v, 3), a (3,) row, or (table, index)
     cell_of_vertex: np.ndarray  # (v,)
     cell_of_face: np.ndarray  # (f,)
     kind: int
-    uv_xy: np.ndarray  # (v, 2) canvas point whose texture colour the vertex shows
+    uv_xy: np.ndarray | None = None  # (v, 2) canvas point whose texture colour the vertex shows; None: xy
+
+
+def _put(out: np.ndarray, value) -> None:
+    """Write a compact :class:`_Part` normal (array, (3,) row or (table, index)) into ``out``."""
+    if isinstance(value, tuple):
+        table, index = value
+        np.take(table, index, axis=0, out=out, mode="clip")
+    else:
+        out[...] = value
 
 
 def _cell_colors(island, show_freshwater: bool) -> np.ndarray:
@@ -292,22 +349,25 @@ def _terraced_tops(island, height: np.ndarray) -> _Part:
     # Cells are convex, so the fan (0, j, j + 1) from the first corner covers each exactly.
     n_tri = sizes - 2
     tri_cell = np.repeat(np.arange(island.n_cells), n_tri)
-    j = np.arange(n_tri.sum()) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
     first = offsets[tri_cell]
+    j = np.arange(len(tri_cell)) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
     # Counter-clockwise in (x, y) (positive shoelace) is clockwise seen from +Y once y becomes Z,
     # so each triangle is listed backwards to face up.
-    faces = np.column_stack([first, first + j + 1, first + j])
+    faces = np.empty((len(tri_cell), 3), dtype=np.int64)
+    faces[:, 0] = first
+    np.add(first, j, out=faces[:, 2])
+    np.add(faces[:, 2], 1, out=faces[:, 1])
+    del first, j
     up = np.array([0.0, 1.0, 0.0])
     return _Part(
         xy=xy,
         y=height[cell],
         faces=faces,
-        face_normals=np.tile(up, (len(faces), 1)),
-        vertex_normals=np.tile(up, (len(xy), 1)),
+        face_normals=up,
+        vertex_normals=up,
         cell_of_vertex=cell,
         cell_of_face=tri_cell,
         kind=TOP,
-        uv_xy=xy,
     )
 
 
@@ -325,37 +385,46 @@ def _corner_levels(island, height: np.ndarray, base: float):
     cell_rank : (n,) int64, the rank of every cell's height
     base_rank : int, the rank of the base height (0: it is the lowest)
     """
-    border = np.unique(island.edge_corners[island.edge_cells[:, 1] < 0])
+    border = _sorted_unique(island.edge_corners[island.edge_cells[:, 1] < 0].ravel())
     values, inverse = np.unique(np.append(height, base), return_inverse=True)
     cell_rank, base_rank = inverse[:-1], inverse[-1]
     n_ranks = len(values)
-    corner = np.concatenate([island.polygon_corners, border])
-    ranks = np.concatenate([cell_rank[_cell_of_corner_slot(island)], np.full(len(border), base_rank)])
-    keys = np.unique(corner * n_ranks + ranks)
+    keys = np.empty(len(island.polygon_corners) + len(border), dtype=np.int64)
+    k = len(island.polygon_corners)
+    np.multiply(island.polygon_corners, n_ranks, out=keys[:k])
+    keys[:k] += np.repeat(cell_rank, island.polygon_sizes)
+    np.multiply(border, n_ranks, out=keys[k:])
+    keys[k:] += base_rank
+    keys = _sorted_unique(keys)
     return keys, values[keys % n_ranks], n_ranks, cell_rank, base_rank
 
 
 def _terraced_walls(island, height: np.ndarray, base: float) -> _Part:
     """Walls on every edge between cells of different height, and skirts on the canvas border."""
-    ec = island.edge_corners
     a, b = island.edge_cells[:, 0], island.edge_cells[:, 1]
     on_border = b < 0
     hb = np.where(on_border, base, height[np.maximum(b, 0)])
     ha = height[a]
-    keep = ha != hb
-    ec, a, b, ha, hb = ec[keep], a[keep], b[keep], ha[keep], hb[keep]
+    keep = np.flatnonzero(ha != hb)
+    ec, a, b, ha, hb = island.edge_corners[keep], a[keep], b[keep], ha[keep], hb[keep]
+    del keep, on_border
     owner = np.where(ha > hb, a, b)  # the higher cell; on the border always a (base is lowest)
+    del ha, hb
 
     keys, levels, n_ranks, cell_rank, base_rank = _corner_levels(island, height, base)
     rank_a = cell_rank[a]
     rank_b = np.where(b < 0, base_rank, cell_rank[np.maximum(b, 0)])
     rank_lo, rank_hi = np.minimum(rank_a, rank_b), np.maximum(rank_a, rank_b)
+    del rank_a, rank_b, a, b
     # Both cells of an edge touch both its corners, so both heights are levels of both corners.
     chains = []
     for c in (ec[:, 0], ec[:, 1]):
-        start = np.searchsorted(keys, c * n_ranks + rank_lo)
-        stop = np.searchsorted(keys, c * n_ranks + rank_hi) + 1
+        at = c * n_ranks
+        start = np.searchsorted(keys, at + rank_lo)
+        stop = np.searchsorted(keys, at + rank_hi)
+        stop += 1
         chains.append((start, stop))
+    del keys, rank_lo, rank_hi, at
     return _walls(island, ec, owner, chains, levels)
 
 
@@ -367,38 +436,35 @@ def _walls(island, ec: np.ndarray, owner: np.ndarray, chains, levels: np.ndarray
     polygon of both sides; it is triangulated without slivers of zero area as two fans: every
     segment of side 0 to the bottom vertex of side 1, every segment of side 1 to the top of side 0
     (the diagonal bottom-1 / top-0 splits the rectangle into those two triangles).
+
+    The wall's vertices are side 0 bottom to top, then side 1 bottom to top. Seen along the
+    wall's horizontal direction ``d = c1 - c0`` (abscissa) and up (ordinate), every side-0 triangle
+    runs clockwise and every side-1 triangle counter-clockwise, so which of them must be reversed
+    to face outward follows from the wall alone, with no per-triangle cross product.
     """
     (s0, e0), (s1, e1) = chains
     n0, n1 = e0 - s0, e1 - s1
+    del e0, e1
     per_wall = n0 + n1
     w_first = np.cumsum(per_wall) - per_wall
     n_walls = len(ec)
-
-    def chain_vertices(start, count, corner, first):
-        w = np.repeat(np.arange(n_walls), count)
-        k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
-        return w, k, levels[start[w] + k], corner[w], first[w] + k
-
-    w0, k0, y0, c0, idx0 = chain_vertices(s0, n0, ec[:, 0], w_first)
-    w1, k1, y1, c1, idx1 = chain_vertices(s1, n1, ec[:, 1], w_first + n0)
     n_v = int(per_wall.sum())
-    y = np.empty(n_v)
-    corner = np.empty(n_v, dtype=np.int64)
-    vwall = np.empty(n_v, dtype=np.int64)
-    y[idx0], y[idx1] = y0, y1
-    corner[idx0], corner[idx1] = c0, c1
-    vwall[idx0], vwall[idx1] = w0, w1
 
-    seg0 = idx0[k0 < n0[w0] - 1]  # lower vertex of each segment of side 0
-    seg1 = idx1[k1 < n1[w1] - 1]
+    # Per vertex: its wall, its place j in the wall, whether it is on side 0, its level and corner.
+    vwall = np.repeat(np.arange(n_walls), per_wall)
+    j = np.arange(n_v)
+    j -= w_first[vwall]
+    n0_v = n0[vwall]
+    side0 = j < n0_v
+    level = np.where(side0, s0[vwall] + j, s1[vwall] + (j - n0_v))
+    y = levels[level]
+    del level
+    corner = np.where(side0, ec[vwall, 0], ec[vwall, 1])
+    # Lower vertex of each segment: side 0 below its top, side 1 below its top (the wall's last).
+    seg0 = np.flatnonzero(side0 & (j < n0_v - 1))
+    seg1 = np.flatnonzero(~side0 & (j < per_wall[vwall] - 1))
+    del j, n0_v, side0
     wall_of_seg0, wall_of_seg1 = vwall[seg0], vwall[seg1]
-    faces = np.concatenate(
-        [
-            np.column_stack([seg0, seg0 + 1, w_first[wall_of_seg0] + n0[wall_of_seg0]]),
-            np.column_stack([seg1, seg1 + 1, w_first[wall_of_seg1] + n0[wall_of_seg1] - 1]),
-        ]
-    )
-    face_wall = np.concatenate([wall_of_seg0, wall_of_seg1])
 
     # Outward = horizontal, perpendicular to the edge, away from the owner's site. In the output
     # frame (X, Y, Z) = (x, h, y) the perpendicular of d = (dx, dy) is (dy, 0, -dx).
@@ -406,24 +472,45 @@ def _walls(island, ec: np.ndarray, owner: np.ndarray, chains, levels: np.ndarray
     d = p1 - p0
     perp = np.column_stack([d[:, 1], -d[:, 0]])
     towards_site = np.einsum("ij,ij->i", perp, island.sites[owner] - p0)
-    perp *= np.where(towards_site > 0, -1.0, 1.0)[:, None] / np.linalg.norm(d, axis=1)[:, None]
+    flip = towards_site > 0
+    perp *= np.where(flip, -1.0, 1.0)[:, None] / np.linalg.norm(d, axis=1)[:, None]
     outward = np.column_stack([perp[:, 0], np.zeros(n_walls), perp[:, 1]])
+    del p0, p1, d, perp, towards_site
+
+    # Side-0 triangle (seg, seg + 1, bottom of side 1): its normal is +(dy, 0, -dx) * rise, so it
+    # faces outward unless the outward normal was flipped; side-1 triangles (seg, seg + 1, top of
+    # side 0) the other way round. A reversed triangle is (c, b, a).
+    n_f0 = len(seg0)
+    faces = np.empty((n_f0 + len(seg1), 3), dtype=np.int64)
+    for rows, seg, wall, tip_shift, backwards in (
+        (slice(0, n_f0), seg0, wall_of_seg0, 0, flip[wall_of_seg0]),
+        (slice(n_f0, None), seg1, wall_of_seg1, -1, ~flip[wall_of_seg1]),
+    ):
+        tip = w_first[wall] + n0[wall]
+        if tip_shift:
+            tip += tip_shift
+        out = faces[rows]
+        out[:, 0] = np.where(backwards, tip, seg)
+        np.add(seg, 1, out=out[:, 1])
+        out[:, 2] = np.where(backwards, seg, tip)
+        del tip, backwards
+    face_wall = np.concatenate([wall_of_seg0, wall_of_seg1])
+    del seg0, seg1, wall_of_seg0, wall_of_seg1
 
     xy = island.corners[corner]
-    pos = np.column_stack([xy[:, 0], y, xy[:, 1]])
-    tri = pos[faces]
-    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    backwards = np.einsum("ij,ij->i", normal, outward[face_wall]) < 0
-    faces[backwards] = faces[backwards][:, ::-1]
-
-    uv_xy = xy + WALL_UV_INSET * (island.sites[owner[vwall]] - xy)
+    del corner
+    owner_v = owner[vwall]
+    uv_xy = island.sites[owner_v]
+    uv_xy -= xy
+    uv_xy *= WALL_UV_INSET
+    uv_xy += xy
     return _Part(
         xy=xy,
         y=y,
         faces=faces,
-        face_normals=outward[face_wall],
-        vertex_normals=outward[vwall],
-        cell_of_vertex=owner[vwall],
+        face_normals=(outward, face_wall),
+        vertex_normals=(outward, vwall),
+        cell_of_vertex=owner_v,
         cell_of_face=owner[face_wall],
         kind=WALL,
         uv_xy=uv_xy,
@@ -514,29 +601,68 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 
 def _assemble(island, mpu: float, parts: list[_Part], cell_colors: np.ndarray) -> IslandMesh:
-    """Concatenate the parts, move them into the output frame and attach colours and UVs."""
+    """Concatenate the parts, move them into the output frame and attach colours and UVs.
+
+    Each output array is allocated once and filled part by part, and each part's arrays are
+    dropped as soon as they are copied, so the build never holds two copies of the mesh.
+    """
     s = island.canvas_size
-    counts = np.array([len(p.xy) for p in parts])
-    shift = np.cumsum(counts) - counts
-    xy = np.concatenate([p.xy for p in parts])
-    vertices = np.column_stack(
-        [(xy[:, 0] - s / 2) * mpu, np.concatenate([p.y for p in parts]), (xy[:, 1] - s / 2) * mpu]
-    )
-    faces = np.concatenate([p.faces + off for p, off in zip(parts, shift)]).astype(np.int64)
-    cell_of_vertex = np.concatenate([p.cell_of_vertex for p in parts]).astype(np.int64)
-    colors = np.ones((len(vertices), 4), dtype=np.float32)
+    counts = [len(p.y) for p in parts]
+    face_counts = [len(p.faces) for p in parts]
+    nv, nf = sum(counts), sum(face_counts)
+    v_at = np.cumsum([0, *counts])
+    f_at = np.cumsum([0, *face_counts])
+    rows = [slice(int(v_at[i]), int(v_at[i + 1])) for i in range(len(parts))]
+    face_rows = [slice(int(f_at[i]), int(f_at[i + 1])) for i in range(len(parts))]
+
+    vertices = np.empty((nv, 3))
+    uv = np.empty((nv, 2))
+    for p, r in zip(parts, rows):
+        for out_col, in_col in ((0, 0), (2, 1)):
+            np.subtract(p.xy[:, in_col], s / 2, out=vertices[r, out_col])
+            vertices[r, out_col] *= mpu
+        vertices[r, 1] = p.y
+        np.divide(p.xy if p.uv_xy is None else p.uv_xy, s, out=uv[r])
+        p.xy = p.y = p.uv_xy = None
+    faces = np.empty((nf, 3), dtype=np.int64)
+    for p, r, fr in zip(parts, rows, face_rows):
+        np.add(p.faces, r.start, out=faces[fr])
+        p.faces = None
+    face_normals = np.empty((nf, 3))
+    vertex_normals = np.empty((nv, 3))
+    for p, r, fr in zip(parts, rows, face_rows):
+        _put(face_normals[fr], p.face_normals)
+        _put(vertex_normals[r], p.vertex_normals)
+        p.face_normals = p.vertex_normals = None
+    cell_of_face = np.empty(nf, dtype=np.int64)
+    face_kind = np.empty(nf, dtype=np.int8)
+    for p, fr in zip(parts, face_rows):
+        cell_of_face[fr] = p.cell_of_face
+        face_kind[fr] = p.kind
+        p.cell_of_face = None
+    cell_of_vertex = np.empty(nv, dtype=np.int64)
+    colors = np.empty((nv, 4), dtype=np.float32)
+    # Per-cell RGBA colours (and the base's, in the last row) cast to float32 once, then gathered.
     base_rgb = np.array(hex_to_rgb(BASE_COLOR)) / 255.0
-    if len(cell_colors):
-        colors[:, :3] = np.where((cell_of_vertex >= 0)[:, None], cell_colors[np.maximum(cell_of_vertex, 0)], base_rgb)
-    uv = np.concatenate([p.uv_xy for p in parts]) / s
+    table = np.ones((len(cell_colors) + 1, 4), dtype=np.float32)
+    table[:-1, :3] = np.asarray(cell_colors, dtype=np.float64).reshape(-1, 3)
+    table[-1, :3] = base_rgb
+    for p, r in zip(parts, rows):
+        cell_of_vertex[r] = p.cell_of_vertex
+        if len(cell_colors):
+            index = np.where(p.cell_of_vertex >= 0, p.cell_of_vertex, len(table) - 1)
+            np.take(table, index, axis=0, out=colors[r], mode="clip")
+        else:
+            colors[r] = 1.0
+        p.cell_of_vertex = None
     return IslandMesh(
         vertices=vertices,
         faces=faces,
-        face_normals=np.concatenate([p.face_normals for p in parts]).astype(np.float64),
-        vertex_normals=np.concatenate([p.vertex_normals for p in parts]).astype(np.float64),
+        face_normals=face_normals,
+        vertex_normals=vertex_normals,
         vertex_colors=colors,
         uv=uv,
-        cell_of_face=np.concatenate([p.cell_of_face for p in parts]).astype(np.int64),
+        cell_of_face=cell_of_face,
         cell_of_vertex=cell_of_vertex,
-        face_kind=np.concatenate([np.full(len(p.faces), p.kind, dtype=np.int8) for p in parts]),
+        face_kind=face_kind,
     )

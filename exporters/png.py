@@ -8,6 +8,8 @@ Files, for ``name``:
   grid and its mapping are :mod:`exporters.heightmap`'s). The tEXt chunks
   ``islandkit:height_min_m``, ``islandkit:height_max_m``, ``islandkit:metres_per_value`` and
   ``islandkit:sea_level_value`` record the mapping.
+- ``NAME.water.png`` (islands with hydrology): 8-bit grayscale at ``texture_size``, how much of each
+  pixel is river or lake (255 wet, 0 dry), for engine water shaders and splat blending.
 - ``NAME.masks0.png``, ``NAME.masks1.png``: 8-bit RGBA at ``texture_size``; file k holds the weights
   of biomes 4k .. 4k + 3 in its R, G, B, A channels (biome id order: ocean, desert, grassland,
   temperate forest | alpine, snow, bare rock, unused = 0). At every pixel the weights of all files
@@ -20,14 +22,18 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
+
 from islandkit import provenance
 from islandkit.formats import Format
+from islandkit.progress import report
 
 from .heightmap import HeightmapOptions, heightmap
 from .heights import HeightOptions
 from .texture import (
     PaletteOptions, TextureOptions, biome_masks, mask_channel_names, png_bytes, texture_cells, texture_png,
 )
+from .water import WaterOptions, water_coverage
 
 __all__ = ["write", "FORMAT"]
 
@@ -50,6 +56,8 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
         paths = [_write(folder / f"{name}.png", texture_png(island, options))]
         masks = biome_masks(island, cells=texture_cells(island, options))
         names = mask_channel_names(island)
+        steps = 2 + masks.shape[0]
+        report("export png", 1, steps + 1)  # the texture is done; heightmap and masks follow
         encoded = []
         for k in range(masks.shape[0]):
             channels = " ".join(f"{c}={names[k * _CHANNELS + i]}" for i, c in enumerate("RGBA"))
@@ -57,7 +65,15 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
                          "islandkit:mask_channels": channels}
             encoded.append(pool.submit(png_bytes, masks[k], mask_text))
         paths.append(_write(folder / f"{name}.height.png", height.result()))
-        paths += [_write(folder / f"{name}.masks{k}.png", e.result()) for k, e in enumerate(encoded)]
+        report("export png", 2, steps + 1)
+        for k, e in enumerate(encoded):
+            paths.append(_write(folder / f"{name}.masks{k}.png", e.result()))
+            report("export png", 3 + k, steps + 1)
+    if "lake" in island.cell_data:  # an island with hydrology: its water mask too
+        rivers, lakes = water_coverage(island, options)
+        water = np.maximum(rivers, np.where(lakes, np.uint8(255), np.uint8(0)))
+        water_text = {**base, "islandkit:image": "water coverage: 255 river or lake, 0 dry, anti-aliased river banks"}
+        paths.append(_write(folder / f"{name}.water.png", png_bytes(water, water_text)))
     return paths
 
 
@@ -79,7 +95,7 @@ def _write(path: Path, data: bytes) -> Path:
 
 
 FORMAT = Format(
-    "png", (".png", ".height.png", ".masks0.png", ".masks1.png"),
-    "biome texture, 16-bit heightmap and RGBA biome masks (splat maps)", write,
-    options=(TextureOptions, PaletteOptions, HeightOptions, HeightmapOptions),
+    "png", (".png", ".height.png", ".masks0.png", ".masks1.png", ".water.png"),
+    "biome texture, 16-bit heightmap, RGBA biome masks (splat maps) and the water mask", write,
+    options=(TextureOptions, PaletteOptions, WaterOptions, HeightOptions, HeightmapOptions),
 )

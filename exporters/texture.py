@@ -226,19 +226,30 @@ def texture_png(island, options) -> bytes:
     Computed once per export (keyed by the frozen texture and palette options), with the
     provenance text chunks.
     """
-    texture, colours = options.spec(TextureOptions), options.spec(PaletteOptions)
-    return memoized(island, ("texture_png", texture, colours), lambda: _texture_png(island, texture, colours))
+    from .water import WaterOptions
+
+    texture, colours, water = (options.spec(c) for c in (TextureOptions, PaletteOptions, WaterOptions))
+    return memoized(island, ("texture_png", texture, colours, water),
+                    lambda: _texture_png(island, texture, colours, options))
 
 
-def _texture_png(island, texture: TextureOptions, colours: PaletteOptions) -> bytes:
+def _texture_png(island, texture: TextureOptions, colours: PaletteOptions, options) -> bytes:
+    from .water import paint_water  # the water layer paints over the cells (it reads texture_cells)
+
     size = texture.texture_size
     rgb = biome_texture(island, size, outline=texture.outline, show_freshwater=colours.show_freshwater,
                         cells=texture_cells(island, texture))
+    rgb = paint_water(rgb, island, options)
     text = {**provenance.text_chunks(island),
             "islandkit:image": "biome texture; pixel (0, 0) = canvas (0, 0), x right, y down",
             "islandkit:outline": str(texture.outline).lower(),
-            "islandkit:show_freshwater": str(colours.show_freshwater).lower()}
+            "islandkit:show_freshwater": str(colours.show_freshwater).lower(),
+            **({"islandkit:water": "rivers and lakes painted"} if rgb is not None and _has_water(island) else {})}
     return png_bytes(rgb, text)
+
+
+def _has_water(island) -> bool:
+    return bool(island.products.get("rivers")) or ("lake" in island.cell_data and (island.cell_data["lake"] >= 0).any())
 
 
 def png_bytes(image: np.ndarray, text: dict[str, str] | None = None) -> bytes:

@@ -26,6 +26,7 @@ from islandkit.options import OptionSpec, option
 from .heights import HeightOptions, UnitsOptions
 from .mesh import MeshOptions
 from .texture import PaletteOptions, TextureOptions
+from .water import WaterOptions
 
 __all__ = ["UsdOptions", "UP_AXES", "USD_LAYOUTS", "write", "write_usdz", "FORMAT", "USDZ_FORMAT"]
 
@@ -57,7 +58,7 @@ def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
     return _usdlayers.write_usdz(island, folder, name, options)
 
 
-_OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, UsdOptions)
+_OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, UsdOptions)
 _PXR = (("pxr", "usd-core"),)
 FORMAT = Format("usd", (".usda", ".usdc", ".texture.png", "/payload.usda", "/geo.usdc", "/mtl.usda", "/texture.png"),
                 "layered USD asset: interface layer with geometry and material payload layers", write,

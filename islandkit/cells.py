@@ -298,7 +298,7 @@ def build_topology(sites: np.ndarray, size: float) -> CellTopology:
     corner_id = corner_of_triangle[tri_index]
     d = corners[corner_id] - sites[site_of]
     angle = np.arctan2(d[:, 1], d[:, 0])
-    order = np.lexsort((angle, site_of))
+    order = _order_by_site_and_angle(site_of, angle, corner_id, n)
     site_of, corner_id = site_of[order], corner_id[order]
 
     # Drop repeats of one corner (merged cocircular triangles) within each cell, cyclically.
@@ -310,7 +310,11 @@ def build_topology(sites: np.ndarray, size: float) -> CellTopology:
     site_of, corner_id = site_of[keep], corner_id[keep]
 
     # Reindex to the corners actually used by cells; corners on the border sit exactly on it.
-    used, corner_id = np.unique(corner_id, return_inverse=True)
+    # (np.unique(corner_id, return_inverse=True) by counting: the ids are small integers.)
+    used = np.flatnonzero(np.bincount(corner_id, minlength=len(corners)))
+    renumber = np.zeros(len(corners), dtype=np.int64)
+    renumber[used] = np.arange(len(used))
+    corner_id = renumber[corner_id]
     corners = corners[used]
     on_border = _CORNER_MERGE * size
     corners[np.abs(corners) < on_border] = 0.0
@@ -333,13 +337,50 @@ def build_topology(sites: np.ndarray, size: float) -> CellTopology:
     )
 
 
+def _order_by_site_and_angle(site_of: np.ndarray, angle: np.ndarray, corner_id: np.ndarray, n: int) -> np.ndarray:
+    """``np.lexsort((angle, site_of))``, several times faster: one argsort of integer keys, the
+    site in the high bits and the angle, quantised monotonically, in the low bits.
+
+    Distinct corners of one cell never share an angle around its site (a ray from inside a
+    convex cell meets its border once) and differ by far more than the quantum (about 1e-11 rad);
+    the result is checked, and any pair of equal keys with different corners falls back to lexsort.
+    Equal keys of one corner (cocircular triangles) are interchangeable: the caller drops repeats.
+    """
+    site_bits = max(int(n - 1).bit_length(), 1)
+    angle_bits = 62 - site_bits
+    if len(site_of) < 2 or angle_bits < 32:
+        return np.lexsort((angle, site_of))
+    scale = float(2**angle_bits) / (2.0 * np.pi + 1e-9)
+    q = np.floor((angle + np.pi) * scale).astype(np.int64)
+    np.clip(q, 0, 2**angle_bits - 1, out=q)
+    key = site_of.astype(np.int64) << angle_bits
+    key |= q
+    del q
+    order = np.argsort(key)
+    key = key[order]
+    tie = np.flatnonzero(key[1:] == key[:-1])
+    if len(tie) and (corner_id[order[tie]] != corner_id[order[tie + 1]]).any():
+        return np.lexsort((angle, site_of))
+    return order
+
+
+#: Integer sort keys stay below 2**62 when their factors are below this (so no int64 overflow).
+_KEY_LIMIT = 2**31
+
+
 def _adjacency(edge_cells: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """CSR neighbour lists from the interior edges, each list ascending."""
     inner = edge_cells[edge_cells[:, 1] >= 0]
     src = np.concatenate([inner[:, 0], inner[:, 1]])
     dst = np.concatenate([inner[:, 1], inner[:, 0]])
-    order = np.lexsort((dst, src))
     offsets = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=n))]).astype(np.int64)
+    # The (src, dst) pairs in lexicographic order: one integer key each, sorted by value (numpy's
+    # sort is many times faster than lexsort or argsort), then decoded.
+    if n < _KEY_LIMIT:
+        key = src * n + dst
+        key.sort()
+        return offsets, (key % n).astype(np.int64)
+    order = np.lexsort((dst, src))
     return offsets, dst[order].astype(np.int64)
 
 
@@ -352,9 +393,13 @@ def _merge_close_points(points: np.ndarray, radius: float) -> tuple[np.ndarray, 
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(m, m))
     n_groups, group = connected_components(graph, directed=False)
     # Renumber groups by first appearance so the corner order follows the triangle order.
-    _, first = np.unique(group, return_index=True)
+    first = np.full(n_groups, m, dtype=np.int64)
+    np.minimum.at(first, group, np.arange(m))
+    # The groups in order of their (distinct) first points: an argsort of ``first``, done by marking.
+    is_first = np.zeros(m, dtype=bool)
+    is_first[first] = True
     rank = np.empty(n_groups, dtype=np.int64)
-    rank[np.argsort(first, kind="stable")] = np.arange(n_groups)
+    rank[group[np.flatnonzero(is_first)]] = np.arange(n_groups)
     group = rank[group]
     weights = np.bincount(group, minlength=n_groups)
     merged = np.column_stack(
@@ -371,8 +416,18 @@ def _cell_edges(offsets: np.ndarray, polygon_corners: np.ndarray, n: int) -> tup
     nxt[offsets[1:] - 1] = offsets[:-1]  # last corner of each cell closes back to its first
     a, b = polygon_corners, polygon_corners[nxt]
     lo, hi = np.minimum(a, b), np.maximum(a, b)
-    order = np.lexsort((cell, hi, lo))
-    lo, hi, cell = lo[order], hi[order], cell[order]
+    m = int(polygon_corners.max(initial=0)) + 1
+    if m * m * max(n, 1) < _KEY_LIMIT ** 2:
+        # lexsort((cell, hi, lo)) as one sort of unique integer keys, decoded afterwards.
+        key = (lo * m + hi) * n + cell
+        key.sort()
+        cell = key % n
+        key //= n
+        lo, hi = key // m, key % m
+        del key
+    else:
+        order = np.lexsort((cell, hi, lo))
+        lo, hi, cell = lo[order], hi[order], cell[order]
     same_as_next = (lo[:-1] == lo[1:]) & (hi[:-1] == hi[1:])
     first = np.ones(len(lo), dtype=bool)
     first[1:] = ~same_as_next

@@ -56,6 +56,8 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--canvas-size", type=float, metavar="UNITS", help=f"canvas side (default {defaults.canvas.size:g})")
     g.add_argument("--threshold", type=float, metavar="T",
                    help=f"land threshold (default {defaults.land.threshold:g}; higher = less land)")
+    g.add_argument("--no-hydrology", dest="hydrology", action="store_false", default=None,
+                   help="no rivers, lakes or watersheds (the seed report's island as it was)")
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="any config field by name, e.g. --set noise_scale=250 --set fraction=0.3 (repeatable)")
 
@@ -82,7 +84,8 @@ def _config_from_args(args: argparse.Namespace) -> IslandConfig:
             raise UsageError(f"--set {item!r}: expected KEY=VALUE, e.g. --set noise_scale=250")
         overrides[key.strip()] = _parse_value(raw.strip())
     for option, field in (("seed", "seed"), ("cells", "cells"), ("lloyd", "lloyd_iterations"),
-                          ("sampling", "sampling"), ("canvas_size", "size"), ("threshold", "threshold")):
+                          ("sampling", "sampling"), ("canvas_size", "size"), ("threshold", "threshold"),
+                          ("hydrology", "enabled")):
         value = getattr(args, option)
         if value is not None:
             overrides[field] = value
@@ -105,6 +108,13 @@ def _add_export_args(p: argparse.ArgumentParser) -> list:
                    help=f"format to write (repeatable): {', '.join(available_formats())}, or all")
     p.add_argument("--out", "-o", type=Path, default=Path("."), metavar="DIR", help="output folder (default .)")
     p.add_argument("--name", help="file stem (default island_<seed>; one starting with '-' is given as --name=-x)")
+    return _add_format_options(p)
+
+
+def _add_format_options(p: argparse.ArgumentParser) -> list:
+    """One flag per option the formats declare (export and batch alike). Returns the options."""
+    from .formats import all_option_specs
+
     g = p.add_argument_group("format options (see 'islandkit formats' for which format reads which)")
     infos = [info for spec in all_option_specs() for info in spec.infos()]
     for info in infos:
@@ -124,14 +134,25 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"islandkit {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, help_text in (("generate", "generate an island and print a summary"),
-                            ("export", "generate an island and write it in one or more formats")):
+                            ("export", "generate an island and write it in one or more formats"),
+                            ("batch", "generate and export many seeds into one folder, with a manifest")):
         p = sub.add_parser(name, help=help_text, description=help_text)
         _add_config_args(p)
         if name == "export":
             p.set_defaults(export_options=_add_export_args(p))
+        if name == "batch":  # -- islandkit batch (islandkit/batch.py) --
+            from .batch import add_arguments
+            from .formats import available_formats
+
+            p.add_argument("--format", "-f", action="append", dest="formats", metavar="FMT", required=True,
+                           help=f"format to write (repeatable): {', '.join(available_formats())}, or all")
+            p.add_argument("--out", "-o", type=Path, required=True, metavar="DIR", help="output folder")
+            add_arguments(p)
+            p.set_defaults(export_options=_add_format_options(p))
         out = p.add_mutually_exclusive_group()
         out.add_argument("--quiet", "-q", action="store_true", help="no progress on stderr")
-        out.add_argument("--verbose", "-v", action="store_true", help="print per-stage timings at the end")
+        out.add_argument("--verbose", "-v", action="store_true",
+                         help="a line per island" if name == "batch" else "print per-stage timings at the end")
     sub.add_parser("formats", help="list the formats: files written, options read, packages needed",
                    description="list the formats: files written, options read, packages needed")
     sub.add_parser("attributes", help="list the cell attributes the stages make (a Markdown table)",
@@ -191,6 +212,12 @@ def _run(args: argparse.Namespace) -> int:
     from .progress import StderrProgress
 
     config = _config_from_args(args)
+    if args.command == "batch":  # -- islandkit batch (islandkit/batch.py) --
+        from .batch import cli_run
+        from .options import ExportOptions
+
+        given = {i.name: getattr(args, i.name) for i in args.export_options if getattr(args, i.name) is not None}
+        return cli_run(args, config, ExportOptions(**given))
     if args.command == "export":
         from . import formats
         from .options import ExportOptions

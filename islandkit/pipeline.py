@@ -10,14 +10,14 @@ from __future__ import annotations
 import time
 from typing import Any, Callable
 
-from . import biomes, cells, lloyd, sampling, terrain, water
+from . import biomes, cells, hydrology, lloyd, relief, sampling, terrain, water
 from .attributes import AttributeTable
 from .blas import single_blas_thread
 from .config import IslandConfig
 from .island import Island
 from .stage import Stage, stage_rng
 
-__all__ = ["generate", "STAGES", "STAGE_NAMES", "ProgressCallback", "declared_attributes"]
+__all__ = ["generate", "STAGES", "STAGE_NAMES", "ProgressCallback", "declared_attributes", "optional_attributes"]
 
 #: The stages, in the order they run.
 STAGES: tuple[Stage, ...] = (
@@ -26,9 +26,11 @@ STAGES: tuple[Stage, ...] = (
     cells.STAGE,
     terrain.LAND_STAGE,
     terrain.ELEVATION_STAGE,
+    relief.STAGE,
     water.FRESHWATER_STAGE,
     water.MOISTURE_STAGE,
     biomes.STAGE,
+    hydrology.STAGE,
 )
 #: Stage names in order, as reported to progress callbacks and in ``Island.stage_seconds``.
 STAGE_NAMES = tuple(s.name for s in STAGES)
@@ -36,6 +38,8 @@ STAGE_NAMES = tuple(s.name for s in STAGES)
 #: ``progress(stage, done, total)``: ``done`` of ``total`` units of ``stage`` are finished.
 ProgressCallback = Callable[[str, int, int], None]
 
+# Plain-name outputs that are geometry; any other plain name is a product (Island.products).
+_GEOMETRY = ("sites", "cells")
 # What the cell topology offers to the stages after it, by name.
 _TOPOLOGY_VALUES = ("sites", "area", "corners", "polygon_offsets", "polygon_corners", "neighbor_offsets",
                     "neighbor_cells", "edge_corners", "edge_cells", "is_border")
@@ -73,6 +77,7 @@ def _run_stages(config: IslandConfig, progress: ProgressCallback | None) -> Isla
     report = progress or (lambda stage, done, total: None)
     values: dict[str, Any] = {"canvas_size": config.canvas.size}
     produced: list[tuple[Any, Any]] = []
+    products: dict[str, Any] = {}
     seconds: dict[str, float] = {}
     for stage in STAGES:
         args = [values[name] for name in stage.reads]
@@ -91,7 +96,10 @@ def _run_stages(config: IslandConfig, progress: ProgressCallback | None) -> Isla
         start = time.perf_counter()
         result = stage.compute(*args, **kwargs)
         seconds[stage.name] = time.perf_counter() - start
-        results = result if len(stage.writes) > 1 else (result,)
+        if result is None and stage.optional:
+            results = ()  # switched off: it adds nothing
+        else:
+            results = result if len(stage.writes) > 1 else (result,)
         for spec, value in zip(stage.writes, results):
             name = spec if isinstance(spec, str) else spec.name
             values[name] = value
@@ -99,13 +107,21 @@ def _run_stages(config: IslandConfig, progress: ProgressCallback | None) -> Isla
                 values.update({k: getattr(value, k) for k in _TOPOLOGY_VALUES})
             elif not isinstance(spec, str):
                 produced.append((spec, value))
+            elif name not in _GEOMETRY:
+                products[name] = value
         if not finished:
             report(stage.name, 1, 1)
     topology = values["cells"]
     cell_data = AttributeTable("cell", topology.n_cells)
     for spec, value in produced:
         cell_data.add(spec, value)
-    return Island(config, topology, cell_data, stage_seconds=seconds)
+    return Island(config, topology, cell_data, products=products, stage_seconds=seconds)
+
+
+def optional_attributes(element: str = "cell") -> frozenset[str]:
+    """Names of the attributes of stages that can be switched off (absent from some islands)."""
+    return frozenset(spec.name for stage in STAGES if stage.optional for spec in stage.attributes
+                     if spec.element == element)
 
 
 def declared_attributes(element: str = "cell", *, record_order: bool = False) -> tuple:

@@ -86,7 +86,7 @@ class StderrProgress:
             self._close_bar()
             from tqdm import tqdm
 
-            cells = stage.startswith("export")  # the streaming writers count cells
+            cells = total > 1000  # the streaming writers count cells; the others count a few steps
             self._bar = tqdm(total=total, desc=f"islandkit: {stage}", unit="cell" if cells else "step",
                              unit_scale=cells, file=self.stream, leave=False)
             self._bar_stage = stage

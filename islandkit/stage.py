@@ -32,12 +32,15 @@ class Stage:
         ``cells`` (the :class:`islandkit.cells.CellTopology`), ``neighbor_offsets``, ...) or
         attributes of earlier stages
     writes : the :class:`Attribute` specs of its results (one array each, a tuple when several),
-        or plain names for geometry (``sites``, ``cells``)
+        or plain names: ``sites`` and ``cells`` are geometry, any other name a product kept in
+        ``Island.products`` (river polylines, lake records)
     group : config group name (``land``), or None
     settings : the frozen dataclass of that group (validated on construction)
     random : whether it takes a random stream (``numpy.random.Generator``) as its last argument
     stream : the stream's spawn key; None derives it from the name (:func:`stream_key`)
     progress : whether it takes ``progress=callable(done, total)`` and reports its own steps
+    optional : whether it may return None (switched off by its settings): its attributes are then
+        absent, and schemas list them as optional
     """
 
     name: str
@@ -49,6 +52,7 @@ class Stage:
     random: bool = False
     stream: int | None = None
     progress: bool = False
+    optional: bool = False
     extra: dict = field(default_factory=dict, compare=False)
 
     @property

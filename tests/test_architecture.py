@@ -206,7 +206,7 @@ def test_a_new_stage_needs_no_edit_anywhere_else(with_glow, tmp_path):
     stage = Usd.Stage.Open(str(tmp_path / "g.usda"))
     primvar = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/Island/Geom/Terrain")).GetPrimvar("glow")
     assert primvar and primvar.GetInterpolation() == "uniform"
-    assert len(paths) == 16
+    assert len(paths) == 17  # every format, the water mask included (hydrology is on)
 
 
 @pytest.fixture(scope="module")
@@ -242,5 +242,6 @@ def test_streams_are_named_and_the_seed_stages_keep_theirs():
     from islandkit.stage import stream_key
 
     keys = {s.name: stream_key(s) for s in pipeline.STAGES if s.random}
-    assert keys == {"sites": 0, "land": 1, "freshwater": 2}
+    assert {k: v for k, v in keys.items() if v < 3} == {"sites": 0, "land": 1, "freshwater": 2}
+    assert keys["relief"] == stream_key(pipeline.STAGES[[s.name for s in pipeline.STAGES].index("relief")]) >= 1 << 32
     assert stream_key(GLOW_STAGE) >= 1 << 32 and stream_key(GLOW_STAGE) == stream_key(GLOW_STAGE)

@@ -77,15 +77,21 @@ def test_gdal_reads_every_feature_with_typed_fields(exported, small_island):
 
     info = pyogrio.read_info(exported[0])
     assert info["layer_name"] == "island"
-    assert info["geometry_type"] == "Polygon"
-    assert info["features"] == small_island.n_cells
+    n_water = len(small_island.rivers) + len(small_island.lakes)
+    assert info["geometry_type"] == "Unknown"  # cell polygons and river lines in one layer
+    assert info["features"] == small_island.n_cells + n_water
     assert tuple(info["total_bounds"]) == (0.0, 0.0, small_island.canvas_size, small_island.canvas_size)
     types = dict(zip(info["fields"], info["dtypes"]))
-    assert types == {"id": "int32", "area": "float64", "is_land": "bool", "is_freshwater": "bool",
-                     "elevation": "float64", "moisture": "float64", "biome": "object", "biome_id": "int32",
-                     "neighbors": "list(int32)"}
+    assert {k: types[k] for k in ("kind", "id", "area", "is_land", "is_freshwater", "elevation", "moisture", "biome",
+                                  "biome_id", "neighbors", "river", "flow")} == {
+        "kind": "object", "id": "int32", "area": "float64", "is_land": "bool", "is_freshwater": "bool",
+        "elevation": "float64", "moisture": "float64", "biome": "object", "biome_id": "int32",
+        "neighbors": "list(int32)", "river": "bool", "flow": "float64"}
     _, _, wkb, fields = read(exported[0])
-    polygons = shapely.from_wkb(wkb)
+    fields = [f[: small_island.n_cells] for f in fields]
+    geometries = shapely.from_wkb(wkb)
+    assert (shapely.get_type_id(geometries[small_island.n_cells:]) != 3).sum() >= len(small_island.rivers)
+    polygons = geometries[: small_island.n_cells]
     assert shapely.is_valid(polygons).all()
     assert shapely.is_ccw(shapely.get_exterior_ring(polygons)).all()
     assert shapely.area(polygons).sum() == pytest.approx(small_island.canvas_size**2, rel=1e-9)
@@ -97,8 +103,13 @@ def test_gdal_reads_every_feature_with_typed_fields(exported, small_island):
 # -- content -------------------------------------------------------------------------------------
 
 
-def test_one_feature_per_cell_in_id_order(exported, small_island):
+def test_one_feature_per_cell_in_id_order_then_the_water(exported, small_island):
     features = exported[1]["features"]
+    n = small_island.n_cells
+    assert [f["properties"]["kind"] for f in features[n:]] == ["river"] * len(small_island.rivers) + \
+        ["lake"] * len(small_island.lakes)
+    assert [f["id"] for f in features[n:]] == list(range(n, len(features)))
+    features = features[:n]
     assert len(features) == small_island.n_cells
     assert [f["id"] for f in features] == list(range(small_island.n_cells))
     assert [f["properties"]["id"] for f in features] == list(range(small_island.n_cells))
@@ -115,10 +126,12 @@ def test_rings_are_closed_counter_clockwise_and_the_regions_polygons(exported):
 
 def test_properties_are_the_regions_attributes(exported):
     _, doc, regions_doc = exported
-    keys = ["id", "area", "is_land", "is_freshwater", "elevation", "moisture", "biome", "biome_id", "neighbors"]
+    attributes = [k for k in regions_doc["regions"][0] if k not in ("id", "site", "polygon", "neighbors", "area")]
+    keys = ["kind", "id", "area", *attributes, "neighbors"]
+    assert {"is_land", "elevation", "biome", "biome_id", "river", "flow", "watershed"} <= set(attributes)
     for feature, region in zip(doc["features"], regions_doc["regions"]):
-        assert list(feature["properties"]) == keys
-        assert feature["properties"] == {k: region[k] for k in keys}
+        assert list(feature["properties"]) == keys and feature["properties"]["kind"] == "cell"
+        assert {k: v for k, v in feature["properties"].items() if k != "kind"} == {k: region[k] for k in keys[1:]}
 
 
 def test_the_file_says_its_frame_is_local_and_not_wgs84(exported, small_island):
@@ -126,7 +139,7 @@ def test_the_file_says_its_frame_is_local_and_not_wgs84(exported, small_island):
     assert "crs" not in doc
     assert doc["bbox"] == [0.0, 0.0, small_island.canvas_size, small_island.canvas_size]
     meta = doc["islandkit"]
-    assert meta["format"] == "islandkit.geojson" and meta["format_version"] == 1
+    assert meta["format"] == "islandkit.geojson" and meta["format_version"] == 2
     assert meta["islandkit_version"] == islandkit.__version__
     assert meta["seed"] == small_island.seed and meta["config"] == small_island.config.to_dict()
     frame = meta["coordinate_frame"]
@@ -155,6 +168,7 @@ def test_degenerate_islands_export_and_validate(fixture, request, tmp_path):
     doc = json.loads(path.read_text(encoding="utf-8"))
     errors = list(geojson_validator().iter_errors(doc))
     assert errors == [], errors[:3]
-    assert {f["properties"]["is_land"] for f in doc["features"]} == {fixture == "all_land_island"}
+    cells = [f for f in doc["features"] if f["properties"]["kind"] == "cell"]
+    assert {f["properties"]["is_land"] for f in cells} == {fixture == "all_land_island"}
     geojson = pytest.importorskip("geojson", reason="the geojson package (test extra) is the RFC 7946 checker")
     assert geojson.loads(path.read_text(encoding="utf-8")).is_valid

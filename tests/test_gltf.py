@@ -58,8 +58,8 @@ def test_glb_layout_names_and_provenance(exported, small_island):
     assert extras["seed"] == small_island.seed
     assert extras["config"] == small_island.config.to_dict()
     assert extras["islandkit_version"] == islandkit.__version__
-    assert [n["name"] for n in doc["nodes"]] == ["Island", "Sea"]
-    assert doc["scenes"][doc["scene"]]["nodes"] == [0, 1]
+    assert [n["name"] for n in doc["nodes"]] == ["Island", "Sea", "Water"]
+    assert doc["scenes"][doc["scene"]]["nodes"] == [0, 1, 2]
     island_prim = doc["meshes"][doc["nodes"][0]["mesh"]]["primitives"][0]
     material = doc["materials"][island_prim["material"]]
     assert material["pbrMetallicRoughness"]["baseColorTexture"]["index"] == 0
@@ -164,7 +164,8 @@ def test_blender_imports_it_flat_and_textured(exported, small_island, variant):
     (material,) = [m for m in summary["materials"] if m["name"] in island["materials"]]
     (image,) = [i for i in summary["images"] if i["name"] == material["base_color_image"]]
     assert image["size"] == [256, 256]
-    assert [m["object"] for m in summary["meshes"]] == (["Island", "Sea"] if variant == "smooth_sea" else ["Island"])
+    assert [m["object"] for m in summary["meshes"]] == (["Island", "Sea", "Water"] if variant == "smooth_sea"
+                                                        else ["Island", "Water"])
 
 
 @pytest.mark.importer
@@ -173,7 +174,7 @@ def test_godot_imports_it_upright_and_textured(exported, small_island, variant):
     summary = godot_summary(exported[variant][0])
     lo, hi = _expected_bounds(small_island, variant)
     instances = {m["name"]: m for m in summary["mesh_instances"]}
-    assert sorted(instances) == (["Island", "Sea"] if variant == "smooth_sea" else ["Island"])
+    assert sorted(instances) == (["Island", "Sea", "Water"] if variant == "smooth_sea" else ["Island", "Water"])
     island = instances["Island"]
     # Godot is +Y up like glTF: the same box, not turned.
     np.testing.assert_allclose(island["aabb_position"], lo, atol=1e-2)

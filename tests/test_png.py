@@ -18,7 +18,8 @@ from exporters import ExportOptions
 from exporters.texture import cell_of_pixel, cell_of_pixel_bruteforce
 from islandkit.biomes import FRESHWATER_COLOR, hex_to_rgb
 
-SMALL = ExportOptions(texture_size=256, heightmap_size=129)
+# The biome texture alone: rivers and lakes are painted over it unless asked not to (tests below).
+SMALL = ExportOptions(texture_size=256, heightmap_size=129, rivers=False)
 
 
 @pytest.fixture(scope="module")
@@ -44,8 +45,9 @@ def _palette(island) -> np.ndarray:
 # -- files ------------------------------------------------------------------------------------------
 
 
-def test_write_returns_texture_heightmap_and_two_mask_files(written, small_island):
-    assert [p.name for p in written] == ["isl.png", "isl.height.png", "isl.masks0.png", "isl.masks1.png"]
+def test_write_returns_texture_heightmap_two_mask_files_and_the_water_mask(written, small_island):
+    assert [p.name for p in written] == ["isl.png", "isl.height.png", "isl.masks0.png", "isl.masks1.png",
+                                         "isl.water.png"]
     assert all(p.is_absolute() and p.is_file() for p in written)
     # 7 biomes in RGBA files of 4: two files.
     assert len(small_island.biome_names) == 7
@@ -53,7 +55,8 @@ def test_write_returns_texture_heightmap_and_two_mask_files(written, small_islan
 
 def test_registry_exports_the_same_files(small_island, tmp_path):
     paths = export(small_island, "png", tmp_path, name="isl", texture_size=64, heightmap_size=33)
-    assert sorted(p.name for p in paths) == ["isl.height.png", "isl.masks0.png", "isl.masks1.png", "isl.png"]
+    assert sorted(p.name for p in paths) == ["isl.height.png", "isl.masks0.png", "isl.masks1.png", "isl.png",
+                                             "isl.water.png"]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths)
 
 
@@ -119,7 +122,7 @@ def test_every_texture_pixel_is_a_biome_colour(written, small_island):
 def test_outline_darkens_only_thin_cell_borders(small_island, tmp_path):
     plain = png.write(small_island, tmp_path, "plain", SMALL)[0]
     lined = png.write(small_island, tmp_path, "lined", ExportOptions(texture_size=256, heightmap_size=33,
-                                                                      outline=True))[0]
+                                                                      outline=True, rivers=False))[0]
     a, b = _read(plain).astype(int), _read(lined).astype(int)
     changed = np.any(a != b, axis=2)
     assert changed.any()
@@ -136,7 +139,7 @@ def test_outline_darkens_only_thin_cell_borders(small_island, tmp_path):
 def test_show_freshwater_paints_exactly_the_freshwater_cells(small_island, written, tmp_path):
     assert small_island.is_freshwater.any()
     fresh = png.write(small_island, tmp_path, "fresh", ExportOptions(texture_size=256, heightmap_size=33,
-                                                                      show_freshwater=True))[0]
+                                                                      show_freshwater=True, rivers=False))[0]
     colour = np.array(hex_to_rgb(FRESHWATER_COLOR))
     painted = np.all(_read(fresh) == colour, axis=2)
     np.testing.assert_array_equal(painted, small_island.is_freshwater[cell_of_pixel(small_island, 256)])
@@ -224,8 +227,8 @@ def test_heightmap_corner_pixels_are_the_canvas_corners(small_island):
 
 
 def test_masks_are_rgba_weights_summing_to_255_at_every_pixel(written):
-    masks = [np.array(Image.open(p)) for p in written[2:]]
-    assert all(Image.open(p).mode == "RGBA" for p in written[2:])
+    masks = [np.array(Image.open(p)) for p in written[2:4]]
+    assert all(Image.open(p).mode == "RGBA" for p in written[2:4])
     assert all(m.shape == (256, 256, 4) and m.dtype == np.uint8 for m in masks)
     total = sum(m.astype(int).sum(axis=2) for m in masks)
     assert np.all(total == 255)
@@ -236,7 +239,7 @@ def test_mask_channels_are_biomes_in_id_order(written, small_island):
     assert Image.open(written[2]).text["islandkit:mask_channels"] == (
         "R=ocean G=desert B=grassland A=temperate forest")
     assert Image.open(written[3]).text["islandkit:mask_channels"] == "R=alpine G=snow B=bare rock A=unused"
-    weights = np.concatenate([np.array(Image.open(p)) for p in written[2:]], axis=2)[..., :7]
+    weights = np.concatenate([np.array(Image.open(p)) for p in written[2:4]], axis=2)[..., :7]
     row, col = _site_pixels(small_island, 256)
     dominant = weights[row, col].argmax(axis=1)
     wrong = np.flatnonzero(dominant != small_island.biome)
@@ -244,7 +247,7 @@ def test_mask_channels_are_biomes_in_id_order(written, small_island):
 
 
 def test_masks_are_one_hot_inside_a_biome_and_soft_at_its_border(written, small_island):
-    weights = np.concatenate([np.array(Image.open(p)) for p in written[2:]], axis=2)[..., :7]
+    weights = np.concatenate([np.array(Image.open(p)) for p in written[2:4]], axis=2)[..., :7]
     biome_px = small_island.biome[cell_of_pixel(small_island, 256)]
     same = np.ones(biome_px.shape, dtype=bool)
     padded = np.pad(biome_px, 2, mode="edge")
@@ -279,7 +282,7 @@ def test_all_land_island_exports_with_sea_level_below_the_map(all_land_island, t
     assert values.min() < 0.05 * 65535 and values.max() > 0.9 * 65535
     assert float(text["islandkit:height_min_m"]) > 0
     assert int(text["islandkit:sea_level_value"]) < 0
-    masks = sum(np.array(Image.open(p)).astype(int).sum(axis=2) for p in paths[2:])
+    masks = sum(np.array(Image.open(p)).astype(int).sum(axis=2) for p in paths if ".masks" in p.name)
     assert np.all(masks == 255)
 
 
@@ -287,3 +290,49 @@ def test_elevation_to_metres_scales_land_and_sea_separately():
     options = ExportOptions(height_scale=200.0, depth_scale=0.5)
     np.testing.assert_array_equal(elevation_to_metres([-1.0, -0.5, 0.0, 0.5, 1.0], options),
                                   [-100.0, -50.0, 0.0, 100.0, 200.0])
+
+
+# -- the water layer ------------------------------------------------------------------------------
+
+
+def test_rivers_and_lakes_are_painted_over_the_cells_and_masked_in_the_water_png(tmp_path):
+    from exporters.water import LAKE_COLOR, RIVER_COLOR
+
+    island = islandkit.generate(seed=7, cells=1500, lloyd=5, weight=0.7, relief_scale=90.0)
+    assert island.rivers and island.lakes
+    wet = png.write(island, tmp_path, "wet", ExportOptions(texture_size=256, heightmap_size=33))
+    dry = png.write(island, tmp_path, "dry", ExportOptions(texture_size=256, heightmap_size=33, rivers=False))
+    painted, plain = _read(wet[0]), _read(dry[0])
+    water = _read(next(p for p in wet if p.name.endswith(".water.png")))
+    assert water.dtype == np.uint8 and water.shape == (256, 256)
+    cells = cell_of_pixel(island, 256)
+    lake_px = island.lake[cells] >= 0
+    # Lakes: exactly the pixels of lake cells are 255 in the mask, in the lake colour on the texture
+    # (where no river crosses them).
+    assert lake_px.any() and np.all(water[lake_px] == 255)
+    river_free_lake = lake_px & np.all(painted == np.array(hex_to_rgb(LAKE_COLOR)), axis=2)
+    assert river_free_lake.sum() > 0.5 * lake_px.sum()
+    # Rivers: anti-aliased (intermediate values) strokes, each pixel blended towards the river colour.
+    river_px = (water > 0) & ~lake_px
+    assert river_px.mean() > 0.002 and ((water > 0) & (water < 255)).any()
+    full = river_px & (water == 255)
+    assert np.all(painted[full] == np.array(hex_to_rgb(RIVER_COLOR)))
+    dry_px = water == 0
+    np.testing.assert_array_equal(painted[dry_px], plain[dry_px])  # nothing else changes
+    # The pixel under every river point is wet: the strokes follow the rivers' polylines.
+    points = np.concatenate([r.points for r in island.rivers])
+    col, row = np.floor(points / (island.canvas_size / 256)).astype(int).clip(0, 255).T
+    assert np.all(water[row, col] > 0)
+
+
+def test_heightmap_carves_river_beds_and_sits_lakes_at_their_level(tmp_path):
+    from exporters.heightmap import surface_elevation
+
+    island = islandkit.generate(seed=7, cells=1500, lloyd=5, weight=0.7, relief_scale=90.0)
+    bed = surface_elevation(island)
+    assert np.all(bed[island.river] < island.elevation[island.river])  # carved
+    for lake in island.lakes:
+        np.testing.assert_array_equal(bed[lake.cells], lake.level)  # flat at the spill height
+        assert np.all(lake.level >= island.elevation[lake.cells])
+    off = ~island.river & (island.lake < 0)
+    np.testing.assert_array_equal(bed[off], island.elevation[off])

@@ -19,8 +19,10 @@ def test_generate_and_export_report_every_stage_to_the_callback(tmp_path):
     exporters.export_many(island, ["json", "png"], tmp_path, "p",
                           exporters.ExportOptions(texture_size=32, heightmap_size=33),
                           progress=lambda *a: exported.append(a))
-    # The region list reports the cells it has written, then each format reports itself done.
-    assert exported == [("export json", 300, 300), ("export json", 1, 1), ("export png", 1, 1)]
+    # The region list reports the cells it has written, the png writer its images, then each
+    # format reports itself done.
+    assert exported == [("export json", 300, 300), ("export json", 1, 1), *[("export png", k, 5) for k in (1, 2, 3, 4)],
+                        ("export png", 1, 1)]
 
 
 class FakeTerminal(io.StringIO):

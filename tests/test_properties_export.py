@@ -33,6 +33,11 @@ island_settings = st.fixed_dictionaries(
         "threshold": st.floats(-2.0, 2.0),
         "noise_amplitude": st.floats(0.0, 3.0),
         "fraction": st.floats(0.0, 1.0),
+        "weight": st.floats(0.0, 0.95),
+        "relief_scale": st.floats(1.0, 1e4),
+        "enabled": st.booleans(),
+        "river_threshold": st.floats(1e-4, 1.0),
+        "min_lake_cells": st.integers(1, 20),
     }
 )
 export_options = st.fixed_dictionaries(
@@ -58,7 +63,9 @@ def check_2d(paths: dict[str, Path], island) -> None:
     height = np.asarray(Image.open(paths["height.png"]))
     assert height.dtype == np.uint16
     geo = json.loads(paths["geojson"].read_text())
-    assert len(geo["features"]) == island.n_cells
+    water = len(island.products.get("rivers", ())) + len(island.products.get("lakes", ()))
+    assert len(geo["features"]) == island.n_cells + water
+    assert ("water.png" in paths) == ("lake" in island.cell_data)
 
 
 def export_all(island, out: Path, options: dict) -> dict[str, Path]:
@@ -70,7 +77,8 @@ def export_all(island, out: Path, options: dict) -> dict[str, Path]:
 # far (sampling = "hex" missing from the schema's enum) is kept as its own regression test,
 # test_schema_knows_the_same_sampling_methods_as_the_config in test_regions.py.
 @example(settings={"seed": 0, "cells": 16, "lloyd": 0, "sampling": "hex", "size": 1.0, "threshold": -2.0,
-                   "noise_amplitude": 0.0, "fraction": 1.0},
+                   "noise_amplitude": 0.0, "fraction": 1.0, "weight": 0.95, "relief_scale": 1.0, "enabled": True,
+                   "river_threshold": 1e-4, "min_lake_cells": 1},
          options={"texture_size": 16, "heightmap_size": 33, "outline": True, "show_freshwater": True,
                   "height_scale": 0.01, "depth_scale": 0.01, "meters_per_unit": 0.01, "mesh_style": "smooth",
                   "sea": True, "up_axis": "Z"})
@@ -117,6 +125,6 @@ def test_every_format_is_byte_identical_across_processes(seed, style, tmp_path):
     first = _digests(args, tmp_path / "a")
     second = _digests(args, tmp_path / "b")
     assert first == second
-    assert len(first) == 16
+    assert len(first) == 17
     other = _digests([*args[:1], str(seed + 100), *args[2:]], tmp_path / "c")
     assert all(other[k] != first[k] for k in first if k.endswith((".json", ".glb", ".usdc", ".png")))

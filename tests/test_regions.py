@@ -87,7 +87,7 @@ BREAKAGES = {
     "land cell with ocean biome": lambda d: d["regions"][0].update(is_land=True, elevation=0.5, biome="ocean",
                                                                    biome_id=0),
     "wrong format name": lambda d: d.update(format="islandkit.region"),
-    "future format version": lambda d: d.update(format_version=2),
+    "future format version": lambda d: d.update(format_version=3),
     "unknown config key": lambda d: d["config"]["land"].update(seaLevel=0.1),
     "bad biome colour": lambda d: d["biomes"][0].update(color="blue"),
 }
@@ -115,7 +115,7 @@ def test_schema_rejects_broken_documents(short_doc, breakage):
 
 def test_header_records_how_the_file_was_made(exported, small_island):
     _, doc = exported
-    assert doc["format"] == "islandkit.regions" and doc["format_version"] == 1
+    assert doc["format"] == "islandkit.regions" and doc["format_version"] == 2
     assert doc["islandkit_version"] == islandkit.__version__
     assert doc["seed"] == small_island.seed
     assert doc["config"] == small_island.config.to_dict()

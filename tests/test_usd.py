@@ -185,7 +185,7 @@ def test_sea_is_its_own_mesh_beside_the_terrain(layered, small_island):
     sea = stage.GetPrimAtPath("/Island/Geom/Sea")
     assert sea.GetTypeName() == "Mesh" and sea.GetParent().GetPath() == "/Island/Geom"
     assert len(UsdGeom.Mesh(sea).GetPointsAttr().Get()) == len(build_sea_surface(small_island, ExportOptions()).vertices)
-    assert usd_material_of(sea) == "/Island/Looks/Water"
+    assert usd_material_of(sea) == "/Island/Looks/Sea"
     gprims = [p for p in stage.Traverse() if p.IsA(UsdGeom.Gprim)]
     assert all(not p.GetParent().IsA(UsdGeom.Gprim) for p in gprims)
 

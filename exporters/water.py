@@ -1,0 +1,150 @@
+"""The water layer over the cells, in 2D: rivers as anti-aliased strokes and lakes as cell fills, at texture size.
+
+Shared by the formats that paint water (the biome texture, ``NAME.water.png``). Rivers come from
+the island's ``rivers`` product (polylines in canvas units with a width in metres per point),
+lakes from its ``lake`` cell attribute; an island without hydrology has neither and gets no water.
+
+Rivers are drawn with Pillow on a canvas ``SUPERSAMPLE`` times finer than the texture, one
+round-capped stroke per segment at the segment's mean width, then averaged down: anti-aliased
+edges, at least one texture pixel wide however narrow the river. Lakes are exactly the pixels whose
+cell is a lake cell (:func:`exporters.texture.texture_cells`), so they line up with the biome
+cells around them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from islandkit.formats import memoized
+from islandkit.options import OptionSpec, option
+
+from .heights import UnitsOptions
+from .texture import TextureOptions, texture_cells
+
+__all__ = ["WaterOptions", "RiverPath", "river_paths", "water_coverage", "paint_water", "RIVER_COLOR", "LAKE_COLOR",
+           "SUPERSAMPLE"]
+
+#: sRGB colours of rivers and lakes on the texture (one each, whatever the biome beneath).
+RIVER_COLOR = "#3a8fd1"
+LAKE_COLOR = "#2f7fc4"
+#: Rivers are drawn this many times finer than the texture, then averaged down.
+SUPERSAMPLE = 4
+
+
+@dataclass(frozen=True)
+class WaterOptions(OptionSpec):
+    """Whether the 2D formats paint the water layer."""
+
+    rivers: bool = option(True, "leave rivers and lakes off the texture (NAME.water.png still has them)",
+                          flag="--no-rivers")
+
+
+@dataclass(frozen=True, eq=False)
+class RiverPath:
+    """A river as the formats draw it: its polyline carried on to the shore it flows into.
+
+    Attributes
+    ----------
+    points : (k, 2) float64, canvas units; a main stem's last point is the midpoint of the edge
+        between its last cell and the sea or lake cell it runs into (so it meets the water)
+    width : (k,) float64, metres
+    cells : (k,) int64, the cell of every point (the shore point belongs to the last river cell)
+    """
+
+    points: np.ndarray
+    width: np.ndarray
+    cells: np.ndarray
+
+
+def river_paths(island) -> list[RiverPath]:
+    """Every river of the island (its ``rivers`` product) as a :class:`RiverPath`."""
+    rivers = island.products.get("rivers", ())
+    if not rivers:
+        return []
+    edges = np.sort(np.asarray(island.edge_cells), axis=1)
+    key = edges[:, 0] * (island.n_cells + 1) + edges[:, 1]
+    order = np.argsort(key)
+    corners = np.asarray(island.corners)
+    paths = []
+    for river in rivers:
+        points = np.asarray(river.points, dtype=np.float64)
+        width = np.asarray(river.width, dtype=np.float64)
+        cells = np.asarray(river.cells, dtype=np.int64)
+        if river.joins < 0 and river.mouth_cell >= 0:
+            a, b = sorted((int(cells[-1]), int(river.mouth_cell)))
+            at = np.searchsorted(key, a * (island.n_cells + 1) + b, sorter=order)
+            if at < len(order) and key[order[at]] == a * (island.n_cells + 1) + b:
+                shore = corners[island.edge_corners[order[at]]].mean(axis=0)
+                points = np.vstack([points, shore])
+                width = np.append(width, width[-1])
+                cells = np.append(cells, cells[-1])
+        paths.append(RiverPath(points, width, cells))
+    return paths
+
+
+def water_coverage(island, options) -> tuple[np.ndarray, np.ndarray]:
+    """River and lake coverage at texture size, computed once per export.
+
+    Returns
+    -------
+    rivers : (size, size) uint8, 0..255, how much of each pixel a river covers
+    lakes : (size, size) bool, pixels whose cell is a lake cell
+    """
+    texture, units = options.spec(TextureOptions), options.spec(UnitsOptions)
+    return memoized(island, ("water", texture, units), lambda: _coverage(island, texture, units))
+
+
+def _coverage(island, texture: TextureOptions, units: UnitsOptions) -> tuple[np.ndarray, np.ndarray]:
+    size = texture.texture_size
+    cells = texture_cells(island, texture)
+    lake = island.cell_data["lake"] if "lake" in island.cell_data else None
+    lakes = (lake[cells] >= 0) if lake is not None else np.zeros((size, size), dtype=bool)
+    lakes.flags.writeable = False
+    rivers = _river_strokes(river_paths(island), size, float(island.canvas_size), units.meters_per_unit)
+    rivers.flags.writeable = False
+    return rivers, lakes
+
+
+def _river_strokes(rivers, size: int, canvas: float, meters_per_unit: float) -> np.ndarray:
+    if not rivers:
+        return np.zeros((size, size), dtype=np.uint8)
+    from PIL import Image, ImageDraw
+
+    fine = size * SUPERSAMPLE
+    scale = fine / canvas  # fine pixels per canvas unit
+    image = Image.new("L", (fine, fine), 0)
+    draw = ImageDraw.Draw(image)
+    for river in rivers:
+        # Pixel centres sit at (k + 0.5) / size of the canvas, so canvas x maps to x * scale - 0.5.
+        points = np.asarray(river.points, dtype=np.float64) * scale - 0.5
+        at_points = np.maximum(np.asarray(river.width, dtype=np.float64) / meters_per_unit * scale, SUPERSAMPLE)
+        # Round caps at every point, so consecutive strokes meet without notches (and a one-point
+        # river is a dot); segments take the mean width of their ends; at least one texture pixel.
+        for (x, y), w in zip(points.tolist(), at_points.tolist()):
+            r = 0.5 * max(1, int(round(w)))
+            draw.ellipse([x - r, y - r, x + r, y + r], fill=255)
+        widths = 0.5 * (at_points[:-1] + at_points[1:])
+        for (x0, y0), (x1, y1), w in zip(points[:-1].tolist(), points[1:].tolist(), widths.tolist()):
+            draw.line([(x0, y0), (x1, y1)], fill=255, width=max(1, int(round(w))))
+    fine_px = np.asarray(image, dtype=np.uint16).reshape(size, SUPERSAMPLE, size, SUPERSAMPLE)
+    total = fine_px.sum(axis=(1, 3), dtype=np.uint32)
+    return ((total + (SUPERSAMPLE * SUPERSAMPLE) // 2) // (SUPERSAMPLE * SUPERSAMPLE)).astype(np.uint8)
+
+
+def paint_water(rgb: np.ndarray, island, options) -> np.ndarray:
+    """The texture with lakes filled in :data:`LAKE_COLOR` and rivers blended in :data:`RIVER_COLOR`
+    by their coverage (unless ``options.rivers`` is off): (size, size, 3) uint8, a new array."""
+    from islandkit.biomes import hex_to_rgb
+
+    if not options.spec(WaterOptions).rivers:
+        return rgb
+    rivers, lakes = water_coverage(island, options)
+    if not lakes.any() and not rivers.any():
+        return rgb
+    out = rgb.copy()
+    out[lakes] = hex_to_rgb(LAKE_COLOR)
+    alpha = rivers.astype(np.uint32)[..., None]
+    river = np.array(hex_to_rgb(RIVER_COLOR), dtype=np.uint32)
+    out[:] = ((out.astype(np.uint32) * (255 - alpha) + river * alpha + 127) // 255).astype(np.uint8)
+    return out

@@ -105,6 +105,10 @@ class IslandMesh:
         ``-1`` for the bottom cap and the sea surface
     cell_of_vertex : (v,) int64, the same per vertex (vertices are never shared between cells)
     face_kind : (f,) int8, ``TOP``, ``WALL`` or ``BASE``
+
+    The normals and colours of a :func:`build_mesh` mesh are kept compactly (an index into a
+    table of the distinct normals, the colour table of the cells) and handed out as full arrays
+    each time they are read, so a million-cell island's mesh holds about 1.4 GB, not 2.4 GB.
     """
 
     vertices: np.ndarray
@@ -122,6 +126,12 @@ class IslandMesh:
         for value in vars(self).values():
             if isinstance(value, np.ndarray):
                 value.flags.writeable = False
+
+    def __getattribute__(self, name: str):
+        value = object.__getattribute__(self, name)
+        if value.__class__ is _Gathered:
+            return value.array()
+        return value
 
     @property
     def vertex_colors_linear(self) -> np.ndarray:
@@ -153,6 +163,24 @@ class IslandMesh:
         mesh.vertex_attributes["cell_id"] = self.cell_of_vertex.astype(np.int32)
         mesh.metadata["uv"] = self.uv
         return mesh
+
+
+class _Gathered:
+    """A mesh array kept as ``table[index]`` (a few distinct rows, an int32 index per element)
+    and gathered each time it is read: read-only, the same values as the stored array."""
+
+    __slots__ = ("table", "index")
+
+    def __init__(self, table: np.ndarray, index: np.ndarray) -> None:
+        self.table, self.index = table, index
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def array(self) -> np.ndarray:
+        out = np.take(self.table, self.index, axis=0, mode="clip")
+        out.flags.writeable = False
+        return out
 
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:
@@ -600,6 +628,28 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.where(length > 0, length, 1.0)
 
 
+def _compact_normals(values: list, rows: list[slice], total: int):
+    """The normals of all parts as one :class:`_Gathered` (when every part gives them compactly:
+    a (3,) row or ``(table, index)``), else as one (total, 3) float64 array."""
+    if total >= 2**31 or any(isinstance(v, np.ndarray) and v.ndim == 2 for v in values):
+        out = np.empty((total, 3))
+        for value, r in zip(values, rows):
+            _put(out[r], value)
+        return out
+    tables, index = [], np.empty(total, dtype=np.int32)
+    at = 0
+    for value, r in zip(values, rows):
+        if isinstance(value, tuple):
+            table, local = value
+            np.add(local, at, out=index[r], casting="unsafe")
+        else:
+            table = np.asarray(value, dtype=np.float64).reshape(1, 3)
+            index[r] = at
+        tables.append(np.asarray(table, dtype=np.float64))
+        at += len(table)
+    return _Gathered(np.concatenate(tables), index)
+
+
 def _assemble(island, mpu: float, parts: list[_Part], cell_colors: np.ndarray) -> IslandMesh:
     """Concatenate the parts, move them into the output frame and attach colours and UVs.
 
@@ -628,11 +678,9 @@ def _assemble(island, mpu: float, parts: list[_Part], cell_colors: np.ndarray) -
     for p, r, fr in zip(parts, rows, face_rows):
         np.add(p.faces, r.start, out=faces[fr])
         p.faces = None
-    face_normals = np.empty((nf, 3))
-    vertex_normals = np.empty((nv, 3))
-    for p, r, fr in zip(parts, rows, face_rows):
-        _put(face_normals[fr], p.face_normals)
-        _put(vertex_normals[r], p.vertex_normals)
+    face_normals = _compact_normals([p.face_normals for p in parts], face_rows, nf)
+    vertex_normals = _compact_normals([p.vertex_normals for p in parts], rows, nv)
+    for p in parts:
         p.face_normals = p.vertex_normals = None
     cell_of_face = np.empty(nf, dtype=np.int64)
     face_kind = np.empty(nf, dtype=np.int8)
@@ -641,20 +689,23 @@ def _assemble(island, mpu: float, parts: list[_Part], cell_colors: np.ndarray) -
         face_kind[fr] = p.kind
         p.cell_of_face = None
     cell_of_vertex = np.empty(nv, dtype=np.int64)
-    colors = np.empty((nv, 4), dtype=np.float32)
-    # Per-cell RGBA colours (and the base's, in the last row) cast to float32 once, then gathered.
+    for p, r in zip(parts, rows):
+        cell_of_vertex[r] = p.cell_of_vertex
+        p.cell_of_vertex = None
+    # Per-cell RGBA colours (and the base's, in the last row) cast to float32 once, gathered by cell.
     base_rgb = np.array(hex_to_rgb(BASE_COLOR)) / 255.0
     table = np.ones((len(cell_colors) + 1, 4), dtype=np.float32)
     table[:-1, :3] = np.asarray(cell_colors, dtype=np.float64).reshape(-1, 3)
     table[-1, :3] = base_rgb
-    for p, r in zip(parts, rows):
-        cell_of_vertex[r] = p.cell_of_vertex
+    if len(cell_colors) and nv < 2**31:
+        index = cell_of_vertex.astype(np.int32)
+        index[index < 0] = len(table) - 1
+        colors = _Gathered(table, index)
+    else:
+        colors = np.ones((nv, 4), dtype=np.float32)
         if len(cell_colors):
-            index = np.where(p.cell_of_vertex >= 0, p.cell_of_vertex, len(table) - 1)
-            np.take(table, index, axis=0, out=colors[r], mode="clip")
-        else:
-            colors[r] = 1.0
-        p.cell_of_vertex = None
+            np.take(table, np.where(cell_of_vertex >= 0, cell_of_vertex, len(table) - 1), axis=0, out=colors,
+                    mode="clip")
     return IslandMesh(
         vertices=vertices,
         faces=faces,

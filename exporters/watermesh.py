@@ -9,7 +9,8 @@ those of :mod:`exporters.mesh`: metres, +Y up, ``X = (x - S/2) * meters_per_unit
 - Rivers: each river path (:func:`exporters.water.river_paths`, carried on to its shore) is cut
   into pieces no longer than a third of the cell spacing, and every cross-section sits
   :data:`WATER_OFFSET` above the terrain under its centre: the cell's terrace top in the
-  ``terraced`` style, the surface through the cell's fan in the ``smooth`` style. Where the path
+  ``terraced`` style, the surface through the cell's fan in the ``smooth`` style (and never below
+  sea level, where a river meets the sea). Where the path
   crosses from one terrace to another, two cross-sections stand at the crossing (on the bisector
   of the two sites, the cells' shared wall), one at each terrace's height: the ribbon steps down
   the wall instead of cutting through it.
@@ -83,6 +84,7 @@ def _build(island, mesh: MeshOptions, heights: HeightOptions, units: UnitsOption
     offset = sum(len(v) for v in verts)
     for path in river_paths(island):
         xy, y = terrain.drape(path.points)
+        y = np.maximum(y, 0.0)  # a river reaching the sea meets it at sea level, not on the sea floor
         width = np.interp(np.arange(len(xy)), np.linspace(0, len(xy) - 1, len(path.width)), path.width) \
             if len(path.width) > 1 else np.full(len(xy), path.width[0])
         if len(xy) < 2:
@@ -127,7 +129,13 @@ def _lakes(island, heights: HeightOptions) -> tuple[np.ndarray, np.ndarray]:
 
 def _ribbon(xy: np.ndarray, y: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A strip of quads along the polyline ``xy`` (canvas units), ``width`` wide (canvas units)."""
-    d = np.gradient(xy, axis=0)
+    # The cross-sections of a wall step share their (x, y): give them one direction, taken along
+    # the path with the repeats removed, so the step is a flat vertical quad, not a twisted one.
+    new_point = np.ones(len(xy), dtype=bool)
+    new_point[1:] = np.any(xy[1:] != xy[:-1], axis=1)
+    distinct = xy[new_point]
+    d = np.gradient(distinct, axis=0) if len(distinct) > 1 else np.array([[1.0, 0.0]])
+    d = d[np.cumsum(new_point) - 1]
     length = np.linalg.norm(d, axis=1)
     length[length == 0] = 1.0
     normal = np.column_stack([-d[:, 1], d[:, 0]]) / length[:, None] * (0.5 * width)[:, None]
@@ -170,23 +178,35 @@ class _Terrain:
 
     def _steps(self, xy: np.ndarray, cell: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Terrace tops, with a doubled cross-section on the wall wherever the cell changes."""
-        sites = self.island.sites
         out_xy, out_y = [xy[0]], [self.metres[cell[0]]]
         for k in range(1, len(xy)):
-            a, b = cell[k - 1], cell[k]
-            if a != b:
-                # Where the segment meets the bisector of the two sites: |p - s_a| = |p - s_b|.
-                p, q = xy[k - 1], xy[k]
-                sa, sb = sites[a], sites[b]
-                fa = np.dot(p - sa, p - sa) - np.dot(p - sb, p - sb)
-                fb = np.dot(q - sa, q - sa) - np.dot(q - sb, q - sb)
-                t = fa / (fa - fb) if fa != fb else 0.5
-                x = p + (q - p) * min(max(t, 0.0), 1.0)
-                out_xy += [x, x]
-                out_y += [self.metres[a], self.metres[b]]
+            self._cross(xy[k - 1], int(cell[k - 1]), xy[k], int(cell[k]), out_xy, out_y, depth=0)
             out_xy.append(xy[k])
-            out_y.append(self.metres[b])
+            out_y.append(self.metres[cell[k]])
         return np.array(out_xy), np.array(out_y)
+
+    def _cross(self, p, a: int, q, b: int, out_xy: list, out_y: list, depth: int) -> None:
+        """The wall crossings between p (in cell a) and q (in cell b), in order along the segment.
+
+        The crossing of cells a and b is where the segment meets their sites' bisector; if that
+        point lies in a third cell c (the segment cuts a corner where three cells meet), the two
+        halves are crossed on their own, a to c and c to b.
+        """
+        if a == b:
+            return
+        sites = self.island.sites
+        sa, sb = sites[a], sites[b]
+        fa = np.dot(p - sa, p - sa) - np.dot(p - sb, p - sb)
+        fb = np.dot(q - sa, q - sa) - np.dot(q - sb, q - sb)
+        t = fa / (fa - fb) if fa != fb else 0.5
+        x = p + (q - p) * min(max(t, 0.0), 1.0)
+        c = int(self.tree.query(x)[1])
+        if c not in (a, b) and depth < 8:
+            self._cross(p, a, x, c, out_xy, out_y, depth + 1)
+            self._cross(x, c, q, b, out_xy, out_y, depth + 1)
+            return
+        out_xy += [x, x]
+        out_y += [self.metres[a], self.metres[b]]
 
     def _fan_height(self, xy: np.ndarray, cell: np.ndarray) -> np.ndarray:
         """Height on the smooth surface: the fan triangle (site, corner k, corner k+1) under each point."""

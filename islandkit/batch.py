@@ -469,6 +469,10 @@ class _Manifest:
 
     def __init__(self, out: Path) -> None:
         self.path = out / MANIFEST_NAME
+        # Temp files of a batch killed mid-rewrite (we hold the folder's batch lock, so none is live).
+        for stem in (MANIFEST_NAME, SUMMARY_NAME, CONTACT_SHEET_NAME):
+            for stale in out.glob(f".{stem}.*.tmp"):
+                stale.unlink(missing_ok=True)
         self.rows, raw = _read_manifest(self.path)
         self.compact()
         self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)

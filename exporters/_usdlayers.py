@@ -35,6 +35,7 @@ import numpy as np
 from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, Vt
 
 from islandkit import provenance
+from islandkit.progress import report
 from islandkit.biomes import FRESHWATER_COLOR, hex_to_rgb
 
 from . import mesh as _mesh
@@ -74,15 +75,18 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
 
     sub = folder / name
     sub.mkdir(parents=True, exist_ok=True)
-    files = {
-        sub / "geo.usdc": content.geo_layer(),
-        sub / "mtl.usda": content.mtl_layer("./texture.png"),
-        sub / "payload.usda": content.payload_layer(),
-        folder / f"{name}.usda": content.interface_layer(name, f"./{name}/payload.usda"),
-    }
+    # Progress per layer: the geometry layer of a million-cell island takes several seconds.
+    report("export usd", 1, 8)
+    files = {sub / "geo.usdc": content.geo_layer()}
+    report("export usd", 2, 8)
+    files[sub / "mtl.usda"] = content.mtl_layer("./texture.png")
+    files[sub / "payload.usda"] = content.payload_layer()
+    files[folder / f"{name}.usda"] = content.interface_layer(name, f"./{name}/payload.usda")
+    report("export usd", 3, 8)
     (sub / "texture.png").write_bytes(content.png)
-    for path, layer in files.items():
+    for k, (path, layer) in enumerate(files.items()):
         layer.Export(str(path))
+        report("export usd", 4 + k, 8)  # 8: export_many reports the last step
     return [folder / f"{name}.usda", *(sub / f for f in ("payload.usda", "geo.usdc", "mtl.usda", "texture.png"))]
 
 

@@ -13,11 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import Delaunay
 
-from islandkit.cells import mirror_sources, reflect
+from islandkit.cells import covering_points
 from islandkit.options import OptionSpec, option
 
 from .heights import HeightOptions, elevation_to_metres
-from .trigrid import linear_on_delaunay
+from .trigrid import linear_on_delaunay, linear_on_triangles
 
 __all__ = ["HeightmapOptions", "HEIGHTMAP_SIZES", "surface_elevation", "heightmap_points", "heightmap_axis", "heightmap_metres", "heightmap",
            "heightmap_mapping", "MAX_VALUE"]
@@ -61,11 +61,7 @@ def heightmap_points(island, options) -> tuple[np.ndarray, np.ndarray, np.ndarra
     sites = np.asarray(island.sites, dtype=np.float64)
     metres = elevation_to_metres(surface_elevation(island), options.spec(HeightOptions))
     canvas = float(island.canvas_size)
-    corners = np.array([[0.0, 0.0], [canvas, 0.0], [0.0, canvas], [canvas, canvas]])
-    corner_reach = np.abs(sites[None, :, :] - corners[:, None, :]).max(axis=2).min(axis=1).max()
-    band = max(3.0 * canvas / np.sqrt(len(sites)), float(corner_reach) * (1.0 + 1e-9))
-    source, across = mirror_sources(sites, canvas, band, corners=True)
-    points = np.concatenate([sites, reflect(sites, source, across, canvas)])
+    points, source = covering_points(sites, canvas)
     return points, np.concatenate([metres, metres[source]]), metres, canvas
 
 
@@ -91,7 +87,13 @@ def heightmap_metres(island, size: int, options) -> np.ndarray:
     """
     points, values, metres, canvas = heightmap_points(island, options)
     axis = heightmap_axis(canvas, size)
-    grid = linear_on_delaunay(Delaunay(points), values, axis, axis)
+    # The cell stage triangulated these very points (islandkit.cells.covering_points): reuse it.
+    cells = island.cells
+    known = getattr(cells, "triangulation_points", None)
+    if known is not None and known.shape == points.shape and np.array_equal(known, points):
+        grid = linear_on_triangles(points, values, cells.triangulation_simplices, axis, axis)
+    else:
+        grid = linear_on_delaunay(Delaunay(points), values, axis, axis)
     # The hull contains the canvas, so no NaN should remain; if rounding leaves one on the edge,
     # the nearest cell's height is the honest value there.
     missing = np.isnan(grid)

@@ -33,6 +33,8 @@ __all__ = [
     "oriented_ccw",
     "circumcentres",
     "mirror_depth",
+    "covering_band",
+    "covering_points",
     "CellTopology",
     "build_topology",
     "QHULL_OPTIONS",
@@ -54,6 +56,46 @@ def mirror_depth(n: int, size: float) -> float:
     :func:`triangulate_bounded` then doubles it.
     """
     return 2.0 * size / np.sqrt(n)
+
+
+def covering_band(sites: np.ndarray, size: float) -> float:
+    """The mirror band whose images (with corner images) put the whole canvas inside the hull.
+
+    At least three cell spacings, and always reaching the site nearest each canvas corner, so the
+    canvas corners (and so the canvas) lie inside the hull of sites and mirrors: what the
+    heightmap interpolates over. The final cells are triangulated with this band too, so the
+    heightmap reuses that triangulation (:attr:`CellTopology.triangulation_simplices`).
+    """
+    sites = np.asarray(sites, dtype=np.float64)
+    corners = np.array([[0.0, 0.0], [size, 0.0], [0.0, size], [size, size]])
+    corner_reach = np.abs(sites[None, :, :] - corners[:, None, :]).max(axis=2).min(axis=1).max()
+    return max(3.0 * size / np.sqrt(len(sites)), float(corner_reach) * (1.0 + 1e-9))
+
+
+def covering_points(sites: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray]:
+    """The sites followed by their images across the :func:`covering_band` (corner images
+    included): ``(points (p, 2), source (p - n,))``, ``source`` the site of every image."""
+    sites = np.asarray(sites, dtype=np.float64)
+    source, across = mirror_sources(sites, size, covering_band(sites, size), corners=True)
+    return np.concatenate([sites, reflect(sites, source, across, size)]), source
+
+
+def _triangulate_covering(sites: np.ndarray, size: float):
+    """Delaunay of :func:`covering_points` when it makes every cell exact (no site on the hull,
+    no corner outside the canvas): ``(points, ccw simplices with a site, their circumcentres,
+    all simplices)``, else None."""
+    n = len(sites)
+    if n < 2:
+        return None
+    points, _ = covering_points(sites, size)
+    tri = Delaunay(points, qhull_options=QHULL_OPTIONS)
+    every = tri.simplices
+    simplices = oriented_ccw(points, every[(every < n).any(axis=1)])
+    centres = circumcentres(points, simplices)
+    tol = 1e-7 * size
+    if (tri.convex_hull < n).any() or (centres < -tol).any() or (centres > size + tol).any():
+        return None
+    return points, simplices, centres, every
 
 
 def triangulate_bounded(
@@ -250,6 +292,12 @@ class CellTopology:
         Every cell edge once: its two corners.
     edge_cells : (e, 2) int64
         The cells on either side of each edge; ``-1`` in column 1 for edges on the canvas border.
+    triangulation_points : (p, 2) float64 or None
+        The point set the cells were triangulated from: the sites and their images across the
+        :func:`covering_band` (:func:`covering_points`); None if the cells needed another one.
+    triangulation_simplices : (t, 3) int32 or None
+        Every triangle of that Delaunay triangulation (as Qhull gives them), which covers the
+        canvas: the heightmap interpolates on it instead of triangulating again.
     """
 
     sites: np.ndarray
@@ -261,9 +309,13 @@ class CellTopology:
     neighbor_cells: np.ndarray
     edge_corners: np.ndarray
     edge_cells: np.ndarray
+    triangulation_points: np.ndarray | None = None
+    triangulation_simplices: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for f in fields(self):
+            if getattr(self, f.name) is None:
+                continue
             frozen = np.array(getattr(self, f.name), copy=True)
             frozen.flags.writeable = False
             object.__setattr__(self, f.name, frozen)
@@ -283,7 +335,14 @@ class CellTopology:
 def build_topology(sites: np.ndarray, size: float) -> CellTopology:
     """The complete clipped Voronoi diagram of ``sites`` as :class:`CellTopology`."""
     n = len(sites)
-    points, simplices, centres = triangulate_bounded(sites, size)
+    # The covering band (deeper than the cells need, with corner images) gives the same cells
+    # (inside the canvas no image is nearer than its original) and a triangulation the heightmap
+    # can reuse; if it does not bound every cell, the mirroring goes deeper as in Lloyd.
+    covering = _triangulate_covering(sites, size)
+    if covering is not None:
+        points, simplices, centres, every = covering
+    else:
+        (points, simplices, centres), every = triangulate_bounded(sites, size), None
     area, _ = areas_and_centroids(points, simplices, centres, n)
 
     # One corner per circumcentre location.
@@ -334,6 +393,8 @@ def build_topology(sites: np.ndarray, size: float) -> CellTopology:
         neighbor_cells=neighbor_cells,
         edge_corners=edge_corners,
         edge_cells=edge_cells,
+        triangulation_points=points if every is not None else None,
+        triangulation_simplices=every,
     )
 
 

@@ -57,3 +57,20 @@ def test_quiet_prints_nothing_and_verbose_prints_timings(tmp_path, capsys):
     assert main([*argv, "--verbose"]) == 0
     err = capsys.readouterr().err
     assert "lloyd" in err and "export json" in err and "total" in err
+
+
+def test_the_long_export_stages_report_steps_so_a_terminal_shows_a_bar(small_island, tmp_path):
+    calls = []
+    exporters.export_many(small_island, ["png", "gltf", "usd"], tmp_path, "b",
+                          exporters.ExportOptions(texture_size=32, heightmap_size=33),
+                          progress=lambda *a: calls.append(a))
+    # Each of them reports more than "done": steps a bar can show while it runs (total > 1).
+    for stage in ("export png", "mesh", "export usd"):
+        steps = [(d, t) for s, d, t in calls if s == stage and t > 1]
+        assert len(steps) >= 3 and [d for d, _ in steps] == sorted(d for d, _ in steps), (stage, steps)
+    tty = FakeTerminal()
+    progress = StderrProgress(tty)
+    for call in calls:
+        progress(*call)
+    progress.close()
+    assert "islandkit: export png" in tty.getvalue() and "islandkit: mesh" in tty.getvalue()

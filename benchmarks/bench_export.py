@@ -169,7 +169,8 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--million", action="store_true", help="also run the 1,000,000-cell large-preset CLI job")
     ap.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE)
-    ap.add_argument("--quick", action="store_true", help="only the whole-process comparison at 5000 cells")
+    ap.add_argument("--quick", "--compare-only", action="store_true", dest="quick",
+                    help="only the whole-process comparison at 5000 cells")
     ap.add_argument("--cells", type=int, default=5000, help="cells of the whole-process comparison")
     args = ap.parse_args()
     import islandkit

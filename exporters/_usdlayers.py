@@ -147,17 +147,18 @@ def _float32_rows(source: np.ndarray, width: int, convert) -> np.ndarray:
 def _mesh_arrays(m, points) -> dict:
     """The Vt arrays of one mesh prim (``points`` maps (v, 3) float64 into the stage's frame):
     the same values as converting each whole array at once, made chunk by chunk."""
-    from .mesh import _linear_colors
+    from .mesh import _linear_colors, _stored
 
     arrays = {}
     arrays["points"] = Vt.Vec3fArray.FromNumpy(_float32_rows(np.asarray(m.vertices), 3, points))
     faces = np.asarray(m.faces)
     arrays["counts"] = Vt.IntArray.FromNumpy(np.full(len(faces), 3, dtype=np.int32))
     arrays["indices"] = Vt.IntArray.FromNumpy(np.ascontiguousarray(faces, dtype=np.int32).reshape(-1))
-    arrays["normals"] = Vt.Vec3fArray.FromNumpy(_float32_rows(np.asarray(m.vertex_normals), 3, points))
-    srgb = np.asarray(m.vertex_colors)
+    # Normals and colours may be stored compactly (exporters.mesh): read them a chunk at a time.
+    arrays["normals"] = Vt.Vec3fArray.FromNumpy(_float32_rows(_stored(m, "vertex_normals"), 3, points))
+    srgb = _stored(m, "vertex_colors")
     arrays["colors"] = Vt.Vec3fArray.FromNumpy(_float32_rows(srgb, 3, lambda rows: _linear_colors(rows)[:, :3]))
-    alpha = np.ascontiguousarray(srgb[:, 3], dtype=np.float32)
+    alpha = _float32_rows(srgb, 1, lambda rows: rows[:, 3:4]).reshape(-1)
     arrays["opacity"] = Vt.FloatArray.FromNumpy(alpha) if (alpha < 1.0).any() else None
     del alpha
 

@@ -317,8 +317,10 @@ class GltfBuffer:
         """An accessor of ``array`` stored as float32 (``_FLOAT``) or uint32; ``transform``, if
         given, maps a chunk of rows of ``array`` to the values to store (row by row)."""
         dtype = np.dtype(np.float32 if component == _FLOAT else np.uint32)
-        array = np.asarray(array)
-        if transform is None and array.dtype == dtype and array.flags.c_contiguous:
+        if not hasattr(array, "shape"):  # anything with shape, dtype and row slices is taken as is
+            array = np.asarray(array)
+        if (transform is None and isinstance(array, np.ndarray) and array.dtype == dtype
+                and array.flags.c_contiguous):
             data = array
         else:
             data = _Converted(array, dtype, transform)
@@ -351,11 +353,12 @@ def _mesh_entry(doc: dict, buf: GltfBuffer, name: str, mesh: IslandMesh, materia
     The attributes reference the mesh's own arrays and are converted to float32 / uint32 chunk
     by chunk as the buffer is written (normals normalised, colours made linear on the way).
     """
-    from .mesh import _linear_colors
+    from .mesh import _linear_colors, _stored
 
     attributes = {
         "POSITION": buf.accessor(doc, mesh.vertices, _FLOAT, "VEC3", _ARRAY_BUFFER, bounds=True),
-        "NORMAL": buf.accessor(doc, mesh.vertex_normals, _FLOAT, "VEC3", _ARRAY_BUFFER, transform=_unit_rows),
+        "NORMAL": buf.accessor(doc, _stored(mesh, "vertex_normals"), _FLOAT, "VEC3", _ARRAY_BUFFER,
+                               transform=_unit_rows),
     }
     if full:
         attributes["TEXCOORD_0"] = buf.accessor(doc, mesh.uv, _FLOAT, "VEC2", _ARRAY_BUFFER)
@@ -363,7 +366,7 @@ def _mesh_entry(doc: dict, buf: GltfBuffer, name: str, mesh: IslandMesh, materia
             # glTF multiplies COLOR_0 into the base colour, so with the texture the island renders
             # darker in viewers that honour both; vertex_colors=False leaves the texture alone.
             # (Linear colours as IslandMesh.vertex_colors_linear, a chunk at a time.)
-            attributes["COLOR_0"] = buf.accessor(doc, mesh.vertex_colors, _FLOAT, "VEC4", _ARRAY_BUFFER,
+            attributes["COLOR_0"] = buf.accessor(doc, _stored(mesh, "vertex_colors"), _FLOAT, "VEC4", _ARRAY_BUFFER,
                                                  transform=_linear_colors)
         if cell_id:
             attributes[CELL_ID_ATTRIBUTE] = buf.accessor(doc, mesh.cell_of_vertex, _FLOAT, "SCALAR", _ARRAY_BUFFER)

@@ -177,10 +177,30 @@ class _Gathered:
     def __len__(self) -> int:
         return len(self.index)
 
+    @property
+    def shape(self) -> tuple:
+        return (len(self.index), *self.table.shape[1:])
+
+    @property
+    def dtype(self) -> np.dtype:
+        return self.table.dtype
+
+    def __getitem__(self, rows: slice) -> np.ndarray:
+        """Some rows, gathered (what a format converting a chunk at a time reads)."""
+        return np.take(self.table, self.index[rows], axis=0, mode="clip")
+
     def array(self) -> np.ndarray:
         out = np.take(self.table, self.index, axis=0, mode="clip")
         out.flags.writeable = False
         return out
+
+
+def _stored(mesh, name: str):
+    """``mesh.<name>`` as it is stored: an array, or for a compact field an object with ``len``,
+    ``shape``, ``dtype`` and row slicing (``stored[lo:hi]``) that never builds the whole array."""
+    if isinstance(mesh, IslandMesh):
+        return object.__getattribute__(mesh, name)
+    return getattr(mesh, name)
 
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:

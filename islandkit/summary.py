@@ -8,7 +8,10 @@ say) adds its fields here without an edit:
   (``land_cells``, ``freshwater_cells``);
 - a ``category`` attribute gives one count per label: for ``biome`` ``cells_<label>``
   (``cells_desert``, ``cells_temperate_forest``), for any other ``<name>_cells_<label>``;
-- an ``int`` or ``float`` attribute gives ``mean_<name>`` and ``max_<name>``.
+- an ``int`` attribute whose declared minimum is -1 is an id or index (-1 for none: ``lake``,
+  ``watershed``, ``downslope``): it gives ``<name>_count``, how many distinct ids >= 0 occur
+  (``lake_count`` is the number of lakes);
+- any other ``int`` or ``float`` attribute gives ``mean_<name>`` and ``max_<name>``.
 
 Floats are rounded to 6 decimals so the same island gives the same text in every process.
 :func:`summary_fields` lists the field names from the declarations alone, before any island exists
@@ -48,9 +51,15 @@ def _fields_of(specs) -> list[str]:
             fields.append(_bool_field(spec.name))
         elif spec.kind == "category":
             fields.extend(_category_fields(spec.name, spec.labels))
+        elif _is_id(spec):
+            fields.append(f"{spec.name}_count")
         else:
             fields.extend([f"mean_{spec.name}", f"max_{spec.name}"])
     return list(dict.fromkeys(fields))
+
+
+def _is_id(spec) -> bool:
+    return spec.kind == "int" and spec.minimum is not None and spec.minimum == -1
 
 
 def summary_fields() -> list[str]:
@@ -81,8 +90,12 @@ def summary(island: Any) -> dict[str, int | float]:
             counts = np.bincount(np.asarray(values, dtype=np.int64), minlength=len(spec.labels))
             for field, count in zip(_category_fields(spec.name, spec.labels), counts):
                 result[field] = int(count)
+        elif _is_id(spec):
+            ids = np.asarray(values, dtype=np.int64)
+            result[f"{spec.name}_count"] = int(np.unique(ids[ids >= 0]).size)
         else:
             finite = np.asarray(values, dtype=np.float64)
             result[f"mean_{spec.name}"] = _number(finite.mean()) if n else 0.0
-            result[f"max_{spec.name}"] = _number(finite.max()) if n else 0.0
+            top = finite.max() if n else 0
+            result[f"max_{spec.name}"] = int(top) if spec.kind == "int" else _number(top)
     return result

@@ -231,47 +231,37 @@ def schema() -> dict:
                                    "properties": {"kind": {"const": "cell"}, **properties}, "allOf": rules},
                 },
             },
-            "river_feature": {
-                "description": "A river polyline (hydrology), with the members of the region list's river record.",
-                "type": "object", "additionalProperties": False, "required": ["type", "id", "geometry", "properties"],
-                "properties": {
-                    "type": {"const": "Feature"},
-                    "id": {"type": "integer", "minimum": 0},
-                    "geometry": {
-                        "type": "object", "additionalProperties": False, "required": ["type", "coordinates"],
-                        "properties": {"type": {"enum": ["LineString", "Point"]},
-                                       "coordinates": {"type": "array", "minItems": 2}},
-                    },
-                    "properties": {
-                        "type": "object", "additionalProperties": False,
-                        "required": ["kind", "id", "cells", "flow_per_point", "width_per_point", "mouth",
-                                     "mouth_cell", "joins", "strahler", "length"],
-                        "properties": {"kind": {"const": "river"},
-                                       **{k: {"$ref": f"{_REGIONS}#/$defs/river/properties/{k}"}
-                                          for k in ("id", "cells", "flow_per_point", "width_per_point", "mouth",
-                                                    "mouth_cell", "joins", "strahler", "length")}},
-                    },
-                },
+            "river_feature": _water_feature(
+                "river", "A river polyline (hydrology), with the members of the region list's river record.",
+                ["LineString", "Point"], 2,
+                ("id", "cells", "flow_per_point", "width_per_point", "mouth", "mouth_cell", "joins", "strahler",
+                 "length")),
+            "lake_feature": _water_feature(
+                "lake", "A lake (hydrology): the union of its cells, valid, holes where islands stand in it.",
+                ["Polygon", "MultiPolygon"], 1, ("id", "cells", "level", "outlet", "area")),
+        },
+    }
+
+
+def _water_feature(kind: str, description: str, geometry_types: list[str], min_coordinates: int,
+                   members: tuple[str, ...]) -> dict:
+    """The schema of a river or lake feature: its geometry types and its record's members (the
+    region list's definitions, by reference)."""
+    return {
+        "description": description,
+        "type": "object", "additionalProperties": False, "required": ["type", "id", "geometry", "properties"],
+        "properties": {
+            "type": {"const": "Feature"},
+            "id": {"type": "integer", "minimum": 0},
+            "geometry": {
+                "type": "object", "additionalProperties": False, "required": ["type", "coordinates"],
+                "properties": {"type": {"enum": geometry_types},
+                               "coordinates": {"type": "array", "minItems": min_coordinates}},
             },
-            "lake_feature": {
-                "description": "A lake (hydrology): the union of its cells, valid, holes where islands stand in it.",
-                "type": "object", "additionalProperties": False, "required": ["type", "id", "geometry", "properties"],
-                "properties": {
-                    "type": {"const": "Feature"},
-                    "id": {"type": "integer", "minimum": 0},
-                    "geometry": {
-                        "type": "object", "additionalProperties": False, "required": ["type", "coordinates"],
-                        "properties": {"type": {"enum": ["Polygon", "MultiPolygon"]},
-                                       "coordinates": {"type": "array", "minItems": 1}},
-                    },
-                    "properties": {
-                        "type": "object", "additionalProperties": False,
-                        "required": ["kind", "id", "cells", "level", "outlet", "area"],
-                        "properties": {"kind": {"const": "lake"},
-                                       **{k: {"$ref": f"{_REGIONS}#/$defs/lake/properties/{k}"}
-                                          for k in ("id", "cells", "level", "outlet", "area")}},
-                    },
-                },
+            "properties": {
+                "type": "object", "additionalProperties": False, "required": ["kind", *members],
+                "properties": {"kind": {"const": kind},
+                               **{k: {"$ref": f"{_REGIONS}#/$defs/{kind}/properties/{k}"} for k in members}},
             },
         },
     }

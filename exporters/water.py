@@ -111,25 +111,35 @@ def _river_strokes(rivers, size: int, canvas: float, meters_per_unit: float) -> 
         return np.zeros((size, size), dtype=np.uint8)
     from PIL import Image, ImageDraw
 
-    fine = size * SUPERSAMPLE
-    scale = fine / canvas  # fine pixels per canvas unit
-    image = Image.new("L", (fine, fine), 0)
+    # Draw only the part of the canvas the rivers span (whole texture pixels), SUPERSAMPLE times
+    # finer, and average it down with Pillow's box reduction.
+    px = size / canvas
+    allpts = np.concatenate([np.asarray(r.points, dtype=np.float64) for r in rivers])
+    reach = max(float(np.max(r.width)) for r in rivers) / meters_per_unit * px + 2.0
+    lo = np.clip(np.floor(allpts.min(axis=0) * px - reach), 0, size).astype(int)
+    hi = np.clip(np.ceil(allpts.max(axis=0) * px + reach), 0, size).astype(int)
+    coverage = np.zeros((size, size), dtype=np.uint8)
+    if np.any(hi <= lo):
+        return coverage
+    w, h = (hi - lo) * SUPERSAMPLE
+    scale = px * SUPERSAMPLE  # fine pixels per canvas unit
+    image = Image.new("L", (int(w), int(h)), 0)
     draw = ImageDraw.Draw(image)
+    origin = lo * SUPERSAMPLE
     for river in rivers:
         # Pixel centres sit at (k + 0.5) / size of the canvas, so canvas x maps to x * scale - 0.5.
-        points = np.asarray(river.points, dtype=np.float64) * scale - 0.5
+        points = np.asarray(river.points, dtype=np.float64) * scale - 0.5 - origin
         at_points = np.maximum(np.asarray(river.width, dtype=np.float64) / meters_per_unit * scale, SUPERSAMPLE)
         # Round caps at every point, so consecutive strokes meet without notches (and a one-point
         # river is a dot); segments take the mean width of their ends; at least one texture pixel.
-        for (x, y), w in zip(points.tolist(), at_points.tolist()):
-            r = 0.5 * max(1, int(round(w)))
+        for (x, y), wd in zip(points.tolist(), at_points.tolist()):
+            r = 0.5 * max(1, int(round(wd)))
             draw.ellipse([x - r, y - r, x + r, y + r], fill=255)
         widths = 0.5 * (at_points[:-1] + at_points[1:])
-        for (x0, y0), (x1, y1), w in zip(points[:-1].tolist(), points[1:].tolist(), widths.tolist()):
-            draw.line([(x0, y0), (x1, y1)], fill=255, width=max(1, int(round(w))))
-    fine_px = np.asarray(image, dtype=np.uint16).reshape(size, SUPERSAMPLE, size, SUPERSAMPLE)
-    total = fine_px.sum(axis=(1, 3), dtype=np.uint32)
-    return ((total + (SUPERSAMPLE * SUPERSAMPLE) // 2) // (SUPERSAMPLE * SUPERSAMPLE)).astype(np.uint8)
+        for (x0, y0), (x1, y1), wd in zip(points[:-1].tolist(), points[1:].tolist(), widths.tolist()):
+            draw.line([(x0, y0), (x1, y1)], fill=255, width=max(1, int(round(wd))))
+    coverage[lo[1]:hi[1], lo[0]:hi[0]] = np.asarray(image.reduce(SUPERSAMPLE), dtype=np.uint8)
+    return coverage
 
 
 def paint_water(rgb: np.ndarray, island, options) -> np.ndarray:
@@ -144,7 +154,8 @@ def paint_water(rgb: np.ndarray, island, options) -> np.ndarray:
         return rgb
     out = rgb.copy()
     out[lakes] = hex_to_rgb(LAKE_COLOR)
-    alpha = rivers.astype(np.uint32)[..., None]
+    wet = np.nonzero(rivers)  # blend only where a river is: a few per cent of the pixels
+    alpha = rivers[wet].astype(np.uint32)[:, None]
     river = np.array(hex_to_rgb(RIVER_COLOR), dtype=np.uint32)
-    out[:] = ((out.astype(np.uint32) * (255 - alpha) + river * alpha + 127) // 255).astype(np.uint8)
+    out[wet] = ((out[wet].astype(np.uint32) * (255 - alpha) + river * alpha + 127) // 255).astype(np.uint8)
     return out

@@ -260,15 +260,26 @@ def attribute_texts(island, rounded: RoundedCells, lo: int, hi: int) -> list[str
         if spec.kind == "bool":
             texts = (f"{key}:false", f"{key}:true")
             columns.append([texts[v] for v in values.tolist()])
-        elif spec.kind == "int":
-            columns.append([f"{key}:{v}" for v in values.tolist()])
-        elif spec.kind == "float":
-            columns.append([f"{key}:{v!r}" for v in rounded.attributes[spec.name][lo:hi].tolist()])
+        elif spec.kind in ("int", "float"):
+            if spec.kind == "float":
+                values = rounded.attributes[spec.name][lo:hi]
+            columns.append(_member_texts(key, values))
         else:
             id_key = json.dumps(f"{spec.name}_id")
             labels = [f"{key}:{json.dumps(label)},{id_key}:{i}" for i, label in enumerate(spec.labels)]
             columns.append([labels[v] for v in values.tolist()])
     return [",".join(parts) for parts in zip(*columns)] if columns else [""] * (hi - lo)
+
+
+def _member_texts(key: str, values: np.ndarray) -> list[str]:
+    """``"key":value`` for every value, formatting each distinct value once: most hydrology
+    attributes repeat (no river: width 0, order 0, lake -1), and a dict lookup is cheaper than
+    a float repr."""
+    unique, inverse = np.unique(values, return_inverse=True)
+    if len(unique) > len(values) // 2:
+        return [f"{key}:{v!r}" for v in values.tolist()]
+    texts = [f"{key}:{v!r}" for v in unique.tolist()]
+    return [texts[k] for k in inverse.tolist()]
 
 
 def record_columns(island, rounded: RoundedCells, lo: int, hi: int, closed: bool) -> tuple[list, list, list, list]:

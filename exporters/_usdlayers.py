@@ -32,7 +32,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdShade, Vt
+from pxr import Gf, Kind, Sdf, Tf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt
 
 from islandkit import provenance
 from islandkit.progress import report
@@ -55,6 +55,8 @@ TEXTURED = LOOKS + "/Textured"
 SEA_LOOK = LOOKS + "/Sea"
 WATER = LOOKS + "/Water"
 WATER_GEOM = GEOM + "/Water"
+#: The simplified collision solid (``collision``): UsdPhysics collider, purpose guide.
+COLLISION = GEOM + "/Collision"
 RIVERS = WATER_GEOM + "/Rivers"
 LAKES = WATER_GEOM + "/Lakes"
 #: Look names beyond the biomes: freshwater cells (when the texture shows them) and the bottom cap.
@@ -306,6 +308,25 @@ class _Content:
         if self.sea is not None:
             self._author_mesh(stage, SEA, self.sea)
         self._author_water(stage)
+        if getattr(self.options, "collision", False):
+            self._author_collision(stage)
+
+    def _author_collision(self, stage: Usd.Stage) -> None:
+        """The collision solid (:mod:`exporters.collision`) as a guide-purpose Mesh that UsdPhysics
+        treats as a triangle-mesh collider (``MeshCollisionAPI`` approximation ``none``)."""
+        from .collision import build_collision
+
+        shape = build_collision(self.island, self.options)
+        mesh = UsdGeom.Mesh.Define(stage, COLLISION)
+        mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(self._points(shape.vertices).astype(np.float32)))
+        mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(shape.faces), 3, dtype=np.int32)))
+        mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(shape.faces.reshape(-1).astype(np.int32)))
+        mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
+        mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        mesh.CreatePurposeAttr(UsdGeom.Tokens.guide)
+        mesh.CreateExtentAttr(UsdGeom.Boundable.ComputeExtentFromPlugins(mesh, Usd.TimeCode.Default()))
+        UsdPhysics.CollisionAPI.Apply(mesh.GetPrim()).CreateCollisionEnabledAttr(True)
+        UsdPhysics.MeshCollisionAPI.Apply(mesh.GetPrim()).CreateApproximationAttr(UsdPhysics.Tokens.none)
 
     def _author_water(self, stage: Usd.Stage) -> None:
         """Rivers as linear BasisCurves (widths per point, metres) and lakes as one flat Mesh."""

@@ -8,6 +8,8 @@ Layout of the asset::
       node "Sea"     (``options.sea``) a flat square at 0 m, material "Sea": translucent blue, BLEND
       node "Water"   (islands with rivers or lakes) lake surfaces at their level and river ribbons on
                      the terrain (:mod:`exporters.watermesh`), material "Water": blue, BLEND, glossy
+      node "Island-colonly" (``options.collision``) the simplified collision solid
+                     (:mod:`exporters.collision`), POSITION and indices only, no material
 
 Conventions: +Y up, metres, right-handed, counter-clockwise front faces (see :mod:`exporters.mesh`
 for the frame: seen from above the island looks exactly like the PNG texture, which is sampled with
@@ -44,6 +46,7 @@ from islandkit.formats import Format
 from islandkit.options import OptionSpec, option
 from islandkit.progress import report
 
+from .collision import CollisionOptions, build_collision
 from .heights import HeightOptions, UnitsOptions
 from .mesh import SEA_ALPHA, SEA_COLOR, IslandMesh, MeshOptions, build_mesh, build_sea_surface, srgb_to_linear
 from .texture import PaletteOptions, TextureOptions, texture_png
@@ -62,10 +65,16 @@ class GltfOptions(OptionSpec):
                                  "darkening it)")
     cell_id: bool = option(True, "glTF: leave out the _CELL_ID attribute (for loaders that fail on custom "
                            "attributes, such as panda3d-gltf 1.3)")
+    gltf_quantize: bool = option(False, "glTF: compact vertex data (KHR_mesh_quantization: int16 positions "
+                                 "under a node scale, int8 normals, uint16 UVs and colours)")
 
 CELL_ID_ATTRIBUTE = "_CELL_ID"
+KHR_MESH_QUANTIZATION = "KHR_mesh_quantization"
+#: The collision mesh's node (``collision``): Godot's "-colonly" suffix makes it a static collider.
+COLLISION_NODE = "Island-colonly"
 
 _FLOAT, _UINT = 5126, 5125
+_BYTE, _SHORT, _USHORT = 5120, 5122, 5123
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 _LINEAR, _LINEAR_MIPMAP_LINEAR, _CLAMP_TO_EDGE = 9729, 9987, 33071
 _GLB_MAGIC, _GLB_VERSION = 0x46546C67, 2
@@ -146,8 +155,13 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
         "bufferViews": [],
         "buffers": [],
     }
+    quantize = getattr(options, "gltf_quantize", False)
+    if quantize:
+        doc["extensionsUsed"] = [KHR_MESH_QUANTIZATION]
+        doc["extensionsRequired"] = [KHR_MESH_QUANTIZATION]
     doc["meshes"].append(_mesh_entry(doc, buf, "Island", terrain, material=0, full=True,
-                                      vertex_colors=options.vertex_colors, cell_id=options.cell_id))
+                                      vertex_colors=options.vertex_colors, cell_id=options.cell_id,
+                                      node=doc["nodes"][0] if quantize else None))
     if options.sea:
         sea = build_sea_surface(island, options)
         sea_rgba = [*map(float, srgb_to_linear(np.array(_hex01(SEA_COLOR)))), SEA_ALPHA]
@@ -156,8 +170,10 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
             "pbrMetallicRoughness": {"baseColorFactor": sea_rgba, "metallicFactor": 0.0, "roughnessFactor": 0.1},
             "alphaMode": "BLEND",
         })
-        doc["meshes"].append(_mesh_entry(doc, buf, "Sea", sea, material=len(doc["materials"]) - 1, full=False))
-        doc["nodes"].append({"name": "Sea", "mesh": len(doc["meshes"]) - 1})
+        node = {"name": "Sea", "mesh": len(doc["meshes"])}
+        doc["meshes"].append(_mesh_entry(doc, buf, "Sea", sea, material=len(doc["materials"]) - 1, full=False,
+                                          node=node if quantize else None))
+        doc["nodes"].append(node)
         doc["scenes"][0]["nodes"].append(len(doc["nodes"]) - 1)
     water = build_water(island, options)
     if not water.is_empty:
@@ -170,8 +186,21 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
             "doubleSided": True,
         })
         surface = _Surface(water.vertices, water.faces)
-        doc["meshes"].append(_mesh_entry(doc, buf, "Water", surface, material=len(doc["materials"]) - 1, full=False))
-        doc["nodes"].append({"name": "Water", "mesh": len(doc["meshes"]) - 1})
+        node = {"name": "Water", "mesh": len(doc["meshes"])}
+        doc["meshes"].append(_mesh_entry(doc, buf, "Water", surface, material=len(doc["materials"]) - 1,
+                                          full=False, node=node if quantize else None))
+        doc["nodes"].append(node)
+        doc["scenes"][0]["nodes"].append(len(doc["nodes"]) - 1)
+    if getattr(options, "collision", False):
+        # Godot's importer turns a node named "-colonly" into a StaticBody with a collision shape
+        # and no visual mesh; other engines see a plain mesh they can use as a collider.
+        shape = build_collision(island, options)
+        doc["meshes"].append({"name": COLLISION_NODE, "primitives": [{
+            "attributes": {"POSITION": buf.accessor(doc, shape.vertices, _FLOAT, "VEC3", _ARRAY_BUFFER, bounds=True)},
+            "indices": buf.accessor(doc, shape.faces.reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER),
+            "mode": 4}]})
+        doc["nodes"].append({"name": COLLISION_NODE, "mesh": len(doc["meshes"]) - 1,
+                             "extras": {"collision": True, "triangles": int(len(shape.faces)), "grid_side": shape.side}})
         doc["scenes"][0]["nodes"].append(len(doc["nodes"]) - 1)
     if image_uri is None:
         doc["images"].append({"name": "biome texture", "bufferView": buf.view(doc, png), "mimeType": "image/png"})
@@ -312,6 +341,21 @@ class GltfBuffer:
         self.write_to(out)
         return out.getvalue()
 
+    def quantized_accessor(self, doc: dict, data: np.ndarray, component: int, kind: str,
+                           stride: int | None = None, lo=None, hi=None) -> int:
+        """A normalised integer vertex attribute of ``data`` (count, stored width), already in its
+        stored dtype; ``stride`` (a multiple of 4) when a row is padded beyond ``kind``'s width."""
+        view = self.view(doc, np.ascontiguousarray(data), _ARRAY_BUFFER)
+        if stride is not None:
+            doc["bufferViews"][view]["byteStride"] = stride
+        entry = {"bufferView": view, "componentType": component, "normalized": True,
+                 "count": len(data), "type": kind}
+        if lo is not None:  # in the stored integers, as the validator reads them
+            entry["min"] = [int(v) for v in lo]
+            entry["max"] = [int(v) for v in hi]
+        doc["accessors"].append(entry)
+        return len(doc["accessors"]) - 1
+
     def accessor(self, doc: dict, array: np.ndarray, component: int, kind: str, target: int,
                  bounds: bool = False, transform=None) -> int:
         """An accessor of ``array`` stored as float32 (``_FLOAT``) or uint32; ``transform``, if
@@ -346,14 +390,80 @@ def _unit_rows(normals: np.ndarray) -> np.ndarray:
     return normals / np.linalg.norm(normals, axis=1, keepdims=True)
 
 
+def _quantized_rows(source, width: int, dtype, convert) -> np.ndarray:
+    """(len(source), width) ``dtype`` filled a chunk of rows at a time with ``convert(rows)``."""
+    out = np.zeros((len(source), width), dtype=dtype)
+    for lo in range(0, len(source), _ROW_CHUNK):
+        part = np.asarray(source[lo : lo + _ROW_CHUNK], dtype=np.float64)
+        values = convert(part)
+        out[lo : lo + len(part), : values.shape[1]] = values
+    return out
+
+
+def _snorm(values: np.ndarray, bits: int) -> np.ndarray:
+    top = 2 ** (bits - 1) - 1
+    return np.clip(np.rint(values * top), -top, top)
+
+
+def _unorm(values: np.ndarray, bits: int) -> np.ndarray:
+    top = 2**bits - 1
+    return np.clip(np.rint(values * top), 0, top)
+
+
+def _quantized_entry(doc: dict, buf: GltfBuffer, mesh, node: dict, full: bool, vertex_colors: bool,
+                     cell_id: bool) -> dict:
+    """The attributes of one mesh under KHR_mesh_quantization; sets ``node``'s translation and scale.
+
+    POSITION: normalised int16 (padded to 8 bytes a vertex, byteStride 8) of ``(p - centre) /
+    half``, where the node's translation is the bounding box centre and its scale the half extents,
+    so the node maps the stored values back to metres (error at most half / 65534 per axis).
+    NORMAL: normalised int8 (padded to 4 bytes); TEXCOORD_0 and COLOR_0: normalised uint16.
+    """
+    from .mesh import _linear_colors, _stored
+
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    lo, hi = (vertices.min(axis=0), vertices.max(axis=0)) if len(vertices) else (np.zeros(3), np.zeros(3))
+    centre = (lo + hi) / 2.0
+    half = (hi - lo) / 2.0
+    half[half <= 0.0] = 1.0
+    node["translation"] = [float(v) for v in centre]
+    node["scale"] = [float(v) for v in half]
+    positions = _quantized_rows(vertices, 4, np.int16, lambda rows: _snorm((rows - centre) / half, 16))
+    q = positions[:, :3]
+    attributes = {"POSITION": buf.quantized_accessor(doc, positions, _SHORT, "VEC3", stride=8,
+                                                     lo=q.min(axis=0), hi=q.max(axis=0))}
+    attributes["NORMAL"] = buf.quantized_accessor(
+        doc, _quantized_rows(_stored(mesh, "vertex_normals"), 4, np.int8, lambda rows: _snorm(_unit_rows(rows), 8)),
+        _BYTE, "VEC3", stride=4)
+    if full:
+        attributes["TEXCOORD_0"] = buf.quantized_accessor(
+            doc, _quantized_rows(mesh.uv, 2, np.uint16, lambda rows: _unorm(rows, 16)), _USHORT, "VEC2")
+        if vertex_colors:
+            attributes["COLOR_0"] = buf.quantized_accessor(
+                doc, _quantized_rows(_stored(mesh, "vertex_colors"), 4, np.uint16,
+                                     lambda rows: _unorm(_linear_colors(rows.astype(np.float32)), 16)),
+                _USHORT, "VEC4")
+        if cell_id:
+            attributes[CELL_ID_ATTRIBUTE] = buf.accessor(doc, mesh.cell_of_vertex, _FLOAT, "SCALAR", _ARRAY_BUFFER)
+    return attributes
+
+
 def _mesh_entry(doc: dict, buf: GltfBuffer, name: str, mesh: IslandMesh, material: int, full: bool,
-                vertex_colors: bool = True, cell_id: bool = True) -> dict:
+                vertex_colors: bool = True, cell_id: bool = True, node: dict | None = None) -> dict:
     """Accessors for one IslandMesh and the glTF mesh that draws it with ``material``.
 
     The attributes reference the mesh's own arrays and are converted to float32 / uint32 chunk
     by chunk as the buffer is written (normals normalised, colours made linear on the way).
+    With ``node`` (the node that will draw it) the attributes are quantized instead
+    (:func:`_quantized_entry`) and the node gets the transform that decodes the positions.
     """
     from .mesh import _linear_colors, _stored
+
+    if node is not None:
+        attributes = _quantized_entry(doc, buf, mesh, node, full, vertex_colors, cell_id)
+        indices = buf.accessor(doc, np.asarray(mesh.faces).reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER)
+        return {"name": name, "primitives": [{"attributes": attributes, "indices": indices,
+                                              "material": material, "mode": 4}]}
 
     attributes = {
         "POSITION": buf.accessor(doc, mesh.vertices, _FLOAT, "VEC3", _ARRAY_BUFFER, bounds=True),
@@ -378,5 +488,6 @@ def _mesh_entry(doc: dict, buf: GltfBuffer, name: str, mesh: IslandMesh, materia
 FORMAT = Format(
     "gltf", (".glb", ".gltf", ".bin", ".basecolor.png"),
     "elevation mesh as binary glTF 2.0 with embedded biome texture", write,
-    options=(MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, GltfOptions),
+    options=(MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, GltfOptions,
+             CollisionOptions),
 )

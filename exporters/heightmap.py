@@ -20,20 +20,56 @@ from .heights import HeightOptions, elevation_to_metres
 from .trigrid import linear_on_delaunay, linear_on_triangles
 
 __all__ = ["HeightmapOptions", "HEIGHTMAP_SIZES", "surface_elevation", "heightmap_points", "heightmap_axis", "heightmap_metres", "heightmap",
-           "heightmap_mapping", "MAX_VALUE"]
+           "heightmap_mapping", "heightmap_values", "heightmap_formats", "HEIGHTMAP_FORMATS", "UNITY_HEIGHTMAP_SIZES",
+           "UNREAL_HEIGHTMAP_SIZES", "MAX_VALUE"]
 
 #: Heightmap sides Unity terrain accepts: 2**k + 1 from 33 to 4097.
-HEIGHTMAP_SIZES = tuple(2**k + 1 for k in range(5, 13))
+UNITY_HEIGHTMAP_SIZES = tuple(2**k + 1 for k in range(5, 13))
+#: Unreal Engine's recommended landscape sizes (the "Recommended Landscape Sizes" table of its
+#: Landscape Technical Guide: the largest of each components x sections x quads layout), which
+#: import without padding or cropping.
+UNREAL_HEIGHTMAP_SIZES = (505, 1009, 2017, 4033, 8129)
+#: Every heightmap side some engine takes as is: Unity's 2**k + 1 and Unreal's recommended sizes.
+HEIGHTMAP_SIZES = tuple(sorted(UNITY_HEIGHTMAP_SIZES + UNREAL_HEIGHTMAP_SIZES))
+#: What ``heightmap_format`` takes: png16 (NAME.height.png), r16 (NAME.height.r16 + NAME.height.json),
+#: exr (NAME.height.exr, 32-bit float metres; needs the OpenEXR package).
+HEIGHTMAP_FORMATS = ("png16", "r16", "exr")
 MAX_VALUE = 65535
 
 
 @dataclass(frozen=True)
 class HeightmapOptions(OptionSpec):
-    """The heightmap grid."""
+    """The heightmap grid and the files it is written to."""
 
     heightmap_size: int = option(1025, "heightmap side in pixels", choices=HEIGHTMAP_SIZES,
-                                 allowed_text="2^k + 1, one of " + ", ".join(map(str, HEIGHTMAP_SIZES)),
+                                 allowed_text="2^k + 1 from 33 to 4097 (Unity) or 505, 1009, 2017, 4033, 8129 "
+                                              "(Unreal's recommended sizes), one of "
+                                              + ", ".join(map(str, HEIGHTMAP_SIZES)),
                                  metavar="PX")
+    heightmap_format: str = option("png16", "png: heightmap files, a comma list of png16 (NAME.height.png), "
+                                   "r16 (NAME.height.r16 raw + NAME.height.json), exr (NAME.height.exr metres)",
+                                   metavar="FMT[,FMT]")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        object.__setattr__(self, "heightmap_format", ",".join(heightmap_formats(self.heightmap_format)))
+
+
+def heightmap_formats(text: str) -> tuple[str, ...]:
+    """The heightmap formats a ``heightmap_format`` value names, each once, in the order given.
+
+    Raises
+    ------
+    ExportOptionError
+        When it is empty or names something other than png16, r16, exr.
+    """
+    from islandkit.options import ExportOptionError
+
+    names = [part.strip().lower() for part in str(text).split(",")]
+    if not names or any(n not in HEIGHTMAP_FORMATS for n in names):
+        raise ExportOptionError(f"heightmap_format = {text!r}: must be a comma list of "
+                                + ", ".join(HEIGHTMAP_FORMATS))
+    return tuple(dict.fromkeys(names))
 
 
 def surface_elevation(island) -> np.ndarray:
@@ -116,15 +152,21 @@ def heightmap(island, options) -> tuple[np.ndarray, dict]:
     mapping : dict, as :func:`heightmap_mapping`
     """
     mapping = heightmap_mapping(island, options)
-    size = options.heightmap_size
-    grid = heightmap_metres(island, size, options)
+    grid = heightmap_metres(island, options.heightmap_size, options)
+    return heightmap_values(grid, mapping), mapping
+
+
+def heightmap_values(grid: np.ndarray, mapping: dict) -> np.ndarray:
+    """The 16-bit values of a grid of metres under ``mapping`` (:func:`heightmap_mapping`);
+    ``grid`` is overwritten (in place: 134 MB at 4097)."""
+    size = grid.shape[0]
     if mapping["metres_per_value"] > 0.0:
         scaled = np.subtract(grid, mapping["height_min_m"], out=grid)  # in place: 134 MB at 4097
         scaled /= mapping["metres_per_value"]
         values = np.clip(np.rint(scaled, out=scaled), 0, MAX_VALUE, out=scaled).astype(np.uint16)
     else:
         values = np.zeros((size, size), dtype=np.uint16)
-    return values, mapping
+    return values
 
 
 def heightmap_mapping(island, options) -> dict:

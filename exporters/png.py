@@ -8,6 +8,10 @@ Files, for ``name``:
   grid and its mapping are :mod:`exporters.heightmap`'s). The tEXt chunks
   ``islandkit:height_min_m``, ``islandkit:height_max_m``, ``islandkit:metres_per_value`` and
   ``islandkit:sea_level_value`` record the mapping.
+- with ``heightmap_format`` r16 / exr (a comma list; default png16 alone): ``NAME.height.r16``
+  (the same values as little-endian 16-bit RAW) and ``NAME.height.exr`` (32-bit float metres),
+  described by ``NAME.height.json`` (:mod:`exporters.heightfiles`). These files depend on the
+  option, so they are not among the format's declared suffixes.
 - ``NAME.water.png`` (islands with hydrology): 8-bit grayscale at ``texture_size``, how much of each
   pixel is river or lake (255 wet, 0 dry), for engine water shaders and splat blending.
 - ``NAME.masks0.png``, ``NAME.masks1.png``: 8-bit RGBA at ``texture_size``; file k holds the weights
@@ -28,8 +32,9 @@ from islandkit import provenance
 from islandkit.formats import Format
 from islandkit.progress import report
 
-from .heightmap import HeightmapOptions, heightmap
-from .heights import HeightOptions
+from . import heightfiles
+from .heightmap import HeightmapOptions, heightmap_formats, heightmap_mapping, heightmap_metres, heightmap_values
+from .heights import HeightOptions, UnitsOptions
 from .texture import (
     PaletteOptions, TextureOptions, biome_masks, mask_channel_names, png_bytes, texture_cells, texture_png,
 )
@@ -45,14 +50,33 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     folder = Path(folder)
     base = provenance.text_chunks(island)
 
-    def height_png() -> bytes:
-        values, mapping = heightmap(island, options)
-        return png_bytes(values, {**base, **_mapping_text(mapping)})
+    kinds = heightmap_formats(options.heightmap_format)
+
+    def height_files() -> list[tuple[Path, bytes | None]]:
+        # One grid of metres for every heightmap file asked for: the EXR takes it as float32,
+        # the PNG and the RAW its 16-bit values.
+        mapping = heightmap_mapping(island, options)
+        grid = heightmap_metres(island, options.heightmap_size, options)
+        out: list[tuple[Path, bytes | None]] = []
+        if "exr" in kinds:
+            exr = folder / f"{name}.height.exr"
+            heightfiles.write_exr(exr, grid, mapping, base)
+            out.append((exr, None))
+        values = heightmap_values(grid, mapping)
+        if "png16" in kinds:
+            out.append((folder / f"{name}.height.png", png_bytes(values, {**base, **_mapping_text(mapping)})))
+        if "r16" in kinds:
+            out.append((folder / f"{name}.height.r16", heightfiles.r16_bytes(values)))
+        if "r16" in kinds or "exr" in kinds:
+            meta = heightfiles.sidecar(mapping, name, kinds, island.canvas_size,
+                                       getattr(options, "meters_per_unit", 1.0), provenance.record(island))
+            out.append((folder / f"{name}.height.json", heightfiles.sidecar_bytes(meta)))
+        return out
 
     # The heightmap shares nothing with the texture and masks, and its interpolation, like zlib
     # compression, runs mostly outside the GIL: on the second core it costs little wall time.
     with ThreadPoolExecutor(max_workers=2) as pool:
-        height = pool.submit(height_png)
+        height = pool.submit(height_files)
         paths = [_write(folder / f"{name}.png", texture_png(island, options))]
         masks = biome_masks(island, cells=texture_cells(island, options))
         names = mask_channel_names(island)
@@ -64,7 +88,8 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
             mask_text = {**base, "islandkit:image": "biome weights, summing to 255 over all mask files",
                          "islandkit:mask_channels": channels}
             encoded.append(pool.submit(png_bytes, masks[k], mask_text))
-        paths.append(_write(folder / f"{name}.height.png", height.result()))
+        for path, data in height.result():
+            paths.append(path.resolve() if data is None else _write(path, data))
         report("export png", 2, steps + 1)
         for k, e in enumerate(encoded):
             paths.append(_write(folder / f"{name}.masks{k}.png", e.result()))
@@ -97,5 +122,5 @@ def _write(path: Path, data: bytes) -> Path:
 FORMAT = Format(
     "png", (".png", ".height.png", ".masks0.png", ".masks1.png", ".water.png"),
     "biome texture, 16-bit heightmap, RGBA biome masks (splat maps) and the water mask", write,
-    options=(TextureOptions, PaletteOptions, WaterOptions, HeightOptions, HeightmapOptions),
+    options=(TextureOptions, PaletteOptions, WaterOptions, HeightOptions, HeightmapOptions, UnitsOptions),
 )

@@ -142,7 +142,7 @@ def schema() -> dict:
     ``exporters/schemas/regions.schema.json`` is this, written by ``python -m exporters.regions``;
     a test checks they are equal. Every subschema states its ``type``, so ajv's strict mode takes it.
     """
-    from islandkit.biomes import BIOMES
+    from islandkit.biomes import ALL_BIOMES, BIOMES
     from islandkit.config import MAX_SEED, MIN_CELLS, config_groups
 
     specs = declared_cell_attributes()
@@ -152,7 +152,9 @@ def schema() -> dict:
     names = {s.name for s in specs}
     rules = [{"$ref": "#/$defs/land_sea_rules"}] if {"is_land", "elevation", "is_freshwater", "biome"} <= names else []
     rules += [{"$ref": f"#/$defs/rule_{i}"} for i in range(len(category_rules(specs)))]
-    n_biomes = len(BIOMES)
+    # An island's biome table is the seed's seven biomes, or (climate.whittaker) every biome of
+    # islandkit.biomes.ALL_BIOMES: ids mean the same in both.
+    n_biomes = len(ALL_BIOMES)
     point = {"$ref": "#/$defs/point"}
     region_properties = {
         "id": {"type": "integer", "minimum": 0},
@@ -212,7 +214,7 @@ def schema() -> dict:
         "config": config_schema(config_groups()),
     }
     defs["config"]["properties"]["sites"]["properties"]["cells"]["minimum"] = MIN_CELLS
-    per_biome = {"type": "array", "minItems": n_biomes, "maxItems": n_biomes}
+    per_biome = {"type": "array", "minItems": len(BIOMES), "maxItems": n_biomes}
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "$id": SCHEMA_ID,
@@ -260,7 +262,7 @@ def schema() -> dict:
                 "description": "The biome table, indexed by id.", **per_biome,
                 "items": {"type": "object", "additionalProperties": False, "required": ["id", "name", "color"],
                           "properties": {"id": {"type": "integer", "minimum": 0, "maximum": n_biomes - 1},
-                                         "name": {"type": "string", "enum": [b.name for b in BIOMES]},
+                                         "name": {"type": "string", "enum": [b.name for b in ALL_BIOMES]},
                                          "color": {"type": "string", "pattern": "^#[0-9a-f]{6}$"}}},
             },
             "summary": {

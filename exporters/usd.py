@@ -23,6 +23,7 @@ from pathlib import Path
 from islandkit.formats import Format
 from islandkit.options import OptionSpec, option
 
+from .collision import CollisionOptions
 from .heights import HeightOptions, UnitsOptions
 from .mesh import MeshOptions
 from .texture import PaletteOptions, TextureOptions
@@ -58,7 +59,8 @@ def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
     return _usdlayers.write_usdz(island, folder, name, options)
 
 
-_OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, UsdOptions)
+_OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, UsdOptions,
+            CollisionOptions)
 _PXR = (("pxr", "usd-core"),)
 FORMAT = Format("usd", (".usda", ".usdc", ".texture.png", "/payload.usda", "/geo.usdc", "/mtl.usda", "/texture.png"),
                 "layered USD asset: interface layer with geometry and material payload layers", write,

@@ -8,7 +8,8 @@ import numpy as np
 from .attributes import Attribute
 from .stage import Stage
 
-__all__ = ["Biome", "BIOMES", "FRESHWATER_COLOR", "ELEVATION_BANDS", "MOISTURE_BANDS", "classify", "hex_to_rgb",
+__all__ = ["Biome", "BIOMES", "WHITTAKER_BIOMES", "ALL_BIOMES", "BIOME_IDS", "BIOME_COLORS",
+           "FRESHWATER_COLOR", "ELEVATION_BANDS", "MOISTURE_BANDS", "classify", "hex_to_rgb",
            "palette", "BIOME", "STAGE"]
 
 
@@ -28,6 +29,34 @@ BIOMES: tuple[Biome, ...] = (
     Biome(5, "snow", "#fafafa"),
     Biome(6, "bare rock", "#757575"),
 )
+
+#: The climate stages' biomes (``climate.whittaker``, :mod:`islandkit.climate`): the land biomes of
+#: Whittaker's (1975) temperature x precipitation diagram as Ricklefs (2008, fig. 5.5) draws it,
+#: plus glacier, beach, marsh and lake. Their ids follow the seed's, so one id is one biome in
+#: every file; colours after the Ricklefs figure (as digitised by the plotbiomes R package).
+WHITTAKER_BIOMES: tuple[Biome, ...] = (
+    Biome(7, "glacier", "#e4f0f6"),
+    Biome(8, "tundra", "#c1e1dd"),
+    Biome(9, "taiga", "#a5c790"),
+    Biome(10, "cold desert", "#d9cfa3"),
+    Biome(11, "temperate grassland", "#fcd57a"),
+    Biome(12, "shrubland", "#d16e3f"),
+    Biome(13, "temperate seasonal forest", "#97b669"),
+    Biome(14, "temperate rainforest", "#75a95e"),
+    Biome(15, "subtropical desert", "#dcbb50"),
+    Biome(16, "savanna", "#a09700"),
+    Biome(17, "tropical seasonal forest", "#6b8e23"),
+    Biome(18, "tropical rainforest", "#317a22"),
+    Biome(19, "beach", "#f0e0b0"),
+    Biome(20, "marsh", "#5e8f7c"),
+    Biome(21, "lake", "#3f7fbf"),
+)
+#: Every biome of every table, indexed by id: the seed's seven, then the Whittaker table's.
+ALL_BIOMES: tuple[Biome, ...] = BIOMES + WHITTAKER_BIOMES
+#: Biome name -> id, over :data:`ALL_BIOMES`.
+BIOME_IDS: dict[str, int] = {b.name: b.id for b in ALL_BIOMES}
+#: Biome name -> colour, over :data:`ALL_BIOMES`.
+BIOME_COLORS: dict[str, str] = {b.name: b.color for b in ALL_BIOMES}
 
 #: Colour the texture uses for freshwater cells when asked to show them.
 FRESHWATER_COLOR = "#4fa3d9"
@@ -79,14 +108,14 @@ def palette(biome: np.ndarray, is_freshwater: np.ndarray | None = None, *, show_
 
     Parameters
     ----------
-    biome : (n,) uint8 ids into :data:`BIOMES`
+    biome : (n,) uint8 ids into :data:`ALL_BIOMES` (the seed's :data:`BIOMES` come first)
     is_freshwater : (n,) bool, needed with ``show_freshwater``
 
     Returns
     -------
     rgb : (n, 3) uint8, sRGB
     """
-    table = np.array([hex_to_rgb(b.color) for b in BIOMES], dtype=np.uint8)
+    table = np.array([hex_to_rgb(b.color) for b in ALL_BIOMES], dtype=np.uint8)
     rgb = table[np.asarray(biome)]
     if show_freshwater:
         rgb[np.asarray(is_freshwater, dtype=bool)] = hex_to_rgb(FRESHWATER_COLOR)

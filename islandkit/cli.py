@@ -108,7 +108,36 @@ def _add_export_args(p: argparse.ArgumentParser) -> list:
                    help=f"format to write (repeatable): {', '.join(available_formats())}, or all")
     p.add_argument("--out", "-o", type=Path, default=Path("."), metavar="DIR", help="output folder (default .)")
     p.add_argument("--name", help="file stem (default island_<seed>; one starting with '-' is given as --name=-x)")
+    p.add_argument("--target", choices=sorted(TARGETS), metavar="ENGINE",
+                   help=f"option defaults for one engine: {', '.join(sorted(TARGETS))} (explicit flags override)")
     return _add_format_options(p)
+
+
+#: --target: export option defaults per engine (README "Engine outputs" says why each).
+TARGETS = {
+    "godot": {"up_axis": "Y", "heightmap_format": "png16,r16", "heightmap_size": 1025, "collision": True,
+              "vertex_colors": False, "gltf_quantize": False},
+    "unity": {"up_axis": "Y", "heightmap_format": "r16", "heightmap_size": 1025, "collision": True,
+              "vertex_colors": False, "gltf_quantize": True},
+    "unreal": {"up_axis": "Z", "heightmap_format": "r16", "heightmap_size": 1009, "collision": True,
+               "vertex_colors": False, "gltf_quantize": False},
+    "blender": {"up_axis": "Z", "heightmap_format": "exr", "heightmap_size": 1025, "collision": False,
+                "vertex_colors": False, "gltf_quantize": True},
+    "usd": {"up_axis": "Y", "heightmap_format": "png16", "heightmap_size": 1025, "collision": True,
+            "vertex_colors": True, "gltf_quantize": False},
+}
+
+
+def _target_defaults(target: str | None, given: dict, known: set, quiet: bool) -> dict:
+    """``given`` over the ``--target`` profile's defaults (only options some format declares);
+    says on stderr what the profile chose."""
+    if target is None:
+        return given
+    chosen = {k: v for k, v in TARGETS[target].items() if k in known and k not in given}
+    if not quiet:
+        text = ", ".join(f"{k}={v}" for k, v in chosen.items()) or "nothing (every option given)"
+        print(f"islandkit: --target {target}: {text}", file=sys.stderr)
+    return {**chosen, **given}
 
 
 def _add_format_options(p: argparse.ArgumentParser) -> list:
@@ -223,6 +252,7 @@ def _run(args: argparse.Namespace) -> int:
         from .options import ExportOptions
 
         given = {i.name: getattr(args, i.name) for i in args.export_options if getattr(args, i.name) is not None}
+        given = _target_defaults(args.target, given, {i.name for i in args.export_options}, args.quiet)
         options = ExportOptions(**given)
         names = formats.resolve_formats(args.formats)
         name = args.name if args.name is not None else f"island_{config.seed}"

@@ -53,9 +53,14 @@ SAMPLING_METHODS = ("uniform", "poisson", "hex")
 #: Named starting points for a config: ``reference`` is the seed report's pipeline (the defaults);
 #: ``large`` is the fast path for big maps: a jittered hexagonal lattice needs two Lloyd steps to
 #: be as even as 50 steps from uniform points (benchmarks/bench_export.py measures it).
+#: ``natural`` turns on relief, erosion (:mod:`islandkit.erosion`) and the climate stages
+#: (:mod:`islandkit.climate`): wind, rain and rain shadows, temperature, diffused moisture and
+#: Whittaker biomes.
 PRESETS: dict[str, dict[str, Any]] = {
     "reference": {},
     "large": {"sampling": "hex", "lloyd_iterations": 2},
+    "natural": {"weight": 0.5, "ridged": True, "simulate": True, "erosion_passes": 4, "diffuse_moisture": True,
+                "whittaker": True},
 }
 #: Old preset names still accepted, with a deprecation message: ``seed`` read too much like ``--seed``.
 PRESET_ALIASES = {"seed": "reference"}

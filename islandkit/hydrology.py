@@ -907,8 +907,9 @@ ATTRIBUTES = (
 )
 
 
-def hydrology(sites, area, is_land, elevation, is_freshwater, cells, settings: HydrologyConfig):
-    """The hydrology stage: :func:`drain` on the island's cells.
+def hydrology(sites, area, is_land, elevation, is_freshwater, cells, rainfall, settings: HydrologyConfig):
+    """The hydrology stage: :func:`drain` on the island's cells, with the climate stage's
+    ``rainfall`` (mm per year) where the island has one (an optional read), else uniform rain.
 
     Returns the :data:`ATTRIBUTES` arrays followed by the ``rivers`` and ``lakes`` products, or
     None when ``settings.enabled`` is false (the island then has none of them, as before hydrology).
@@ -916,7 +917,7 @@ def hydrology(sites, area, is_land, elevation, is_freshwater, cells, settings: H
     if not settings.enabled:
         return None
     d = drain(sites, area, is_land, elevation, is_freshwater, cells.neighbor_offsets, cells.neighbor_cells,
-              cells.is_border, settings, edge_cells=cells.edge_cells, edge_corners=cells.edge_corners,
+              cells.is_border, settings, rainfall, edge_cells=cells.edge_cells, edge_corners=cells.edge_corners,
               corners=cells.corners)
     bed = np.where(d.lake >= 0, d.filled, d.carved)
     return (d.downslope, d.filled, bed, d.flow, d.watershed, d.lake, d.river, d.river_width, d.strahler,
@@ -924,5 +925,5 @@ def hydrology(sites, area, is_land, elevation, is_freshwater, cells, settings: H
 
 
 STAGE = Stage("hydrology", hydrology, reads=("sites", "area", "is_land", "elevation", "is_freshwater", "cells"),
-              writes=(*ATTRIBUTES, "rivers", "lakes"), group="hydrology", settings=HydrologyConfig,
+              optional_reads=("rainfall",), writes=(*ATTRIBUTES, "rivers", "lakes"), group="hydrology", settings=HydrologyConfig,
               optional=True)

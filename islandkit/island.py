@@ -24,7 +24,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .attributes import AttributeTable
-from .biomes import BIOMES
+from .biomes import BIOME_COLORS, BIOMES
 from .cells import CellTopology
 from .config import IslandConfig
 
@@ -140,8 +140,8 @@ class Island:
 
     @property
     def biome_colors(self) -> tuple[str, ...]:
-        """``"#rrggbb"`` per biome id."""
-        return tuple(b.color for b in BIOMES)
+        """``"#rrggbb"`` per biome id (of the island's own biome table, :attr:`biome_names`)."""
+        return tuple(BIOME_COLORS[name] for name in self.biome_names)
 
     @property
     def land_fraction(self) -> float:

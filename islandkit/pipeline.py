@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from typing import Any, Callable
 
-from . import biomes, cells, hydrology, lloyd, relief, sampling, terrain, water
+from . import biomes, cells, climate, erosion, hydrology, lloyd, relief, sampling, terrain, water
 from .attributes import AttributeTable
 from .blas import single_blas_thread
 from .config import IslandConfig
@@ -27,10 +27,15 @@ STAGES: tuple[Stage, ...] = (
     terrain.LAND_STAGE,
     terrain.ELEVATION_STAGE,
     relief.STAGE,
+    climate.RAIN_STAGE,
+    erosion.STAGE,
+    climate.TEMPERATURE_STAGE,
     water.FRESHWATER_STAGE,
     water.MOISTURE_STAGE,
     biomes.STAGE,
     hydrology.STAGE,
+    climate.MOISTURE_STAGE,
+    climate.BIOME_STAGE,
 )
 #: Stage names in order, as reported to progress callbacks and in ``Island.stage_seconds``.
 STAGE_NAMES = tuple(s.name for s in STAGES)
@@ -81,6 +86,7 @@ def _run_stages(config: IslandConfig, progress: ProgressCallback | None) -> Isla
     seconds: dict[str, float] = {}
     for stage in STAGES:
         args = [values[name] for name in stage.reads]
+        args += [values.get(name) for name in stage.optional_reads]  # None: no stage made it
         if stage.settings is not None:
             args.append(config.groups[stage.group])
         if stage.random:
@@ -119,9 +125,12 @@ def _run_stages(config: IslandConfig, progress: ProgressCallback | None) -> Isla
 
 
 def optional_attributes(element: str = "cell") -> frozenset[str]:
-    """Names of the attributes of stages that can be switched off (absent from some islands)."""
+    """Names of the attributes of stages that can be switched off (absent from some islands); an
+    attribute a stage that always runs makes too (``moisture``, ``biome``, refined by the climate
+    stages) is never absent."""
+    always = {spec.name for stage in STAGES if not stage.optional for spec in stage.attributes}
     return frozenset(spec.name for stage in STAGES if stage.optional for spec in stage.attributes
-                     if spec.element == element)
+                     if spec.element == element and spec.name not in always)
 
 
 def declared_attributes(element: str = "cell", *, record_order: bool = False) -> tuple:

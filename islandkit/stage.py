@@ -2,8 +2,8 @@
 
 A stage module defines its function and one :class:`Stage` next to it; ``pipeline.STAGES`` lists
 the declarations in order. The pipeline calls ``compute(*inputs, settings, rng)`` (geometry and
-attributes first, in ``reads`` order, then the config group, then the random stream, each only
-when declared) and stores the results under the ``writes`` names. A settings class named here
+attributes first, in ``reads`` order, then the ``optional_reads`` in order, None for each one no
+earlier stage made, then the config group, then the random stream, each only when declared) and stores the results under the ``writes`` names. A settings class named here
 becomes a config group of :class:`islandkit.IslandConfig` and a ``[group]`` table in TOML, with
 no edit in ``config.py``.
 """
@@ -31,6 +31,8 @@ class Stage:
     reads : names of the values it takes, in argument order: geometry (``sites``, ``canvas_size``,
         ``cells`` (the :class:`islandkit.cells.CellTopology`), ``neighbor_offsets``, ...) or
         attributes of earlier stages
+    optional_reads : names of values it takes after ``reads`` when an earlier stage made them, and
+        None in their place when not (an optional stage switched off: hydrology reads ``rainfall``)
     writes : the :class:`Attribute` specs of its results (one array each, a tuple when several),
         or plain names: ``sites`` and ``cells`` are geometry, any other name a product kept in
         ``Island.products`` (river polylines, lake records)
@@ -46,6 +48,7 @@ class Stage:
     name: str
     compute: Callable[..., Any]
     reads: tuple[str, ...] = ()
+    optional_reads: tuple[str, ...] = ()
     writes: tuple[Attribute | str, ...] = ()
     group: str | None = None
     settings: type | None = None

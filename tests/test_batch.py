@@ -123,7 +123,9 @@ def test_manifest_lists_every_island_once_with_its_files_hashes_and_summary(loca
             data = (out / entry["path"]).read_bytes()
             assert len(data) == entry["bytes"] and hashlib.sha256(data).hexdigest() == entry["sha256"]
             listed.add(entry["path"])
-        assert set(row["summary"]) == set(summary_fields())
+        # summary_fields() lists every field any island can have; switched-off stages (climate) add none.
+        assert set(row["summary"]) <= set(summary_fields())
+        assert {"n_cells", "land_fraction", "cells_ocean", "mean_elevation"} <= set(row["summary"])
     assert set(island_files(out)) == listed, "nothing published that the manifest does not list"
     assert not [p for p in out.iterdir() if p.name.startswith(".islandkit-staging-")]
     # The summary is computed from the island itself, and agrees with the region list's own.

@@ -48,12 +48,13 @@ def test_export_validates_against_the_shipped_schema(exported):
 def test_schema_knows_the_same_biomes_as_the_code():
     schema = json.loads(regions.SCHEMA_PATH.read_text(encoding="utf-8"))
     region = schema["$defs"]["region"]["properties"]
-    assert region["biome"]["enum"] == [b.name for b in islandkit.BIOMES]
-    assert region["biome_id"]["maximum"] == len(islandkit.BIOMES) - 1
+    # Every biome table's names (the seed's seven, then the climate stages' Whittaker table).
+    assert region["biome"]["enum"] == [b.name for b in islandkit.biomes.ALL_BIOMES]
+    assert region["biome_id"]["maximum"] == len(islandkit.biomes.ALL_BIOMES) - 1
     (rule,) = [schema["$defs"][r["$ref"].rsplit("/", 1)[1]] for r in schema["$defs"]["region"]["allOf"]
                if "oneOf" in schema["$defs"][r["$ref"].rsplit("/", 1)[1]]]
     pairs = [(o["properties"]["biome_id"]["const"], o["properties"]["biome"]["const"]) for o in rule["oneOf"]]
-    assert pairs == [(b.id, b.name) for b in islandkit.BIOMES]
+    assert pairs == [(b.id, b.name) for b in islandkit.biomes.ALL_BIOMES]
 
 
 def test_schema_knows_the_same_sampling_methods_as_the_config():

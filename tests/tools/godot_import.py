@@ -5,7 +5,8 @@
 Makes a throw-away Godot project in a temporary folder, copies FILE in (a .gltf with the relative
 files its URIs name), lets ``godot3-server --path PROJECT -e --quit`` import it, then runs
 godot_inspect.gd in that project, which loads the imported scene and reports its MeshInstances
-(name, world AABB, per surface vertex/colour/UV counts, mean colour, albedo texture size).
+(name, world AABB, per surface vertex/colour/UV counts, mean colour, albedo texture size) and its
+StaticBodies with their CollisionShapes (shape class, face count).
 Prints that JSON (and writes it to OUT.json if given); the editor's ERROR lines go to stderr.
 Env: GODOT (default ``godot3-server``), GODOT_IMPORT_TIMEOUT (seconds, default 120).
 Exit status 0 when the scene loaded with at least one MeshInstance, 1 otherwise, 2 on bad usage.

@@ -1,7 +1,8 @@
 extends SceneTree
 # Loads an already-imported glTF scene (res:// path in env GODOT_INSPECT_RES) and prints one line
 # "GODOT_SUMMARY: {json}": per MeshInstance its name, world AABB and per surface the vertex, colour
-# and UV counts, the mean vertex colour and the albedo texture size. Run by godot_import.py.
+# and UV counts, the mean vertex colour and the albedo texture size; and every StaticBody with its
+# CollisionShapes (shape class, face count). Run by godot_import.py.
 
 func _vec(v):
 	return [v.x, v.y, v.z]
@@ -35,6 +36,20 @@ func _collect(node, out):
 	for child in node.get_children():
 		_collect(child, out)
 
+func _bodies(node, out):
+	# StaticBodies (Godot's importer makes one of a "-colonly" node) and their collision shapes.
+	if node is StaticBody:
+		var shapes = []
+		for child in node.get_children():
+			if child is CollisionShape and child.shape != null:
+				var entry = {"name": child.name, "shape": child.shape.get_class(), "faces": 0}
+				if child.shape is ConcavePolygonShape:
+					entry["faces"] = child.shape.get_faces().size() / 3
+				shapes.append(entry)
+		out.append({"name": node.name, "collision_shapes": shapes})
+	for child in node.get_children():
+		_bodies(child, out)
+
 func _init():
 	var path = OS.get_environment("GODOT_INSPECT_RES")
 	var out = {"resource": path, "engine": Engine.get_version_info().string, "error": null}
@@ -47,6 +62,9 @@ func _init():
 		var meshes = []
 		_collect(root, meshes)
 		out["mesh_instances"] = meshes
+		var bodies = []
+		_bodies(root, bodies)
+		out["static_bodies"] = bodies
 		if meshes.empty():
 			out["error"] = "the imported scene has no MeshInstance"
 	print("GODOT_SUMMARY: " + to_json(out))

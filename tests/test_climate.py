@@ -1,0 +1,272 @@
+"""The climate stages (islandkit/climate.py): wind and rain shadows, temperature, diffused moisture,
+Whittaker biomes, and ``--preset natural`` through every format."""
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import exporters
+import islandkit
+from islandkit import climate, hydrology
+from islandkit.biomes import ALL_BIOMES, BIOME_IDS, BIOMES, WHITTAKER_BIOMES, classify
+from islandkit.cells import build_topology
+from islandkit.config import ConfigError
+from helpers import geojson_validator, gltf_validator_report, regions_validator
+
+REPO = Path(__file__).resolve().parents[1]
+SIZE = 1500.0
+ON = climate.ClimateConfig(simulate=True)
+
+
+# -- a mirror-symmetric island with a central north-south ridge --------------------------------------
+
+
+@pytest.fixture(scope="module")
+def ridge():
+    """3000 sites, the right half the mirror image of the left (x -> SIZE - x); land is a disc,
+    elevation a ridge along x = SIZE / 2."""
+    rng = np.random.default_rng(5)
+    left = np.column_stack([rng.uniform(1.0, SIZE / 2 - 1.0, 1500), rng.uniform(1.0, SIZE - 1.0, 1500)])
+    sites = np.vstack([left, np.column_stack([SIZE - left[:, 0], left[:, 1]])])
+    topo = build_topology(sites, SIZE)
+    sites = topo.sites
+    mirror = np.concatenate([np.arange(1500, 3000), np.arange(1500)])
+    assert np.allclose(sites[mirror, 0], SIZE - sites[:, 0]) and np.allclose(sites[mirror, 1], sites[:, 1])
+    r = np.hypot(sites[:, 0] - SIZE / 2, sites[:, 1] - SIZE / 2)
+    land = r < 0.4 * SIZE
+    dx = (sites[:, 0] - SIZE / 2) / 120.0
+    z = np.where(land, 0.05 + 0.95 * np.exp(-dx**2) * (1 - r / (0.4 * SIZE)).clip(0, 1) ** 0.5, -0.5)
+    return topo, land, z, mirror
+
+
+def _rain(ridge, **settings):
+    topo, land, z, _ = ridge
+    return climate.wind_rain(topo.sites, SIZE, land, z, topo.neighbor_offsets, topo.neighbor_cells,
+                             climate.ClimateConfig(simulate=True, **settings))
+
+
+def test_rain_shadow_leeward_gets_far_less_rain_than_windward(ridge):
+    topo, land, _, _ = ridge
+    rain = _rain(ridge, wind_direction=0.0)  # blowing towards +x: the west is windward
+    west = land & (topo.sites[:, 0] < SIZE / 2 - 60)
+    east = land & (topo.sites[:, 0] > SIZE / 2 + 60)
+    ratio = rain[east].mean() / rain[west].mean()
+    # Measured 0.32: windward about 2750 mm a year (orographic rain on the slope), leeward about 880;
+    # on the plains away from the ridge (|x - centre| > 200) 1510 against 480, again 0.32.
+    assert ratio < 0.45, ratio
+    plains_w = land & (topo.sites[:, 0] < SIZE / 2 - 200)
+    plains_e = land & (topo.sites[:, 0] > SIZE / 2 + 200)
+    assert rain[plains_e].mean() < 0.45 * rain[plains_w].mean()
+    assert np.all(rain >= 0) and np.all(np.isfinite(rain))
+    # Orographic rain: the windward slope gets more than the open sea upwind.
+    sea_upwind = ~land & (topo.sites[:, 0] < 0.1 * SIZE)
+    assert rain[west].mean() > 1.2 * rain[sea_upwind].mean()
+
+
+def test_wind_turned_180_degrees_mirrors_the_rain(ridge):
+    _, _, _, mirror = ridge
+    east_wind = _rain(ridge, wind_direction=0.0)
+    west_wind = _rain(ridge, wind_direction=180.0)
+    assert np.allclose(west_wind[mirror], east_wind, rtol=1e-6, atol=1e-6)
+
+
+def test_lakes_evaporate_and_raise_the_rain_downwind():
+    # Uneroded, at 5000 cells: ten lakes.
+    natural = islandkit.generate(islandkit.IslandConfig(seed=1).with_preset("natural").replace(erosion_passes=0))
+    assert len(natural.lakes) > 0
+    args = (natural.sites, natural.canvas_size, natural.is_land, natural.elevation, natural.neighbor_offsets,
+            natural.neighbor_cells)
+    dry = climate.wind_rain(*args, climate.ClimateConfig(simulate=True, lake_evaporation=0.0), natural.cells.is_border)
+    wet = climate.wind_rain(*args, climate.ClimateConfig(simulate=True, lake_evaporation=1.0), natural.cells.is_border)
+    land = natural.is_land
+    assert np.all(wet >= dry - 1e-9) and wet[land].sum() > dry[land].sum()
+
+
+def test_rain_totals_do_not_depend_much_on_the_cell_count():
+    means = []
+    for n in (2000, 8000):
+        isl = islandkit.generate(islandkit.IslandConfig(seed=4).with_preset("natural").replace(cells=n, lloyd=5))
+        means.append(float(np.average(isl.rainfall[isl.is_land], weights=isl.area[isl.is_land])))
+    assert abs(means[0] - means[1]) < 0.15 * means[1], means
+
+
+# -- temperature ---------------------------------------------------------------------------------------
+
+
+def test_temperature_falls_with_height_at_a_fixed_latitude_and_poleward_at_a_fixed_height():
+    sites = np.array([[100.0, 750.0], [200.0, 750.0], [300.0, 750.0], [300.0, 100.0], [300.0, 1400.0]])
+    land = np.ones(5, dtype=bool)
+    z = np.array([0.1, 0.5, 1.0, 1.0, 1.0])
+    s = climate.ClimateConfig(simulate=True, maritime_moderation=0.0, latitude=40.0)
+    t = climate.temperature(sites, SIZE, land, z, s)
+    lapse = s.lapse_rate * s.metres_per_elevation / 1000.0  # 0.975 degrees C per elevation unit
+    assert t[0] > t[1] > t[2] and np.isclose(t[0] - t[2], 0.9 * lapse)
+    assert t[3] < t[2] < t[4]  # north (top, y = 0) is colder in the northern hemisphere
+    assert np.isclose(t[4] - t[3], s.latitude_gradient * s.latitude_span * 1300 / 1500)
+    south = climate.temperature(sites, SIZE, land, z, climate.ClimateConfig(simulate=True, maritime_moderation=0.0,
+                                                                            latitude=-40.0))
+    assert south[3] > south[4]  # and warmer in the southern
+    # The sea moderates the coast: a coastal cell high up is warmer with moderation on.
+    coast = np.array([[700.0, 750.0], [705.0, 750.0]])
+    t_mod = climate.temperature(coast, SIZE, np.array([True, False]), np.array([1.0, -0.1]), ON)
+    t_raw = climate.temperature(coast, SIZE, np.array([True, False]), np.array([1.0, -0.1]),
+                                climate.ClimateConfig(simulate=True, maritime_moderation=0.0))
+    assert t_mod[0] > t_raw[0]
+
+
+# -- Whittaker -----------------------------------------------------------------------------------------
+
+HAND_CHECKED = [
+    (27.0, 300.0, "tropical rainforest"), (25.0, 200.0, "tropical seasonal forest"), (24.0, 100.0, "savanna"),
+    (25.0, 20.0, "subtropical desert"), (12.0, 250.0, "temperate rainforest"),
+    (10.0, 150.0, "temperate seasonal forest"), (12.0, 75.0, "shrubland"), (8.0, 40.0, "temperate grassland"),
+    (10.0, 10.0, "cold desert"), (0.0, 100.0, "taiga"), (-2.0, 10.0, "cold desert"), (-7.0, 50.0, "tundra"),
+    (-20.0, 50.0, "glacier"),
+]
+
+
+@pytest.mark.parametrize("t, p, name", HAND_CHECKED)
+def test_whittaker_lookup_matches_hand_checked_points(t, p, name):
+    assert ALL_BIOMES[int(climate.whittaker_biome(t, p)[0])].name == name
+
+
+def test_every_biome_is_reachable_and_has_one_colour():
+    t, p = np.meshgrid(np.linspace(-30, 35, 131), np.linspace(0, 500, 201))
+    found = set(climate.whittaker_biome(t.ravel(), p.ravel()).tolist())
+    land = {b.id for b in WHITTAKER_BIOMES} - {BIOME_IDS["beach"], BIOME_IDS["marsh"], BIOME_IDS["lake"]}
+    assert found == land and len(land) == 12
+    # Beach, marsh and lake come from the island: a natural island has all three.
+    isl = islandkit.generate(islandkit.IslandConfig(seed=1).with_preset("natural"))
+    present = set(np.unique(isl.biome[isl.is_land]).tolist())
+    assert {BIOME_IDS["beach"], BIOME_IDS["marsh"], BIOME_IDS["lake"]} <= present
+    assert np.all(isl.biome[~isl.is_land] == 0) and np.all(isl.biome[isl.is_land] >= 7)
+    assert np.all((isl.biome == BIOME_IDS["lake"]) == (isl.is_land & (isl.lake >= 0)))
+    colours = [b.color for b in ALL_BIOMES]
+    assert len(set(colours)) == len(colours) and [b.id for b in ALL_BIOMES] == list(range(len(ALL_BIOMES)))
+    assert isl.biome_names == tuple(b.name for b in ALL_BIOMES) and isl.biome_colors == tuple(colours)
+
+
+# -- the natural island ------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def natural():
+    return islandkit.generate(islandkit.IslandConfig(seed=7).with_preset("natural").replace(cells=1500, lloyd=10))
+
+
+def test_natural_preset_settings_and_validation():
+    config = islandkit.IslandConfig().with_preset("natural")
+    assert config.climate.simulate and config.climate.whittaker and config.climate.diffuse_moisture
+    assert config.relief.weight == 0.5 and config.relief.ridged and config.erosion.erosion_passes == 4
+    with pytest.raises(ConfigError, match="need climate.simulate"):
+        islandkit.IslandConfig().replace(whittaker=True)
+    with pytest.raises(ConfigError, match="climate.wind_direction"):
+        islandkit.IslandConfig().replace(wind_direction=400.0)
+
+
+def test_hydrology_routes_the_climate_rain(natural):
+    d = hydrology.drain(natural.sites, natural.area, natural.is_land, natural.elevation, natural.is_freshwater,
+                        natural.neighbor_offsets, natural.neighbor_cells, natural.cells.is_border,
+                        natural.config.hydrology, rainfall=natural.rainfall)
+    assert np.array_equal(d.flow, natural.flow)
+    uniform = hydrology.drain(natural.sites, natural.area, natural.is_land, natural.elevation,
+                              natural.is_freshwater, natural.neighbor_offsets, natural.neighbor_cells,
+                              natural.cells.is_border, natural.config.hydrology)
+    assert not np.allclose(uniform.flow, natural.flow)
+
+
+def test_erosion_incises_the_rivers_and_keeps_land_land_and_drainage_valid():
+    config = islandkit.IslandConfig(seed=7).with_preset("natural").replace(cells=1500, lloyd=10)
+    before = islandkit.generate(config.replace(erosion_passes=0))
+    after = islandkit.generate(config)
+    land = after.is_land
+    assert np.array_equal(land, before.is_land)
+    assert np.all(after.elevation[land] > 0) and np.isclose(after.elevation[land].max(), 1.0)
+    assert np.array_equal(after.elevation[~land], before.elevation[~land])
+    # Rivers cut down more than the rest of the land (relative to the highest cell, renormalised).
+    lowered = before.elevation - after.elevation
+    assert lowered[land & after.river].mean() > lowered[land & ~after.river].mean()
+    # The hydrology of the eroded surface: every land cell drains along strictly descending
+    # filled heights to an outlet.
+    d = hydrology.drain(after.sites, after.area, land, after.elevation, after.is_freshwater, after.neighbor_offsets,
+                        after.neighbor_cells, after.cells.is_border, after.config.hydrology, rainfall=after.rainfall)
+    assert np.all(d.watershed[land] >= 0)
+    step = land & (d.downslope >= 0)
+    assert np.all(d.filled_eps[d.downslope[step]] < d.filled_eps[step])
+    assert np.array_equal(d.flow, after.flow)
+
+
+def test_diffused_moisture_is_normalised_and_wettest_on_water(natural):
+    m = natural.moisture
+    land = natural.is_land
+    assert m.min() >= 0 and np.isclose(m[land].max(), 1.0) and np.all(m[~land] == 0)
+    wet = land & (natural.river | (natural.lake >= 0))
+    assert m[wet].mean() > m[land & ~wet].mean()
+
+
+def test_reference_preset_is_unchanged_and_climate_off_changes_nothing():
+    ref = islandkit.generate(seed=3, cells=800, lloyd=5)
+    assert "rainfall" not in ref.cell_data and "temperature" not in ref.cell_data
+    assert ref.biome_names == tuple(b.name for b in BIOMES)
+    assert np.array_equal(ref.biome, classify(ref.is_land, ref.elevation, ref.moisture))
+    other = islandkit.generate(seed=3, cells=800, lloyd=5, wind_direction=90.0, latitude=-10.0, talus=0.5)
+    assert list(other.cell_data) == list(ref.cell_data)
+    for name in ref.cell_data:
+        assert np.array_equal(ref.cell_data[name], other.cell_data[name]), name
+    assert islandkit.pipeline.optional_attributes() >= {"rainfall", "temperature"}
+    assert not islandkit.pipeline.optional_attributes() & {"moisture", "biome", "elevation"}
+
+
+_DIGEST = """
+import hashlib, islandkit
+isl = islandkit.generate(islandkit.IslandConfig(seed=11).with_preset("natural").replace(cells=1200, lloyd=5))
+h = hashlib.sha256()
+for name in isl.cell_data:
+    h.update(name.encode()); h.update(isl.cell_data[name].tobytes())
+print(h.hexdigest())
+"""
+
+
+def test_natural_islands_are_identical_across_processes():
+    runs = [subprocess.run([sys.executable, "-c", _DIGEST], capture_output=True, text=True, timeout=300, cwd=REPO)
+            for _ in range(2)]
+    assert all(r.returncode == 0 for r in runs), runs[0].stderr
+    assert runs[0].stdout == runs[1].stdout
+    local = {}
+    exec(compile(_DIGEST.replace("print(h.hexdigest())", "out = h.hexdigest()"), "digest", "exec"), local)
+    assert local["out"] == runs[0].stdout.strip()
+
+
+def test_a_natural_export_validates_everywhere(natural, tmp_path):
+    written = exporters.export(natural, "all", tmp_path, "nat", texture_size=128, heightmap_size=65)
+    names = {p.name for p in written}
+    assert {"nat.regions.json", "nat.geojson", "nat.glb"} <= names
+    doc = json.loads((tmp_path / "nat.regions.json").read_text(encoding="utf-8"))
+    errors = list(regions_validator().iter_errors(doc))
+    assert errors == [], errors[:3]
+    assert [b["name"] for b in doc["biomes"]] == [b.name for b in ALL_BIOMES]
+    assert {"rainfall", "temperature"} <= set(doc["regions"][0])
+    geo = json.loads((tmp_path / "nat.geojson").read_text(encoding="utf-8"))
+    errors = list(geojson_validator().iter_errors(geo))
+    assert errors == [], errors[:3]
+    issues = gltf_validator_report(tmp_path / "nat.glb")["issues"]
+    assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues["messages"][:3]
+    # The texture paints the Whittaker colours.
+    from PIL import Image
+
+    rgb = {tuple(c) for c in np.asarray(Image.open(tmp_path / "nat.png").convert("RGB")).reshape(-1, 3).tolist()}
+    present = [b for b in ALL_BIOMES if b.id in set(np.unique(natural.biome).tolist())]
+    assert all(tuple(int(b.color[k:k + 2], 16) for k in (1, 3, 5)) in rgb for b in present[:3])
+    usd = [p for p in written if p.suffix in (".usda", ".usdc", ".usd")]
+    if usd:
+        pytest.importorskip("pxr")
+        from helpers import assert_usd_valid
+
+        for path in usd:
+            assert_usd_valid(path)

@@ -1,0 +1,340 @@
+"""Issue 13, engine-ready outputs: heightmap RAW/EXR files and sizes, the collision mesh, compact glTF."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import exporters
+from exporters import heightmap as hm
+from exporters.png import write as png_write
+from islandkit.cli import main
+from islandkit.options import ExportOptionError
+from islandkit.formats import ExportOptions
+
+from helpers import REPO, gltf_validator_report, read_glb
+
+HM = dict(texture_size=32, heightmap_size=65)
+
+
+# -- 1. heightmap formats and sizes ----------------------------------------------------------------
+
+
+def test_r16_holds_the_png_values_little_endian(small_island, tmp_path):
+    paths = png_write(small_island, tmp_path, "isl", ExportOptions(**HM, heightmap_format="png16,r16"))
+    names = {p.name for p in paths}
+    assert {"isl.height.png", "isl.height.r16", "isl.height.json"} <= names
+    raw = (tmp_path / "isl.height.r16").read_bytes()
+    assert len(raw) == 65 * 65 * 2
+    png = np.asarray(Image.open(tmp_path / "isl.height.png")).astype(np.uint16)
+    assert np.array_equal(np.frombuffer(raw, dtype="<u2").reshape(65, 65), png)
+    meta = json.loads((tmp_path / "isl.height.json").read_text())
+    mapping = hm.heightmap_mapping(small_island, ExportOptions(**HM))
+    assert meta["size"] == 65 and meta["files"]["r16"] == "isl.height.r16"
+    for key in ("height_min_m", "height_max_m", "metres_per_value", "sea_level_value"):
+        assert meta["mapping"][key] == mapping[key]
+    span = mapping["height_max_m"] - mapping["height_min_m"]
+    unity = meta["unity"]
+    assert (unity["depth"], unity["byte_order"], unity["width"], unity["height"]) == ("Bit 16", "Windows", 65, 65)
+    assert unity["terrain_height"] == pytest.approx(span)
+    assert unity["terrain_position_y"] == mapping["height_min_m"]
+    assert unity["terrain_size"][0] == pytest.approx(float(small_island.canvas_size))
+    # Unreal: value v lands at location_z + (v - 32768) * scale_z / 128 cm, which must be the metres.
+    unreal = meta["unreal"]
+    for v in (0, 32768, 65535):
+        z_cm = unreal["location_z_cm"] + (v - 32768) * unreal["scale_cm"][2] / 128.0
+        assert z_cm / 100.0 == pytest.approx(v * mapping["metres_per_value"] + mapping["height_min_m"], abs=1e-9)
+
+
+def test_r16_alone_writes_no_png_heightmap(small_island, tmp_path):
+    names = {p.name for p in png_write(small_island, tmp_path, "a", ExportOptions(**HM, heightmap_format="r16"))}
+    assert "a.height.png" not in names and {"a.height.r16", "a.height.json"} <= names
+
+
+def test_exr_holds_the_metres_in_float32(small_island, tmp_path):
+    OpenEXR = pytest.importorskip("OpenEXR")
+    options = ExportOptions(**HM, heightmap_format="exr")
+    png_write(small_island, tmp_path, "e", options)
+    with OpenEXR.File(str(tmp_path / "e.height.exr")) as exr:
+        header = dict(exr.header())  # a copy: the live one empties when the file closes
+        pixels = exr.channels()["Y"].pixels.copy()
+    assert pixels.dtype == np.float32 and pixels.shape == (65, 65)
+    expected = hm.heightmap_metres(small_island, 65, options)
+    assert np.array_equal(pixels, expected.astype(np.float32))
+    np.testing.assert_allclose(pixels, expected, rtol=2**-23, atol=1e-6)
+    mapping = hm.heightmap_mapping(small_island, options)
+    assert float(header["islandkit:height_min_m"]) == mapping["height_min_m"], sorted(header)
+    assert float(header["islandkit:height_max_m"]) == mapping["height_max_m"]
+    assert float(header["islandkit:metres_per_value"]) == mapping["metres_per_value"]
+    assert header["islandkit:units"] == "metres above sea level"
+
+
+def test_heightmap_files_are_deterministic(small_island, tmp_path):
+    options = ExportOptions(**HM, heightmap_format="r16,exr,png16")
+    (tmp_path / "a").mkdir(), (tmp_path / "b").mkdir()
+    a = {p.name: p.read_bytes() for p in png_write(small_island, tmp_path / "a", "x", options)}
+    b = {p.name: p.read_bytes() for p in png_write(small_island, tmp_path / "b", "x", options)}
+    assert a == b
+
+
+@pytest.mark.parametrize("size", [33, 505, 513, 1009, 4097, 8129])
+def test_engine_sizes_are_accepted(size):
+    assert ExportOptions(heightmap_size=size).heightmap_size == size
+
+
+def test_unreal_size_grid(small_island, tmp_path):
+    paths = png_write(small_island, tmp_path, "u", ExportOptions(texture_size=32, heightmap_size=505,
+                                                                 heightmap_format="r16"))
+    assert (tmp_path / "u.height.r16").stat().st_size == 505 * 505 * 2
+    assert json.loads((tmp_path / "u.height.json").read_text())["unreal"]["resolution"] == [505, 505]
+    assert len(paths) >= 3
+
+
+@pytest.mark.parametrize("size", [32, 500, 1000, 1025 + 2, 8193, 16385])
+def test_sizes_no_engine_takes_are_refused(size, tmp_path, capsys):
+    with pytest.raises(ExportOptionError, match="505, 1009, 2017, 4033, 8129"):
+        ExportOptions(heightmap_size=size)
+    code = main(["export", "-f", "png", "--cells", "64", "--lloyd", "1", "--heightmap-size", str(size),
+                 "--out", str(tmp_path / "o"), "-q"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and f"heightmap_size = {size}" in err and "4097" in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("value", ["tiff", "", "r16,", "png16,raw"])
+def test_unknown_heightmap_formats_are_refused(value, tmp_path, capsys):
+    code = main(["export", "-f", "png", "--cells", "64", "--lloyd", "1", "--heightmap-format", value,
+                 "--out", str(tmp_path / "o"), "-q"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "heightmap_format" in err and "png16, r16, exr" in err
+
+
+def test_heightmap_format_list_is_normalised():
+    assert ExportOptions(heightmap_format="R16, exr,r16").heightmap_format == "r16,exr"
+
+
+def test_cli_writes_the_chosen_heightmap_files(tmp_path, capsys):
+    assert main(["export", "-f", "png", "--cells", "200", "--lloyd", "1", "--texture-size", "32",
+                 "--heightmap-size", "33", "--heightmap-format", "r16,png16", "--out", str(tmp_path),
+                 "--name", "c", "-q"]) == 0
+    printed = capsys.readouterr().out.split()
+    assert {"c.height.r16", "c.height.json", "c.height.png"} <= {p.rsplit("/", 1)[-1] for p in printed}
+
+
+# -- 2. collision mesh -----------------------------------------------------------------------------
+
+COLLIDE = dict(texture_size=32, collision=True)
+
+
+def test_collision_mesh_is_a_closed_solid_within_budget(small_island):
+    import trimesh
+
+    from exporters.collision import build_collision, triangle_count
+    from exporters.mesh import build_mesh
+
+    render = len(build_mesh(small_island, ExportOptions()).faces)
+    for budget, options in ((render // 8, ExportOptions()), (500, ExportOptions(collision_triangles=500)),
+                            (14, ExportOptions(collision_triangles=1))):
+        shape = build_collision(small_island, options)
+        assert len(shape.faces) == triangle_count(shape.side) <= max(budget, 14)
+        assert triangle_count(shape.side + 1) > budget or shape.side == 2
+        solid = trimesh.Trimesh(shape.vertices, shape.faces, process=False)
+        assert solid.is_watertight and solid.is_winding_consistent and solid.volume > 0
+    # the surface follows the heightmap: its highest point is the heightmap's at that grid
+    top = shape.vertices[: shape.side**2, 1]
+    assert top.max() == hm.heightmap_metres(small_island, shape.side, ExportOptions()).max()
+
+
+def test_collision_gltf_is_valid_and_has_the_colonly_node(small_island, tmp_path):
+    from exporters.collision import build_collision
+
+    path = exporters.export(small_island, "gltf", tmp_path, "c", **COLLIDE)[0]
+    report = gltf_validator_report(path)["issues"]
+    assert (report["numErrors"], report["numWarnings"], report["numInfos"], report["numHints"]) == (0, 0, 0, 0), report
+    doc, _ = read_glb(path)
+    node = next(n for n in doc["nodes"] if n["name"] == "Island-colonly")
+    assert doc["nodes"].index(node) in doc["scenes"][0]["nodes"]
+    prim = doc["meshes"][node["mesh"]]["primitives"][0]
+    assert set(prim["attributes"]) == {"POSITION"} and "material" not in prim
+    shape = build_collision(small_island, ExportOptions(**COLLIDE))
+    assert doc["accessors"][prim["indices"]]["count"] == 3 * len(shape.faces)
+
+
+def test_without_collision_the_gltf_is_unchanged(small_island, tmp_path):
+    plain = exporters.export(small_island, "gltf", tmp_path / "a", "p", texture_size=32)[0].read_bytes()
+    off = exporters.export(small_island, "gltf", tmp_path / "b", "p", texture_size=32, collision=False)[0].read_bytes()
+    assert plain == off and b"colonly" not in plain
+
+
+@pytest.mark.parametrize("extra", [{}, {"usd_layout": "single", "up_axis": "Z"}])
+def test_collision_usd_prim_is_a_guide_physics_collider(small_island, tmp_path, extra):
+    pytest.importorskip("pxr")
+    from pxr import Usd, UsdGeom, UsdPhysics
+
+    from helpers import usd_validate
+
+    paths = exporters.export(small_island, "usd", tmp_path, "u", **COLLIDE, **extra)
+    root = paths[0]
+    for p in paths:
+        if p.suffix in (".usda", ".usdc"):
+            assert usd_validate(p) == ([], []), p
+    stage = Usd.Stage.Open(str(root))
+    prim = stage.GetPrimAtPath("/Island/Geom/Collision")
+    assert prim.IsA(UsdGeom.Mesh)
+    assert prim.HasAPI(UsdPhysics.CollisionAPI) and prim.HasAPI(UsdPhysics.MeshCollisionAPI)
+    assert UsdPhysics.MeshCollisionAPI(prim).GetApproximationAttr().Get() == UsdPhysics.Tokens.none
+    assert UsdGeom.Imageable(prim).ComputePurpose() == UsdGeom.Tokens.guide
+    up = 2 if extra.get("up_axis") == "Z" else 1
+    extent = UsdGeom.Mesh(prim).GetExtentAttr().Get()
+    terrain = UsdGeom.Mesh(stage.GetPrimAtPath("/Island/Geom/Terrain")).GetExtentAttr().Get()
+    for k in range(3):
+        if k != up:  # the same ground, the same base
+            assert extent[0][k] == pytest.approx(terrain[0][k]) and extent[1][k] == pytest.approx(terrain[1][k])
+    assert extent[0][up] == pytest.approx(terrain[0][up])
+
+
+def test_collision_usdz_is_valid(small_island, tmp_path):
+    pytest.importorskip("pxr")
+    from helpers import usd_validate
+
+    path = exporters.export(small_island, "usdz", tmp_path, "z", **COLLIDE)[0]
+    assert usd_validate(path) == ([], [])
+
+
+@pytest.mark.importer
+def test_godot_makes_a_static_body_with_a_collision_shape(small_island, tmp_path):
+    from exporters.collision import build_collision
+    from helpers import godot_summary
+
+    path = exporters.export(small_island, "gltf", tmp_path, "g", **COLLIDE)[0]
+    summary = godot_summary(path)
+    assert summary["import_errors"] == []
+    bodies = summary["static_bodies"]
+    assert len(bodies) == 1 and len(bodies[0]["collision_shapes"]) == 1
+    shape = bodies[0]["collision_shapes"][0]
+    assert shape["shape"] == "ConcavePolygonShape"
+    assert shape["faces"] == len(build_collision(small_island, ExportOptions(**COLLIDE)).faces)
+    # the collider replaces the node's visual mesh: only the island (and water) are drawn
+    assert "Island-colonly" not in {m["name"] for m in summary["mesh_instances"]}
+    assert "Island" in {m["name"] for m in summary["mesh_instances"]}
+
+
+# -- 3. compact glTF (KHR_mesh_quantization) -------------------------------------------------------
+
+
+def _decoded_positions(doc, blob, node):
+    prim = doc["meshes"][node["mesh"]]["primitives"][0]
+    acc = doc["accessors"][prim["attributes"]["POSITION"]]
+    view = doc["bufferViews"][acc["bufferView"]]
+    assert acc["componentType"] == 5122 and acc["normalized"] and view["byteStride"] == 8
+    raw = np.frombuffer(blob, dtype=np.int16, count=acc["count"] * 4, offset=view["byteOffset"]).reshape(-1, 4)
+    assert (raw[:, 3] == 0).all()
+    assert acc["min"] == raw[:, :3].min(axis=0).tolist() and acc["max"] == raw[:, :3].max(axis=0).tolist()
+    q = np.maximum(raw[:, :3] / 32767.0, -1.0)
+    return np.asarray(node["translation"]) + np.asarray(node["scale"]) * q
+
+
+@pytest.mark.parametrize("extra", [{}, {"sea": True, "mesh_style": "smooth", "collision": True}])
+def test_quantized_gltf_is_valid_and_decodes_to_the_mesh(small_island, tmp_path, extra):
+    from exporters.mesh import build_mesh
+
+    path = exporters.export(small_island, "gltf", tmp_path, "q", texture_size=32, gltf_quantize=True, **extra)[0]
+    report = gltf_validator_report(path)["issues"]
+    assert (report["numErrors"], report["numWarnings"], report["numInfos"], report["numHints"]) == (0, 0, 0, 0), report
+    doc, blob = read_glb(path)
+    assert doc["extensionsUsed"] == doc["extensionsRequired"] == ["KHR_mesh_quantization"]
+    island = doc["nodes"][0]
+    mesh = build_mesh(small_island, ExportOptions(**extra))
+    decoded = _decoded_positions(doc, blob, island)
+    half = np.asarray(island["scale"])
+    assert np.abs(decoded - mesh.vertices).max(axis=0).tolist() <= (half / 32767.0 * 0.5 + 1e-9).tolist()
+    attrs = {k: doc["accessors"][v] for k, v in doc["meshes"][0]["primitives"][0]["attributes"].items()}
+    assert (attrs["NORMAL"]["componentType"], attrs["NORMAL"]["normalized"]) == (5120, True)
+    assert doc["bufferViews"][attrs["NORMAL"]["bufferView"]]["byteStride"] == 4
+    assert (attrs["TEXCOORD_0"]["componentType"], attrs["TEXCOORD_0"]["normalized"]) == (5123, True)
+    assert (attrs["COLOR_0"]["componentType"], attrs["COLOR_0"]["normalized"]) == (5123, True)
+    assert attrs["_CELL_ID"]["componentType"] == 5126
+
+
+def test_quantized_gltf_is_smaller_and_deterministic(small_island, tmp_path):
+    plain = exporters.export(small_island, "gltf", tmp_path / "p", "x", texture_size=32)[0].stat().st_size
+    a = exporters.export(small_island, "gltf", tmp_path / "a", "x", texture_size=32, gltf_quantize=True)[0]
+    b = exporters.export(small_island, "gltf", tmp_path / "b", "x", texture_size=32, gltf_quantize=True)[0]
+    assert a.read_bytes() == b.read_bytes()
+    assert a.stat().st_size < 0.65 * plain  # vertex data 28 bytes instead of 52; indices stay uint32
+
+
+def test_quantized_separate_gltf_is_valid(small_island, tmp_path):
+    path = exporters.export(small_island, "gltf", tmp_path, "s", texture_size=32, gltf_quantize=True,
+                            gltf_separate=True)[0]
+    report = gltf_validator_report(path)["issues"]
+    assert (report["numErrors"], report["numWarnings"]) == (0, 0), report
+
+
+@pytest.mark.importer
+def test_blender_imports_the_quantized_gltf_at_the_right_size(small_island, tmp_path):
+    from helpers import blender_summary
+
+    plain = exporters.export(small_island, "gltf", tmp_path / "p", "x", texture_size=32)[0]
+    quant = exporters.export(small_island, "gltf", tmp_path / "q", "x", texture_size=32, gltf_quantize=True)[0]
+    a, b = blender_summary(plain), blender_summary(quant)
+    np.testing.assert_allclose(b["bbox"]["dimensions"], a["bbox"]["dimensions"], rtol=1e-3)
+    np.testing.assert_allclose(b["bbox"]["min"], a["bbox"]["min"], atol=1e-3 * 1500)
+    assert [m["object"] for m in b["meshes"]] == [m["object"] for m in a["meshes"]]
+    island = next(m for m in b["meshes"] if m["object"] == "Island")
+    assert island["uv_layers"] and island["color_attributes"]
+
+
+# -- 4. --target profiles --------------------------------------------------------------------------
+
+
+def _cli_export(tmp_path, *extra):
+    return main(["export", "-f", "png", "-f", "gltf", "--cells", "200", "--lloyd", "1", "--texture-size", "32",
+                 "--out", str(tmp_path), "--name", "t", *extra])
+
+
+def test_target_unity_sets_its_defaults_and_says_so(tmp_path, capsys):
+    assert _cli_export(tmp_path, "--target", "unity", "--heightmap-size", "65") == 0
+    err = capsys.readouterr().err
+    assert "--target unity:" in err and "heightmap_format=r16" in err and "gltf_quantize=True" in err
+    assert "heightmap_size" not in err.split("--target unity:")[1].splitlines()[0]  # given explicitly
+    assert (tmp_path / "t.height.r16").stat().st_size == 65 * 65 * 2
+    assert not (tmp_path / "t.height.png").exists()
+    doc, _ = read_glb(tmp_path / "t.glb")
+    assert doc["extensionsRequired"] == ["KHR_mesh_quantization"]
+    assert "COLOR_0" not in doc["meshes"][0]["primitives"][0]["attributes"]
+    assert any(n["name"] == "Island-colonly" for n in doc["nodes"])
+
+
+def test_explicit_flags_override_the_target(tmp_path, capsys):
+    assert _cli_export(tmp_path, "--target", "unreal", "--heightmap-format", "exr", "--heightmap-size", "33") == 0
+    assert (tmp_path / "t.height.exr").exists() and not (tmp_path / "t.height.r16").exists()
+    assert "heightmap_format" not in capsys.readouterr().err
+
+
+def test_target_godot_writes_what_godot_3_reads(tmp_path, capsys):
+    assert _cli_export(tmp_path, "--target", "godot", "--heightmap-size", "33", "-q") == 0
+    assert capsys.readouterr().err == ""
+    doc, _ = read_glb(tmp_path / "t.glb")
+    assert "extensionsRequired" not in doc  # Godot 3.2 reads no KHR_mesh_quantization
+    assert any(n["name"] == "Island-colonly" for n in doc["nodes"])
+    assert (tmp_path / "t.height.png").exists() and (tmp_path / "t.height.r16").exists()
+
+
+def test_unknown_target_is_refused(tmp_path, capsys):
+    assert _cli_export(tmp_path, "--target", "xbox") == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "xbox" in err and "unity" in err
+
+
+@pytest.mark.importer
+def test_godot_3_misreads_quantized_positions_so_its_target_leaves_them_off(small_island, tmp_path):
+    """What the README says of Godot 3.2 and KHR_mesh_quantization: it ignores ``normalized`` on
+    positions, so the island comes in 32767 times too large (if a fixed Godot passes, update both)."""
+    from helpers import godot_summary
+
+    path = exporters.export(small_island, "gltf", tmp_path, "q", texture_size=32, gltf_quantize=True)[0]
+    island = next(m for m in godot_summary(path)["mesh_instances"] if m["name"] == "Island")
+    assert island["aabb_size"][0] == pytest.approx(float(small_island.canvas_size) * 32767, rel=1e-3)

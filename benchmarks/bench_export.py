@@ -14,7 +14,8 @@ Printed:
 2. **in process**, per stage (each run a child process, formats imported before the clock):
    islandkit's default pipeline (``reference`` preset: uniform sites, 50 Lloyd steps) at 5000,
    20,000 and 100,000 cells and the ``large`` preset (jittered hexagonal sites, 2 Lloyd steps) at
-   5000 and 100,000 cells: time per stage and per format, total, time per cell, peak RSS, cell
+   5000 and 100,000 cells, and the ``natural`` preset (relief, erosion, climate on the reference
+   sites) at 5000 and 100,000 cells: time per stage and per format, total, time per cell, peak RSS, cell
    regularity (coefficient of variation of the areas, share of six-sided cells);
 3. with ``--million``: the issue's job, ``islandkit export --preset large --cells 1000000`` with
    the six formats and ``-v``, as one process: wall time, the per-stage lines it prints and its
@@ -190,7 +191,7 @@ def main() -> None:
     results = {}
     if not args.quick:
         jobs: list[tuple[int, str]] = [(5000, "reference"), (20000, "reference"), (100000, "reference"),
-                                       (5000, "large"), (100000, "large")]
+                                       (5000, "large"), (100000, "large"), (5000, "natural"), (100000, "natural")]
         for n, preset in jobs:
             repeat = args.repeat if n <= 20000 else 1
             results[(n, preset)] = median_job(n, preset, repeat)

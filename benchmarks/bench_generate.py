@@ -4,12 +4,20 @@ Usage (from the repository root, with islandkit installed)::
 
     python benchmarks/bench_generate.py [--repeat 3] [--sizes 1000 5000 20000] [--large 100000]
                                         [--baseline ../shared/baseline/seed_reference.py]
+                                        [--natural 100000] [--natural-million]
 
 For every size it prints the median wall time of islandkit.generate (50 Lloyd iterations) and of
 the seed pipeline's generation (Lloyd + attributes) and whole run (+ its PNG), their ratios, and
 islandkit's Lloyd time divided by (iterations x one scipy Delaunay of the same final sites): the
 floor any exact Lloyd step built on scipy pays. ``--large`` times one generate at that size in a
 child process and reports its peak RSS.
+
+``--natural N`` times ``generate`` with ``--preset natural`` (relief, erosion, climate) against
+the reference preset at N cells, alternated in the same run (each in a child process, medians of
+``--repeat``), with the natural stages' seconds; ``--natural-million`` times one 1,000,000-cell
+generate with the ``large`` preset's sites and the natural stages (``--preset large`` then
+``natural``), in a child process, with its per-stage seconds and peak RSS. ``--sizes`` with no
+value and ``--large 0`` skip the other parts.
 """
 from __future__ import annotations
 
@@ -81,38 +89,87 @@ print(json.dumps({"seconds": total, "stages": dict(island.stage_seconds),
 """
 
 
+_PRESET_CHILD = """
+import json, resource, sys, time, islandkit
+n, presets = int(sys.argv[1]), sys.argv[2].split("+")
+config = islandkit.IslandConfig(seed=1).replace(cells=n)
+for p in presets:
+    config = config.with_preset(p)
+t = time.perf_counter()
+island = islandkit.generate(config)
+total = time.perf_counter() - t
+print(json.dumps({"seconds": total, "stages": dict(island.stage_seconds),
+                  "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+NATURAL_STAGES = ("relief", "rainfall", "erosion", "temperature", "climate_moisture", "whittaker")
+
+
+def time_presets(n: int, presets: str) -> dict:
+    out = subprocess.run([sys.executable, "-c", _PRESET_CHILD, str(n), presets],
+                         capture_output=True, text=True, check=True).stdout
+    return json.loads(out)
+
+
+def natural_stages(stages: dict) -> str:
+    return ", ".join(f"{k} {v:.2f}" for k, v in stages.items() if any(k.startswith(s) for s in NATURAL_STAGES))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 5000, 20000])
+    ap.add_argument("--sizes", type=int, nargs="*", default=[1000, 5000, 20000])
     ap.add_argument("--iterations", type=int, default=50)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--large", type=int, default=100_000, help="0 to skip")
     ap.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE)
+    ap.add_argument("--natural", type=int, default=0, metavar="N",
+                    help="also time --preset natural against reference at N cells (0: skip)")
+    ap.add_argument("--natural-million", action="store_true",
+                    help="also time one 1,000,000-cell generate with the large preset and the natural stages")
     args = ap.parse_args()
 
-    seed_ref = load_baseline(args.baseline)
     print(f"islandkit {islandkit.__version__}, numpy {np.__version__}, {os.cpu_count()} cpus, "
           f"{args.iterations} Lloyd iterations, medians of {args.repeat} runs")
-    header = (f"{'cells':>7} {'islandkit s':>11} {'seed gen s':>10} {'seed all s':>10} "
-              f"{'speedup gen':>11} {'speedup all':>11} {'lloyd s':>8} {'floor s':>8} {'lloyd/floor':>11}")
-    print(header)
-    for n in args.sizes:
-        ours, lloyd, floor, base_gen, base_all = [], [], [], [], []
-        for _ in range(args.repeat):
-            t, l, f = time_islandkit(n, args.iterations)
-            ours.append(t), lloyd.append(l), floor.append(f)
-            g, a = time_baseline(seed_ref, n, args.iterations)
-            base_gen.append(g), base_all.append(a)
-        m = statistics.median
-        print(f"{n:>7} {m(ours):>11.3f} {m(base_gen):>10.3f} {m(base_all):>10.3f} "
-              f"{m(base_gen) / m(ours):>10.1f}x {m(base_all) / m(ours):>10.1f}x "
-              f"{m(lloyd):>8.3f} {m(floor):>8.3f} {m(lloyd) / m(floor):>11.2f}", flush=True)
+    if args.sizes:
+        seed_ref = load_baseline(args.baseline)
+        header = (f"{'cells':>7} {'islandkit s':>11} {'seed gen s':>10} {'seed all s':>10} "
+                  f"{'speedup gen':>11} {'speedup all':>11} {'lloyd s':>8} {'floor s':>8} {'lloyd/floor':>11}")
+        print(header)
+        for n in args.sizes:
+            ours, lloyd, floor, base_gen, base_all = [], [], [], [], []
+            for _ in range(args.repeat):
+                t, l, f = time_islandkit(n, args.iterations)
+                ours.append(t), lloyd.append(l), floor.append(f)
+                g, a = time_baseline(seed_ref, n, args.iterations)
+                base_gen.append(g), base_all.append(a)
+            m = statistics.median
+            print(f"{n:>7} {m(ours):>11.3f} {m(base_gen):>10.3f} {m(base_all):>10.3f} "
+                  f"{m(base_gen) / m(ours):>10.1f}x {m(base_all) / m(ours):>10.1f}x "
+                  f"{m(lloyd):>8.3f} {m(floor):>8.3f} {m(lloyd) / m(floor):>11.2f}", flush=True)
     if args.large:
         out = subprocess.run([sys.executable, "-c", _LARGE_CHILD, str(args.large), str(args.iterations)],
                              capture_output=True, text=True, check=True).stdout
         r = json.loads(out)
         stages = ", ".join(f"{k} {v:.2f}" for k, v in r["stages"].items())
         print(f"{args.large} cells: generate {r['seconds']:.1f} s, peak RSS {r['peak_rss_mb']:.0f} MB ({stages})")
+    if args.natural:
+        runs: dict[str, list[dict]] = {"reference": [], "natural": []}
+        for _ in range(args.repeat):
+            for preset in runs:  # alternated, so both see the same machine
+                runs[preset].append(time_presets(args.natural, preset))
+        m = statistics.median
+        ref, nat = (m(r["seconds"] for r in runs[p]) for p in ("reference", "natural"))
+        mid = sorted(runs["natural"], key=lambda r: r["seconds"])[len(runs["natural"]) // 2]
+        listed = {p: ", ".join(f"{r['seconds']:.2f}" for r in runs[p]) for p in runs}
+        print(f"{args.natural} cells, generate: reference {ref:.2f} s (runs {listed['reference']}), "
+              f"natural {nat:.2f} s (runs {listed['natural']}), natural / reference {nat / ref:.2f}x")
+        print(f"  natural stages (median run): {natural_stages(mid['stages'])}; "
+              f"lloyd {mid['stages'].get('lloyd', 0.0):.2f}")
+    if args.natural_million:
+        r = time_presets(1_000_000, "large+natural")
+        stages = ", ".join(f"{k} {v:.2f}" for k, v in r["stages"].items())
+        print(f"1000000 cells, large preset + natural stages: generate {r['seconds']:.1f} s, "
+              f"peak RSS {r['peak_rss_mb']:.0f} MB ({stages})")
 
 
 if __name__ == "__main__":

@@ -41,6 +41,7 @@ from islandkit.biomes import FRESHWATER_COLOR, hex_to_rgb
 from . import mesh as _mesh
 from .mesh import build_mesh, build_sea_surface, srgb_to_linear
 from .texture import texture_png
+from .tiles import tile_meshes, tile_name
 from .watermesh import WATER_ALPHA, WATER_COLOR, build_water
 
 __all__ = ["write", "write_usdz", "ROOT"]
@@ -50,6 +51,8 @@ ROOT = "/Island"
 GEOM = ROOT + "/Geom"
 LOOKS = ROOT + "/Looks"
 TERRAIN = GEOM + "/Terrain"
+#: With ``tiles`` K > 1 the terrain is written as K x K meshes ``TILES/Tile_x{i}_y{j}`` instead of TERRAIN.
+TILES = GEOM + "/Tiles"
 SEA = GEOM + "/Sea"
 TEXTURED = LOOKS + "/Textured"
 SEA_LOOK = LOOKS + "/Sea"
@@ -192,6 +195,17 @@ class _Content:
         self.face_group = np.where(self.on_cell, group, self._n_biomes + 1)
         # (bincount, not np.unique: numpy's hash-based unique of integers is slow on millions)
         self.groups = [int(g) for g in np.flatnonzero(np.bincount(self.face_group))]
+        # With tiles > 1: [(prim path, TileMesh)], faces by centroid (exporters.tiles), in place of TERRAIN.
+        self.tiles = ([(f"{TILES}/{tile_name(i, j)}", part) for i, j, part in tile_meshes(island, self.terrain, options)]
+                      if getattr(options, "tiles", 1) > 1 else [])
+
+    def terrain_prims(self):
+        """``[(path, mesh, faces of the terrain it holds or None for all, groups present)]``."""
+        if not self.tiles:
+            return [(TERRAIN, self.terrain, None, self.groups)]
+        return [(path, part, part.faces_of_terrain,
+                 [int(g) for g in np.flatnonzero(np.bincount(self.face_group[part.faces_of_terrain]))])
+                for path, part in self.tiles]
 
     @property
     def provenance(self) -> dict:
@@ -283,13 +297,28 @@ class _Content:
 
     def _author_geometry(self, stage: Usd.Stage) -> None:
         UsdGeom.Scope.Define(stage, GEOM)
-        mesh = self._author_mesh(stage, TERRAIN, self.terrain)
+        if self.tiles:
+            UsdGeom.Scope.Define(stage, TILES)
+        for path, part, chosen, groups in self.terrain_prims():
+            self._author_terrain(stage, path, part, chosen, groups)
+        if self.sea is not None:
+            self._author_mesh(stage, SEA, self.sea)
+        self._author_water(stage)
+        if getattr(self.options, "collision", False):
+            self._author_collision(stage)
+
+    def _author_terrain(self, stage: Usd.Stage, path: str, part, chosen, groups) -> None:
+        """The terrain (or one tile of it: the faces ``chosen`` of the terrain) with its per-face
+        primvars and biome subsets."""
+        mesh = self._author_mesh(stage, path, part)
         pv = UsdGeom.PrimvarsAPI(mesh)
         # Per-face cell attributes, every one of the island's cell_data; faces of no cell (the
         # bottom cap) read -1, 0 or false.
-        cells = np.asarray(self.terrain.cell_of_face)
-        on, cell = self.on_cell, np.where(self.on_cell, cells, 0)
-        per_face = [("cellId", "int", cells), ("faceKind", "int", self.terrain.face_kind)]
+        pick = (lambda a: np.asarray(a)) if chosen is None else (lambda a: np.asarray(a)[chosen])
+        cells = pick(self.terrain.cell_of_face)
+        on = pick(self.on_cell)
+        cell = np.where(on, cells, 0)
+        per_face = [("cellId", "int", cells), ("faceKind", "int", pick(self.terrain.face_kind))]
         for spec in self.island.cell_data.specs:
             values = self.island.cell_data[spec.name][cell]
             kind = "int" if spec.kind == "category" else spec.kind
@@ -299,17 +328,13 @@ class _Content:
             vtype, array, dtype = _PRIMVAR_TYPES[kind]
             primvar = pv.CreatePrimvar(pname, vtype, UsdGeom.Tokens.uniform)
             primvar.Set(array.FromNumpy(np.ascontiguousarray(values, dtype=dtype)))
-        for g in self.groups:
-            faces = np.flatnonzero(self.face_group == g).astype(np.int32)
+        face_group = pick(self.face_group)
+        for g in groups:
+            faces = np.flatnonzero(face_group == g).astype(np.int32)
             UsdGeom.Subset.CreateGeomSubset(
                 mesh, self.group_prim(g), UsdGeom.Tokens.face, Vt.IntArray.FromNumpy(faces),
                 UsdShade.Tokens.materialBind, UsdGeom.Tokens.partition)
         UsdGeom.Subset.SetFamilyType(mesh, UsdShade.Tokens.materialBind, UsdGeom.Tokens.partition)
-        if self.sea is not None:
-            self._author_mesh(stage, SEA, self.sea)
-        self._author_water(stage)
-        if getattr(self.options, "collision", False):
-            self._author_collision(stage)
 
     def _author_collision(self, stage: Usd.Stage) -> None:
         """The collision solid (:mod:`exporters.collision`) as a guide-purpose Mesh that UsdPhysics
@@ -391,12 +416,14 @@ class _Content:
         ``fallback``, and its slot is where an artist plugs in a real grass or rock shader.
         """
         UsdGeom.Scope.Define(stage, LOOKS)
-        terrain = stage.OverridePrim(TERRAIN)
-        UsdShade.MaterialBindingAPI.Apply(terrain).Bind(_textured_material(stage, TEXTURED, texture, None))
-        for g in self.groups:
-            mat = _textured_material(stage, f"{LOOKS}/{self.group_prim(g)}", texture, self.group_color(g))
-            subset = stage.OverridePrim(f"{TERRAIN}/{self.group_prim(g)}")
-            UsdShade.MaterialBindingAPI.Apply(subset).Bind(mat)
+        textured = _textured_material(stage, TEXTURED, texture, None)
+        looks = {g: _textured_material(stage, f"{LOOKS}/{self.group_prim(g)}", texture, self.group_color(g))
+                 for g in self.groups}
+        for path, _, _, groups in self.terrain_prims():
+            UsdShade.MaterialBindingAPI.Apply(stage.OverridePrim(path)).Bind(textured)
+            for g in groups:
+                subset = stage.OverridePrim(f"{path}/{self.group_prim(g)}")
+                UsdShade.MaterialBindingAPI.Apply(subset).Bind(looks[g])
         if self.sea is not None:
             sea = UsdShade.Material.Define(stage, SEA_LOOK)
             shader = _surface(stage, sea, 0.1)

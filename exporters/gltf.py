@@ -5,6 +5,8 @@ Layout of the asset::
     scene "Scene"
       node "Island"  mesh "Island": POSITION, NORMAL, TEXCOORD_0, COLOR_0, _CELL_ID, UNSIGNED_INT indices
                      material "Island": PBR, baseColorTexture = the biome texture, metallic 0, roughness 1
+                     with ``tiles`` K > 1: no mesh of its own but K x K children "Tile_x{i}_y{j}",
+                     each a mesh of the terrain faces whose centroid lies in that tile (:mod:`exporters.tiles`)
       node "Sea"     (``options.sea``) a flat square at 0 m, material "Sea": translucent blue, BLEND
       node "Water"   (islands with rivers or lakes) lake surfaces at their level and river ribbons on
                      the terrain (:mod:`exporters.watermesh`), material "Water": blue, BLEND, glossy
@@ -50,6 +52,7 @@ from .collision import CollisionOptions, build_collision
 from .heights import HeightOptions, UnitsOptions
 from .mesh import SEA_ALPHA, SEA_COLOR, IslandMesh, MeshOptions, build_mesh, build_sea_surface, srgb_to_linear
 from .texture import PaletteOptions, TextureOptions, texture_png
+from .tiles import TileOptions, tile_meshes, tile_name
 from .watermesh import WATER_ALPHA, WATER_COLOR, build_water
 from .water import WaterOptions
 
@@ -159,9 +162,24 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     if quantize:
         doc["extensionsUsed"] = [KHR_MESH_QUANTIZATION]
         doc["extensionsRequired"] = [KHR_MESH_QUANTIZATION]
-    doc["meshes"].append(_mesh_entry(doc, buf, "Island", terrain, material=0, full=True,
-                                      vertex_colors=options.vertex_colors, cell_id=options.cell_id,
-                                      node=doc["nodes"][0] if quantize else None))
+    k = getattr(options, "tiles", 1)
+    if k == 1:
+        doc["meshes"].append(_mesh_entry(doc, buf, "Island", terrain, material=0, full=True,
+                                          vertex_colors=options.vertex_colors, cell_id=options.cell_id,
+                                          node=doc["nodes"][0] if quantize else None))
+    else:
+        # One node per tile under "Island" (which then has no mesh of its own), each face in the
+        # tile its centroid falls in (exporters.tiles.face_tiles), so engines can cull and stream them.
+        island_node = doc["nodes"][0]
+        del island_node["mesh"]
+        island_node["children"] = []
+        for index, (i, j, part) in enumerate(tile_meshes(island, terrain, options)):
+            node = {"name": tile_name(i, j), "mesh": len(doc["meshes"]), "extras": {"tile": [i, j], "tiles": k}}
+            doc["meshes"].append(_mesh_entry(doc, buf, tile_name(i, j), part, material=0, full=True,
+                                              vertex_colors=options.vertex_colors, cell_id=options.cell_id,
+                                              node=node if quantize else None))
+            island_node["children"].append(len(doc["nodes"]))
+            doc["nodes"].append(node)
     if options.sea:
         sea = build_sea_surface(island, options)
         sea_rgba = [*map(float, srgb_to_linear(np.array(_hex01(SEA_COLOR)))), SEA_ALPHA]
@@ -489,5 +507,5 @@ FORMAT = Format(
     "gltf", (".glb", ".gltf", ".bin", ".basecolor.png"),
     "elevation mesh as binary glTF 2.0 with embedded biome texture", write,
     options=(MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, GltfOptions,
-             CollisionOptions),
+             CollisionOptions, TileOptions),
 )

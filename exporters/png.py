@@ -20,6 +20,13 @@ Files, for ``name``:
   sum to exactly 255.
 
 Every file carries tEXt chunks with the seed, the full config and the islandkit version.
+
+With ``tiles`` K > 1 (:mod:`exporters.tiles`) every tile (column i, row j) also gets
+``NAME_x{i}_y{j}.png``, ``.height.png``, ``.masks<k>.png`` and ``.water.png``: the texture, masks
+and water partitioned (``texture_size`` divisible by K), the heightmap cut into (N - 1) / K + 1
+square tiles that share their border row and column (``heightmap_size - 1`` divisible by K), each
+with an ``islandkit:tile`` chunk. Only the png16 heightmap is tiled. The tile files depend on the
+option, so they are not among the format's declared suffixes (their names are checked at write time).
 """
 from __future__ import annotations
 
@@ -35,6 +42,7 @@ from islandkit.progress import report
 from . import heightfiles
 from .heightmap import HeightmapOptions, heightmap_formats, heightmap_mapping, heightmap_metres, heightmap_values
 from .heights import HeightOptions, UnitsOptions
+from .tiles import TileOptions, check_tile_names, check_tiles, heightmap_ranges, texture_ranges, tile_indices, tile_suffix
 from .texture import (
     PaletteOptions, TextureOptions, biome_masks, mask_channel_names, png_bytes, texture_cells, texture_png,
 )
@@ -48,9 +56,13 @@ _CHANNELS = 4
 def write(island, folder: Path, name: str, options) -> list[Path]:
     """Write NAME.png, NAME.height.png and NAME.masks<k>.png into ``folder``; return their paths."""
     folder = Path(folder)
+    check_tiles(options)  # sizes the tiles do not divide: refused before this format writes anything
+    tiles = getattr(options, "tiles", 1)
+    check_tile_names(name, tiles)
     base = provenance.text_chunks(island)
 
     kinds = heightmap_formats(options.heightmap_format)
+    tiled: dict[str, object] = {}  # what the tiles are cut from, when tiles > 1
 
     def height_files() -> list[tuple[Path, bytes | None]]:
         # One grid of metres for every heightmap file asked for: the EXR takes it as float32,
@@ -63,6 +75,8 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
             heightfiles.write_exr(exr, grid, mapping, base)
             out.append((exr, None))
         values = heightmap_values(grid, mapping)
+        if tiles > 1 and "png16" in kinds:
+            tiled["height"] = (values, mapping)
         if "png16" in kinds:
             out.append((folder / f"{name}.height.png", png_bytes(values, {**base, **_mapping_text(mapping)})))
         if "r16" in kinds:
@@ -99,7 +113,63 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
         water = np.maximum(rivers, np.where(lakes, np.uint8(255), np.uint8(0)))
         water_text = {**base, "islandkit:image": "water coverage: 255 river or lake, 0 dry, anti-aliased river banks"}
         paths.append(_write(folder / f"{name}.water.png", png_bytes(water, water_text)))
+        tiled["water"] = (water, water_text)
+    if tiles > 1:
+        paths.extend(_write_tiles(island, folder, name, options, tiles, masks, _mask_texts(island, masks), tiled))
     return paths
+
+
+def _mask_texts(island, masks) -> list[dict[str, str]]:
+    """The tEXt chunks of each mask file."""
+    base = provenance.text_chunks(island)
+    names = mask_channel_names(island)
+    out = []
+    for k in range(masks.shape[0]):
+        channels = " ".join(f"{c}={names[k * _CHANNELS + i]}" for i, c in enumerate("RGBA"))
+        out.append({**base, "islandkit:image": "biome weights, summing to 255 over all mask files",
+                    "islandkit:mask_channels": channels})
+    return out
+
+
+def _write_tiles(island, folder: Path, name: str, options, k: int, masks, mask_texts, tiled) -> list[Path]:
+    """NAME_x{i}_y{j}.png, .height.png, .masks<k>.png and .water.png of every tile (:mod:`exporters.tiles`)."""
+    import io
+
+    from PIL import Image
+
+    texture_bytes = texture_png(island, options)
+    with Image.open(io.BytesIO(texture_bytes)) as image:
+        texture = np.asarray(image)
+        texture_text = {key: value for key, value in image.text.items()}
+    size = texture.shape[0]
+    ranges = texture_ranges(size, k)
+    height = tiled.get("height")
+    height_ranges = heightmap_ranges(height[0].shape[0], k) if height is not None else None
+    paths = []
+    for i, j in tile_indices(k):
+        (r0, r1), (c0, c1) = ranges[j], ranges[i]
+        where = {"islandkit:tile": f"x={i} y={j} of {k} x {k}",
+                 "islandkit:tile_pixels": f"rows {r0}..{r1 - 1}, columns {c0}..{c1 - 1} of the untiled image"}
+        stem = f"{name}{tile_suffix(i, j)}"
+        paths.append(_write(folder / f"{stem}.png", png_bytes(texture[r0:r1, c0:c1], {**texture_text, **where})))
+        if height is not None:
+            values, mapping = height
+            (h0, h1), (g0, g1) = height_ranges[j], height_ranges[i]
+            hwhere = {"islandkit:tile": where["islandkit:tile"],
+                      "islandkit:tile_pixels": f"rows {h0}..{h1 - 1}, columns {g0}..{g1 - 1} of the untiled "
+                                               "heightmap (neighbouring tiles share their border row and column)"}
+            paths.append(_write(folder / f"{stem}.height.png",
+                                png_bytes(values[h0:h1, g0:g1], {**_base_text(island), **_mapping_text(mapping), **hwhere})))
+        for m in range(masks.shape[0]):
+            paths.append(_write(folder / f"{stem}.masks{m}.png", png_bytes(masks[m][r0:r1, c0:c1], {**mask_texts[m], **where})))
+        if "water" in tiled:
+            water, water_text = tiled["water"]
+            paths.append(_write(folder / f"{stem}.water.png", png_bytes(water[r0:r1, c0:c1], {**water_text, **where})))
+    return paths
+
+
+def _base_text(island) -> dict[str, str]:
+    return provenance.text_chunks(island)
 
 
 def _mapping_text(mapping: dict) -> dict[str, str]:
@@ -122,5 +192,6 @@ def _write(path: Path, data: bytes) -> Path:
 FORMAT = Format(
     "png", (".png", ".height.png", ".masks0.png", ".masks1.png", ".water.png"),
     "biome texture, 16-bit heightmap, RGBA biome masks (splat maps) and the water mask", write,
-    options=(TextureOptions, PaletteOptions, WaterOptions, HeightOptions, HeightmapOptions, UnitsOptions),
+    options=(TextureOptions, PaletteOptions, WaterOptions, HeightOptions, HeightmapOptions, UnitsOptions, TileOptions),
+    check=check_tiles,  # tiles must divide the texture and the heightmap: refused before any work
 )

@@ -19,7 +19,7 @@ from islandkit.options import OptionSpec, option
 
 __all__ = ["TextureOptions", "PaletteOptions", "pixel_centres", "cell_of_pixel", "cell_of_pixel_bruteforce",
            "texture_cells", "cell_colors", "biome_texture", "texture_png", "png_bytes", "biome_masks",
-           "mask_channel_names", "MASK_KERNEL", "MIN_TEXTURE_SIZE", "MAX_TEXTURE_SIZE"]
+           "mask_channel_names", "shallow_sea", "SHALLOW_COLOR", "MASK_KERNEL", "MIN_TEXTURE_SIZE", "MAX_TEXTURE_SIZE"]
 
 MIN_TEXTURE_SIZE = 16
 MAX_TEXTURE_SIZE = 16384
@@ -32,6 +32,33 @@ class TextureOptions(OptionSpec):
     texture_size: int = option(2048, "side of the biome texture and masks in pixels",
                                low=MIN_TEXTURE_SIZE, high=MAX_TEXTURE_SIZE, metavar="PX")
     outline: bool = option(False, "draw thin cell borders on the texture")
+    shallow_water: float = option(0.0, "paint sea cells within this distance of the coast (canvas units) "
+                                  "in a lighter blue, fading to the ocean's; 0: off", low=0.0, high=1e7,
+                                  metavar="DIST")
+
+
+#: The colour of the shallowest sea (at the coast) in the ``shallow_water`` band; it fades to the
+#: ocean's colour at ``shallow_water`` from the nearest land cell.
+SHALLOW_COLOR = (90, 160, 200)
+
+
+def shallow_sea(island, distance: float, colors: np.ndarray) -> np.ndarray:
+    """``colors`` ((n, 3) uint8, one per cell) with the sea cells whose site lies within ``distance``
+    of a land cell's site blended towards :data:`SHALLOW_COLOR`, linearly: all of it at distance 0,
+    none at ``distance``. Land, and a map without land or sea, are left as they were."""
+    land = np.asarray(island.is_land, dtype=bool)
+    if distance <= 0.0 or not land.any() or land.all():
+        return colors
+    sites = np.asarray(island.sites, dtype=np.float64)
+    sea = np.flatnonzero(~land)
+    d, _ = cKDTree(sites[land]).query(sites[sea], distance_upper_bound=distance)
+    near = np.isfinite(d)
+    t = (1.0 - d[near] / distance)[:, None]
+    out = colors.copy()
+    idx = sea[near]
+    blended = out[idx].astype(np.float64) * (1.0 - t) + np.array(SHALLOW_COLOR, dtype=np.float64) * t
+    out[idx] = np.rint(blended).astype(np.uint8)
+    return out
 
 
 @dataclass(frozen=True)
@@ -182,7 +209,7 @@ def cell_colors(island, show_freshwater: bool = False) -> np.ndarray:
 
 
 def biome_texture(island, size: int, *, outline: bool = False, show_freshwater: bool = False,
-                  cells: np.ndarray | None = None) -> np.ndarray:
+                  cells: np.ndarray | None = None, shallow_water: float = 0.0) -> np.ndarray:
     """The biome texture: every pixel in its cell's colour (:func:`cell_colors`).
 
     Parameters
@@ -196,7 +223,10 @@ def biome_texture(island, size: int, *, outline: bool = False, show_freshwater: 
     """
     if cells is None:
         cells = cell_of_pixel(island, size)
-    rgb = cell_colors(island, show_freshwater)[cells]
+    colors = cell_colors(island, show_freshwater)
+    if shallow_water > 0.0:
+        colors = shallow_sea(island, shallow_water, colors)
+    rgb = colors[cells]
     if outline:
         # A pixel whose right or lower neighbour is another cell is on a border: one pixel wide,
         # darkened rather than black so the borders stay quiet (the seed asks that edges not dominate).
@@ -238,12 +268,13 @@ def _texture_png(island, texture: TextureOptions, colours: PaletteOptions, optio
 
     size = texture.texture_size
     rgb = biome_texture(island, size, outline=texture.outline, show_freshwater=colours.show_freshwater,
-                        cells=texture_cells(island, texture))
+                        cells=texture_cells(island, texture), shallow_water=texture.shallow_water)
     rgb = paint_water(rgb, island, options)
     text = {**provenance.text_chunks(island),
             "islandkit:image": "biome texture; pixel (0, 0) = canvas (0, 0), x right, y down",
             "islandkit:outline": str(texture.outline).lower(),
             "islandkit:show_freshwater": str(colours.show_freshwater).lower(),
+            **({"islandkit:shallow_water": f"{texture.shallow_water:g}"} if texture.shallow_water > 0 else {}),
             **({"islandkit:water": "rivers and lakes painted"} if rgb is not None and _has_water(island) else {})}
     return png_bytes(rgb, text)
 

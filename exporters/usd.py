@@ -5,7 +5,8 @@ Layered layout (``usd_layout = "layered"``, the structure asset pipelines refere
     NAME.usda            interface: defaultPrim /Island (Xform, kind component, assetInfo,
                          extentsHint), provenance in customLayerData, payload @./NAME/payload.usda@
     NAME/payload.usda    sublayers ./mtl.usda (stronger) over ./geo.usdc
-    NAME/geo.usdc        /Island/Geom/Terrain (+ /Island/Geom/Sea): points, normals, primvars, subsets
+    NAME/geo.usdc        /Island/Geom/Terrain (+ /Island/Geom/Sea): points, normals, primvars, subsets;
+                         with ``tiles`` K > 1 /Island/Geom/Tiles/Tile_x{i}_y{j} instead of Terrain
     NAME/mtl.usda        /Island/Looks/* UsdPreviewSurface materials and the bindings onto the geometry
     NAME/texture.png     the biome texture every terrain material reads
 
@@ -27,6 +28,7 @@ from .collision import CollisionOptions
 from .heights import HeightOptions, UnitsOptions
 from .mesh import MeshOptions
 from .texture import PaletteOptions, TextureOptions
+from .tiles import TileOptions
 from .water import WaterOptions
 
 __all__ = ["UsdOptions", "UP_AXES", "USD_LAYOUTS", "write", "write_usdz", "FORMAT", "USDZ_FORMAT"]
@@ -60,7 +62,7 @@ def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
 
 
 _OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, UsdOptions,
-            CollisionOptions)
+            CollisionOptions, TileOptions)
 _PXR = (("pxr", "usd-core"),)
 FORMAT = Format("usd", (".usda", ".usdc", ".texture.png", "/payload.usda", "/geo.usdc", "/mtl.usda", "/texture.png"),
                 "layered USD asset: interface layer with geometry and material payload layers", write,

@@ -926,6 +926,10 @@ def run(
     rules = parse_keep(keep)
     out = Path(out)
     _check_names(out, seed_set, name_of, names)
+    try:
+        formats_module.check_options(names, options)
+    except ExportOptionError as exc:
+        raise BatchUsageError(str(exc)) from None
     if scheduler is None:
         workers = (os.cpu_count() or 1) if workers is None else workers
         if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 1024:

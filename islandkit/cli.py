@@ -257,6 +257,7 @@ def _run(args: argparse.Namespace) -> int:
         names = formats.resolve_formats(args.formats)
         name = args.name if args.name is not None else f"island_{config.seed}"
         formats.check_target(args.out, name, names)
+        formats.check_options(names, options)
     progress = StderrProgress(quiet=args.quiet)
     try:
         island = generate(config, progress=progress)

@@ -11,10 +11,19 @@ Off unless ``erosion_passes > 0`` (the ``natural`` preset runs 4). Each pass:
    on the drainage path), and never below ``0.2 x`` its height before the pass, so land stays land.
 3. **Thermal relaxation**: across each land edge whose slope exceeds ``talus`` (elevation units
    per mean cell spacing), a quarter of the excess height moves from the higher cell to the lower.
+4. **No cell rises** (without uplift): a pass ends with every cell at most its height at the start
+   of the pass, so the land's volume (sum of area x elevation) never grows; talus that would pile
+   up above a cell's old height is carried away (to the sea, with the rivers). Nothing is
+   renormalised upward: the highest cell ends at or below 1.
 
-The highest land cell is renormalised to 1 at the end, like :mod:`islandkit.relief`; the sea floor
-is untouched. The hydrology stage then drains the eroded surface, so its invariants (every land
-cell reaches an outlet on a strictly descending path) hold as before.
+Optional **uplift** (``uplift``, elevation units per pass, default 0): added to the land's interior
+cells (land with no sea neighbour) at the start of each pass, before the drainage; then a cell may
+end a pass up to ``uplift`` above its old height and the volume can grow. Should the highest land
+cell pass 1, the land is scaled down so it is 1 again (never up).
+
+:func:`erosion_passes` yields the elevation after each pass; :func:`erode` returns the last. The
+hydrology stage then drains the eroded surface, so its invariants (every land cell reaches an
+outlet on a strictly descending path) hold, as they do after every pass.
 """
 from __future__ import annotations
 
@@ -28,7 +37,7 @@ from .hydrology import HydrologyConfig, drain
 from .stage import Stage
 from .terrain import ELEVATION
 
-__all__ = ["ErosionConfig", "erode", "STAGE"]
+__all__ = ["ErosionConfig", "erode", "erosion_passes", "STAGE"]
 
 
 @dataclass(frozen=True)
@@ -38,20 +47,34 @@ class ErosionConfig:
     erosion_passes: int = 0
     stream_power: float = 0.5
     talus: float = 0.08
+    uplift: float = 0.0
 
     def __post_init__(self) -> None:
         check_int("erosion.erosion_passes", self.erosion_passes, 0, 1000)
         check_float("erosion.stream_power", self.stream_power, 0.0, 1.0)
         check_float("erosion.talus", self.talus, 0.0, 10.0, lo_open=True)
-        for f in ("stream_power", "talus"):
+        check_float("erosion.uplift", self.uplift, 0.0, 0.1)
+        for f in ("stream_power", "talus", "uplift"):
             object.__setattr__(self, f, float(getattr(self, f)))
 
 
 def erode(sites, canvas_size, area, is_land, elevation, cells, rainfall, settings: ErosionConfig):
     """The eroded elevation ((n,) float64, land in (0, 1]), or None when ``erosion_passes`` is 0."""
+    z = None
+    for z in erosion_passes(sites, canvas_size, area, is_land, elevation, cells, rainfall, settings):
+        pass
+    return z
+
+
+def erosion_passes(sites, canvas_size, area, is_land, elevation, cells, rainfall, settings: ErosionConfig):
+    """Yield the elevation ((n,) float64, a new array each time) after each of the ``erosion_passes`` passes.
+
+    Yields nothing when ``erosion_passes`` is 0 or there is no land. Without ``uplift`` no cell
+    ever ends a pass higher than it started it.
+    """
     land = np.asarray(is_land, dtype=bool)
     if settings.erosion_passes == 0 or not land.any():
-        return None
+        return
     sites = np.asarray(sites, dtype=np.float64)
     z = np.array(elevation, dtype=np.float64)
     n = z.size
@@ -62,9 +85,17 @@ def erode(sites, canvas_size, area, is_land, elevation, cells, rainfall, setting
     both = land[src] & land[dst] & (src < dst)
     eu, ev = src[both], dst[both]
     edge_len = np.hypot(*(sites[eu] - sites[ev]).T)
+    interior = land.copy()
+    if settings.uplift > 0.0:
+        coastal = np.zeros(n, dtype=bool)
+        np.logical_or.at(coastal, src, land[src] & ~land[dst])
+        interior &= ~coastal
     no_springs = np.zeros(n, dtype=bool)
     config = HydrologyConfig(river_threshold=1.0, min_lake_cells=1_000_000_000, carve_depth=0.0)
     for _ in range(settings.erosion_passes):
+        if settings.uplift > 0.0:
+            z = np.where(interior, z + settings.uplift, z)
+        ceiling = z.copy()  # no cell ends the pass above its height after the uplift
         d = drain(sites, area, land, z, no_springs, off, nbr, cells.is_border, config, rainfall)
         down = d.downslope
         cs = np.flatnonzero(land & (down >= 0))
@@ -87,10 +118,11 @@ def erode(sites, canvas_size, area, is_land, elevation, cells, rainfall, setting
         delta = np.zeros(n)
         np.add.at(delta, eu[steep], -move)
         np.add.at(delta, ev[steep], move)
-        z = np.where(land, np.maximum(z + delta, 0.2 * z), z)
-    top = float(z[land].max())
-    z[land] = z[land] / top
-    return z
+        z = np.where(land, np.minimum(np.maximum(z + delta, 0.2 * z), ceiling), z)
+        top = float(z[land].max())
+        if top > 1.0:  # only with uplift; scale down, never up
+            z[land] = z[land] / top
+        yield z.copy()
 
 
 STAGE = Stage("erosion", erode, reads=("sites", "canvas_size", "area", "is_land", "elevation", "cells"),

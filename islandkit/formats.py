@@ -40,6 +40,7 @@ __all__ = [
     "all_option_specs",
     "resolve_formats",
     "check_target",
+    "check_options",
     "export",
     "export_many",
     "shared_work",
@@ -72,6 +73,9 @@ class Format:
     write : ``write(island, folder, name, options) -> list[Path]``
     options : the :class:`~islandkit.options.OptionSpec` groups it reads
     requires : ``(import name, pip package)`` pairs it needs beyond islandkit's own dependencies
+    check : ``check(options)``, raising :class:`ExportOptionError` for a combination of options
+        this format cannot write (across groups, such as tiles that must divide the texture);
+        run before any island is generated
     """
 
     name: str
@@ -80,6 +84,7 @@ class Format:
     write: Writer
     options: tuple[type, ...] = ()
     requires: tuple[tuple[str, str], ...] = ()
+    check: Callable[[Any], None] | None = None
 
     def check_requirements(self) -> None:
         """Raise :class:`ExportError` naming the pip package of the first missing requirement."""
@@ -194,6 +199,15 @@ def resolve_formats(formats: Iterable[str]) -> list[str]:
     return result
 
 
+def check_options(formats: Iterable[str], options: ExportOptions) -> None:
+    """Raise :class:`ExportOptionError` if a requested format cannot write this combination of
+    options (its ``check``); called before any work."""
+    for name in formats:
+        fmt = get_format(name)
+        if fmt.check is not None:
+            fmt.check(options)
+
+
 def check_target(out_dir: str | Path, name: str, formats: Iterable[str] = ()) -> None:
     """Raise :class:`ExportOptionError` unless ``name`` is a plain file stem whose files (for
     ``formats``: every file name they write must fit 255 bytes) can be written, and ``out_dir`` is
@@ -239,6 +253,7 @@ def export_many(
     name = f"island_{island.seed}" if name is None else name
     out_dir = Path(out_dir)
     check_target(out_dir, name, names)
+    check_options(names, options)
     chosen = [get_format(fmt) for fmt in names]
     for fmt in chosen:
         fmt.check_requirements()

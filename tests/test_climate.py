@@ -13,7 +13,7 @@ import pytest
 
 import exporters
 import islandkit
-from islandkit import climate, hydrology
+from islandkit import climate, erosion, hydrology
 from islandkit.biomes import ALL_BIOMES, BIOME_IDS, BIOMES, WHITTAKER_BIOMES, classify
 from islandkit.cells import build_topology
 from islandkit.config import ConfigError
@@ -187,9 +187,9 @@ def test_erosion_incises_the_rivers_and_keeps_land_land_and_drainage_valid():
     after = islandkit.generate(config)
     land = after.is_land
     assert np.array_equal(land, before.is_land)
-    assert np.all(after.elevation[land] > 0) and np.isclose(after.elevation[land].max(), 1.0)
+    assert np.all(after.elevation[land] > 0) and after.elevation[land].max() <= 1.0
     assert np.array_equal(after.elevation[~land], before.elevation[~land])
-    # Rivers cut down more than the rest of the land (relative to the highest cell, renormalised).
+    # Rivers cut down more than the rest of the land.
     lowered = before.elevation - after.elevation
     assert lowered[land & after.river].mean() > lowered[land & ~after.river].mean()
     # The hydrology of the eroded surface: every land cell drains along strictly descending
@@ -200,6 +200,69 @@ def test_erosion_incises_the_rivers_and_keeps_land_land_and_drainage_valid():
     step = land & (d.downslope >= 0)
     assert np.all(d.filled_eps[d.downslope[step]] < d.filled_eps[step])
     assert np.array_equal(d.flow, after.flow)
+
+
+def _erosion_inputs(seed=7, cells=1500, **settings):
+    config = islandkit.IslandConfig(seed=seed).with_preset("natural").replace(cells=cells, lloyd=10, **settings)
+    before = islandkit.generate(config.replace(erosion_passes=0))
+    args = (before.sites, before.canvas_size, before.area, before.is_land, before.elevation, before.cells,
+            before.rainfall, config.erosion)
+    return before, args
+
+
+def test_erosion_without_uplift_never_raises_a_cell_nor_grows_the_land_volume():
+    before, args = _erosion_inputs()
+    land, area = before.is_land, before.area
+    z0 = before.elevation
+    after = erosion.erode(*args)
+    assert np.all(after <= z0) and np.array_equal(after[~land], z0[~land])
+    vol0, vol1 = float(np.sum(area[land] * z0[land])), float(np.sum(area[land] * after[land]))
+    assert vol1 <= vol0 and vol1 < vol0  # it erodes, and nothing piles up above the old surface
+    # Pass by pass, too.
+    prev = z0
+    for z in erosion.erosion_passes(*args):
+        assert np.all(z <= prev)
+        prev = z
+
+
+def test_erosion_uplift_can_grow_the_land_volume_and_is_validated():
+    before, args = _erosion_inputs(uplift=0.02, erosion_passes=4)
+    land, area = before.is_land, before.area
+    after = erosion.erode(*args)
+    assert np.all(after[land] > 0) and after[land].max() <= 1.0
+    assert float(np.sum(area[land] * after[land])) > float(np.sum(area[land] * before.elevation[land]))
+    assert np.array_equal(after[~land], before.elevation[~land])
+    with pytest.raises(ConfigError, match=r"erosion.uplift = -0.1: must be"):
+        islandkit.IslandConfig().replace(uplift=-0.1)
+    assert islandkit.IslandConfig().erosion.uplift == 0.0
+
+
+@pytest.mark.parametrize("uplift", [0.0, 0.02])
+def test_drainage_invariants_hold_after_every_erosion_pass(uplift):
+    before, args = _erosion_inputs(uplift=uplift, erosion_passes=6)
+    land = before.is_land
+    hyd = before.config.hydrology
+    passes = 0
+    for z in erosion.erosion_passes(*args):
+        passes += 1
+        assert np.all(z[land] > 0)
+        d = hydrology.drain(before.sites, before.area, land, z, before.is_freshwater, before.neighbor_offsets,
+                            before.neighbor_cells, before.cells.is_border, hyd, rainfall=before.rainfall)
+        assert np.all(d.watershed[land] >= 0)
+        step = land & (d.downslope >= 0)
+        assert np.all(d.filled_eps[d.downslope[step]] < d.filled_eps[step])
+        # Every land cell reaches an outlet (a cell whose downslope is the sea or none) by following downslope.
+        cur = np.flatnonzero(land)
+        for _ in range(land.sum() + 1):
+            nxt = d.downslope[cur]
+            moving = (nxt >= 0) & land[np.maximum(nxt, 0)]
+            if not moving.any():
+                break
+            cur = np.where(moving, nxt, cur)
+            cur = cur[moving]
+        else:
+            raise AssertionError("a drainage path does not end")
+    assert passes == 6
 
 
 def test_diffused_moisture_is_normalised_and_wettest_on_water(natural):
@@ -270,3 +333,52 @@ def test_a_natural_export_validates_everywhere(natural, tmp_path):
 
         for path in usd:
             assert_usd_valid(path)
+
+
+# -- importers on a natural export -------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def natural_glb(natural, tmp_path_factory):
+    out = tmp_path_factory.mktemp("natural_glb")
+    (path,) = exporters.export(natural, "gltf", out, "nat", texture_size=256, heightmap_size=65)
+    return path
+
+
+def _natural_bounds(natural):
+    from exporters import ExportOptions
+    from exporters.mesh import build_mesh
+
+    opts = ExportOptions(texture_size=256, heightmap_size=65)
+    return build_mesh(natural, opts).bounds, natural.canvas_size * opts.meters_per_unit
+
+
+@pytest.mark.importer
+def test_blender_imports_a_natural_glb_at_its_size_with_the_texture(natural, natural_glb):
+    from helpers import blender_summary
+
+    summary = blender_summary(natural_glb)
+    ((lo_x, lo_y, lo_z), (hi_x, hi_y, hi_z)), side = _natural_bounds(natural)
+    bbox = summary["bbox"]
+    # Blender is Z-up: the +Y-up glTF island lies on XY, its height along +Z.
+    np.testing.assert_allclose(bbox["dimensions"], [hi_x - lo_x, hi_z - lo_z, hi_y - lo_y], rtol=1e-6)
+    np.testing.assert_allclose(bbox["dimensions"][:2], [side, side], rtol=1e-6)
+    island = next(m for m in summary["meshes"] if m["object"] == "Island")
+    assert island["color_attributes"] and island["uv_layers"]
+    (material,) = [m for m in summary["materials"] if m["name"] in island["materials"]]
+    (image,) = [i for i in summary["images"] if i["name"] == material["base_color_image"]]
+    assert image["size"] == [256, 256]
+
+
+@pytest.mark.importer
+def test_godot_imports_a_natural_glb(natural, natural_glb):
+    from helpers import godot_summary
+
+    summary = godot_summary(natural_glb)
+    (lo, hi), _ = _natural_bounds(natural)
+    island = {m["name"]: m for m in summary["mesh_instances"]}["Island"]
+    np.testing.assert_allclose(island["aabb_position"], lo, atol=1e-2)
+    np.testing.assert_allclose(island["aabb_size"], hi - lo, rtol=1e-5)
+    (surface,) = island["surfaces"]
+    assert surface["albedo_texture"] == [256, 256]
+    assert surface["vertices"] > 0

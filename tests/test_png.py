@@ -136,6 +136,31 @@ def test_outline_darkens_only_thin_cell_borders(small_island, tmp_path):
     assert changed.mean() < 0.2
 
 
+def test_shallow_water_lightens_only_the_sea_near_the_coast(small_island, tmp_path):
+    plain = png.write(small_island, tmp_path, "plain", SMALL)[0]
+    opts = ExportOptions(texture_size=256, heightmap_size=33, rivers=False, shallow_water=60.0)
+    shallow = png.write(small_island, tmp_path, "shallow", opts)[0]
+    a, b = _read(plain).astype(int), _read(shallow).astype(int)
+    cells = cell_of_pixel(small_island, 256)
+    changed = np.any(a != b, axis=2)
+    assert changed.any()
+    # Only sea cells within 60 of a land cell's site change, and they get lighter (bluer and brighter).
+    land = small_island.is_land
+    d, _ = cKDTree(small_island.sites[land]).query(small_island.sites)
+    near_sea = ~land & (d < 60.0)
+    assert np.all(near_sea[cells[changed]])
+    assert np.all(b[changed].sum(axis=1) > a[changed].sum(axis=1))
+    # The band fades: the cells nearest the coast are the lightest.
+    ids = np.flatnonzero(near_sea)
+    colour = texture.shallow_sea(small_island, 60.0, texture.cell_colors(small_island, False))
+    closest, farthest = ids[np.argmin(d[ids])], ids[np.argmax(d[ids])]
+    assert int(colour[closest].sum()) > int(colour[farthest].sum())
+    assert Image.open(shallow).text["islandkit:shallow_water"] == "60"
+    assert "islandkit:shallow_water" not in Image.open(plain).text
+    with pytest.raises(Exception, match="shallow_water"):
+        ExportOptions(shallow_water=-1.0)
+
+
 def test_show_freshwater_paints_exactly_the_freshwater_cells(small_island, written, tmp_path):
     assert small_island.is_freshwater.any()
     fresh = png.write(small_island, tmp_path, "fresh", ExportOptions(texture_size=256, heightmap_size=33,

@@ -269,18 +269,14 @@ def _texture_png(island, texture: TextureOptions, colours: PaletteOptions, optio
     size = texture.texture_size
     rgb = biome_texture(island, size, outline=texture.outline, show_freshwater=colours.show_freshwater,
                         cells=texture_cells(island, texture), shallow_water=texture.shallow_water)
-    rgb = paint_water(rgb, island, options)
+    painted = paint_water(rgb, island, options)  # the same array when there is no water to paint
     text = {**provenance.text_chunks(island),
             "islandkit:image": "biome texture; pixel (0, 0) = canvas (0, 0), x right, y down",
             "islandkit:outline": str(texture.outline).lower(),
             "islandkit:show_freshwater": str(colours.show_freshwater).lower(),
             **({"islandkit:shallow_water": f"{texture.shallow_water:g}"} if texture.shallow_water > 0 else {}),
-            **({"islandkit:water": "rivers and lakes painted"} if rgb is not None and _has_water(island) else {})}
-    return png_bytes(rgb, text)
-
-
-def _has_water(island) -> bool:
-    return bool(island.products.get("rivers")) or ("lake" in island.cell_data and (island.cell_data["lake"] >= 0).any())
+            **({"islandkit:water": "rivers and lakes painted"} if painted is not rgb else {})}
+    return png_bytes(painted, text)
 
 
 def png_bytes(image: np.ndarray, text: dict[str, str] | None = None) -> bytes:

@@ -144,7 +144,8 @@ def _river_strokes(rivers, size: int, canvas: float, meters_per_unit: float) -> 
 
 def paint_water(rgb: np.ndarray, island, options) -> np.ndarray:
     """The texture with lakes filled in :data:`LAKE_COLOR` and rivers blended in :data:`RIVER_COLOR`
-    by their coverage (unless ``options.rivers`` is off): (size, size, 3) uint8, a new array."""
+    by their coverage (unless ``options.rivers`` is off): (size, size, 3) uint8, a new array, or
+    ``rgb`` itself when nothing is painted (so callers can tell)."""
     from islandkit.biomes import hex_to_rgb
 
     if not options.spec(WaterOptions).rivers:

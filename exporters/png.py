@@ -30,7 +30,6 @@ option, so they are not among the format's declared suffixes (their names are ch
 """
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +37,7 @@ import numpy as np
 from islandkit import provenance
 from islandkit.formats import Format
 from islandkit.progress import report
+from islandkit.threads import island_executor
 
 from . import heightfiles
 from .heightmap import HeightmapOptions, heightmap_formats, heightmap_mapping, heightmap_metres, heightmap_values
@@ -89,7 +89,7 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
 
     # The heightmap shares nothing with the texture and masks, and its interpolation, like zlib
     # compression, runs mostly outside the GIL: on the second core it costs little wall time.
-    with ThreadPoolExecutor(max_workers=2) as pool:
+    with island_executor(max_workers=2) as pool:
         height = pool.submit(height_files)
         paths = [_write(folder / f"{name}.png", texture_png(island, options))]
         masks = biome_masks(island, cells=texture_cells(island, options))

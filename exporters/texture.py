@@ -16,6 +16,7 @@ from islandkit import provenance
 from islandkit.biomes import palette
 from islandkit.formats import memoized
 from islandkit.options import OptionSpec, option
+from islandkit.threads import island_threads
 
 __all__ = ["TextureOptions", "PaletteOptions", "pixel_centres", "cell_of_pixel", "cell_of_pixel_bruteforce",
            "texture_cells", "cell_colors", "biome_texture", "texture_png", "png_bytes", "biome_masks",
@@ -89,7 +90,7 @@ def cell_of_pixel_bruteforce(island, size: int) -> np.ndarray:
     """:func:`cell_of_pixel` by one KD-tree query per pixel: the reference the fast path must equal."""
     xs, ys = pixel_centres(island, size)
     gx, gy = np.meshgrid(xs, ys)
-    _, idx = cKDTree(island.sites).query(np.column_stack([gx.ravel(), gy.ravel()]), workers=-1)
+    _, idx = cKDTree(island.sites).query(np.column_stack([gx.ravel(), gy.ravel()]), workers=island_threads())
     return idx.astype(np.int32).reshape(size, size)
 
 
@@ -149,7 +150,7 @@ def cell_of_pixel(island, size: int, *, block: int | None = None) -> np.ndarray:
         centre = np.column_stack([((cols + c_hi) * 0.5 + 0.5) * scale, ((rows + r_hi) * 0.5 + 0.5) * scale])
         radius = 0.5 * scale * np.hypot(r_hi - rows, c_hi - cols)
         final = b <= _FINAL_BLOCK
-        dist, idx = tree.query(centre, k=min(_CANDIDATES if final else 2, n), workers=-1)
+        dist, idx = tree.query(centre, k=min(_CANDIDATES if final else 2, n), workers=island_threads())
         uniform = dist[:, 1] - dist[:, 0] > 2.0 * radius + margin
         tiles = result.reshape(padded // b, b, padded // b, b)
         tiles[rows[uniform] // b, :, cols[uniform] // b, :] = idx[uniform, 0, None, None]
@@ -199,7 +200,7 @@ def _fill_from_candidates(result, rows, cols, b, size, scale, sites, tree, dist,
     if len(rest):
         pr = (rows[rest, None] + dr).ravel()
         pc = (cols[rest, None] + dc).ravel()
-        _, near = tree.query(np.column_stack([(pc + 0.5) * scale, (pr + 0.5) * scale]), workers=-1)
+        _, near = tree.query(np.column_stack([(pc + 0.5) * scale, (pr + 0.5) * scale]), workers=island_threads())
         result[pr, pc] = near
 
 

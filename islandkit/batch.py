@@ -540,6 +540,42 @@ def _hook_seeds(var: str) -> set[int]:
     return {int(t) for t in re.split(r"[,\s]+", text) if t.strip().isdigit()}
 
 
+#: glibc's mallopt parameters, and the thresholds its own adaptation reaches at most (64-bit): an
+#: mmap threshold of 32 MiB and a trim threshold of twice that.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_MMAP_THRESHOLD_MAX = 32 * 1024 * 1024
+_malloc_tuned = False
+
+
+def _undo_frozen_mmap_threshold() -> None:
+    """Let texture-sized arrays come from the heap again in a worker started with
+    ``MALLOC_TRIM_THRESHOLD_`` set (Dask's nanny sets it to 64 KiB for every worker).
+
+    Setting any malloc threshold switches off glibc's adaptive mmap threshold, which then stays at
+    128 KiB, and the heap is trimmed whenever 64 KiB lie free at its top: every array above that
+    size (the texture, the masks, the heightmap grid) is mapped afresh and its pages zeroed on
+    first touch, and islands ran 20-50 % slower than in a local worker. Both thresholds are set
+    where glibc's own adaptation would take them; a user's ``MALLOC_MMAP_THRESHOLD_`` is left
+    alone, and other C libraries are not touched.
+    """
+    global _malloc_tuned
+    if _malloc_tuned:
+        return
+    _malloc_tuned = True
+    if "MALLOC_TRIM_THRESHOLD_" not in os.environ or "MALLOC_MMAP_THRESHOLD_" in os.environ:
+        return
+    try:
+        if not sys.platform.startswith("linux") or not os.confstr("CS_GNU_LIBC_VERSION"):
+            return
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)
+        libc.mallopt(_M_TRIM_THRESHOLD, 2 * _MMAP_THRESHOLD_MAX)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def _test_hooks(seed: int, attempt: int) -> None:
     """Test-only failure injection (see the ISLANDKIT_BATCH_* variables at the top of the module)."""
     if seed in _hook_seeds(_HOOK_CRASH) or (attempt == 1 and seed in _hook_seeds(_HOOK_CRASH_ONCE)):
@@ -591,24 +627,27 @@ def _work(task: dict) -> dict:
                               "summary": None, "files": [], "thumbnail": None}
     try:
         _test_hooks(seed, task["attempt"])
+        _undo_frozen_mmap_threshold()
         from . import formats
         from .pipeline import generate
         from .summary import summary
+        from .threads import limit_threads
 
-        island = generate(task["config"])
-        result["summary"] = summary(island)
-        delay = float(os.environ.get(_HOOK_DELAY, "0") or 0)
-        if delay > 0:
-            time.sleep(delay)
-        reason = _kept(result["summary"], task["keep"])
-        if reason is not None:
-            result.update(status="skipped", reason=reason)
-        else:
-            paths = formats.export_many(island, task["formats"], out, name, task["options"])
-            result["files"] = [_file_record(out, p) for p in paths]
-            if task["thumbnail"]:
-                result["thumbnail"] = _thumbnail(island, out, name, task["formats"], task["options"])
-            result["status"] = "ok"
+        with limit_threads(task.get("threads", 1)):
+            island = generate(task["config"])
+            result["summary"] = summary(island)
+            delay = float(os.environ.get(_HOOK_DELAY, "0") or 0)
+            if delay > 0:
+                time.sleep(delay)
+            reason = _kept(result["summary"], task["keep"])
+            if reason is not None:
+                result.update(status="skipped", reason=reason)
+            else:
+                paths = formats.export_many(island, task["formats"], out, name, task["options"])
+                result["files"] = [_file_record(out, p) for p in paths]
+                if task["thumbnail"]:
+                    result["thumbnail"] = _thumbnail(island, out, name, task["formats"], task["options"])
+                result["status"] = "ok"
     except Exception as exc:  # noqa: BLE001 - the island fails, the batch goes on
         result.update(status="failed", error=_one_line(exc))
     except MemoryError as exc:
@@ -638,6 +677,8 @@ class _LocalEngine:
 
         self.workers = workers
         self.capacity = workers
+        # The workers share the cores: an island gets its share, one thread when they fill the machine.
+        self.island_threads = max(1, (os.cpu_count() or 1) // workers)
         self.context = multiprocessing.get_context(start_method)
         self.executor = None
         self._procs: dict = {}
@@ -748,6 +789,8 @@ class _DaskEngine:
         except Exception:  # noqa: BLE001
             threads = 1
         self.capacity = max(2, 2 * threads)
+        # A cluster's cores are its workers' threads, each kept busy with an island of its own.
+        self.island_threads = 1
 
     def submit(self, task: dict):
         return self.client.submit(_work, task, pure=False, key=f"island-{task['seed']}-{task['attempt']}-"
@@ -996,7 +1039,7 @@ def _loop(engine, manifest: _Manifest, display: _Display, seeds: Seeds, name_of,
     def task(seed: int, attempt: int) -> dict:
         return {"seed": seed, "name": name_of(seed), "config": config.replace(seed=seed), "formats": formats,
                 "options": options, "out": str(out), "keep": keep, "attempt": attempt,
-                "thumbnail": thumbs and "png" not in formats}
+                "thumbnail": thumbs and "png" not in formats, "threads": engine.island_threads}
 
     def up_to_date(seed: int) -> dict | None:
         row = manifest.rows.get((seed, name_of(seed)))

@@ -445,3 +445,35 @@ def test_seed_lists_merge_ranges_repeats_and_files(tmp_path):
     assert list(seeds) == [1, 2, 3, 4, 5, 7, 9, 100, 101, 102]
     assert len(parse_seeds(["0-9999999"])) == 10_000_000  # the limit itself is fine, and costs nothing
     assert read_manifest(tmp_path) == {}
+
+
+_FAULTS = """
+import resource, numpy as np
+from islandkit.batch import _undo_frozen_mmap_threshold
+
+def faults():  # page faults of 50 texture-sized arrays made and dropped
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(50):
+        a = np.ones(1 << 19)
+        small = np.ones(10)
+        del a
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+
+frozen = faults()
+_undo_frozen_mmap_threshold()
+faults()
+print(frozen, faults())
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or not os.confstr("CS_GNU_LIBC_VERSION"),
+                    reason="glibc's malloc thresholds only")
+def test_workers_started_like_dasks_reuse_memory_for_big_arrays():
+    # Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, which freezes glibc's mmap
+    # threshold: every 4 MiB array then costs ~1000 fresh zeroed pages. An island task undoes that.
+    env = {**os.environ, "MALLOC_TRIM_THRESHOLD_": "65536"}
+    env.pop("MALLOC_MMAP_THRESHOLD_", None)
+    out = subprocess.run([sys.executable, "-c", _FAULTS], env=env, capture_output=True, text=True, check=True)
+    frozen, tuned = map(int, out.stdout.split())
+    assert frozen > 50 * 500  # the cost the worker is spared: each array faulted in anew
+    assert tuned < 1000

@@ -6,37 +6,57 @@ Four small stages share one config group, ``[climate]``; all are off unless ``si
 **Rainfall** (after mapgen4, Amit Patel 2018). The prevailing wind blows towards
 ``wind_direction`` degrees (0 = +x, right; 90 = +y, down the canvas). Cells are processed in wind
 order (their sites' projection on the wind vector), in bands half a mean cell spacing wide: a band
-is one vectorised step, and each cell takes the humidity of its neighbours in earlier bands,
-weighted by how well each lies upwind. Along the way, humidity ``H`` (1 = saturated):
+is one vectorised step, and each cell takes the humidity (and cloud water) of its neighbours in
+earlier bands, weighted by how well each lies upwind. Along the way, humidity ``H`` (1 = saturated):
 
 - falls by background rain, ``dH/ds = -(H - H0) / L`` (``L = rain_distance x canvas size``,
   ``H0 = rain_threshold``: drier air does not rain), which rains
   ``ocean_rainfall x (H - H0) / (1 - H0)`` (mm per year);
 - over the sea (and over the sea beyond the map, where every path starts saturated) recovers
-  towards 1 over ``evaporation_distance x canvas size``, and over the land's depressions (where
-  hydrology puts lakes) ``lake_evaporation`` times as fast;
+  towards 1 over ``evaporation_distance x canvas size``; over the land's depressions (where
+  hydrology puts lakes) ``lake_evaporation`` times as fast, over the rest of the land
+  :data:`LAND_EVAPORATION` times (plants and soil give back part of the rain), so a rain shadow
+  slowly recovers downwind instead of staying bone dry to the far coast;
 - can hold at most ``1 - orographic_lift x elevation`` over land: where the terrain rises the
-  excess condenses and rains out (``ocean_rainfall x L x excess / step``, so totals do not depend
-  on the cell count); in the lee the air is dry and only little background rain falls: a rain
-  shadow.
+  excess condenses (orographic rain), and in the lee the air is dry: a rain shadow;
+- loses, on every slope facing the wind, ``1 - exp(-UPSLOPE_RAIN x rise)`` of its humidity above
+  ``H0`` (``rise`` the climb from the upwind neighbours, in elevation units): lifted air rains
+  even below saturation, so windward slopes are wetter than the lee slopes beside them and
+  biome borders follow the terrain;
+- condensed water does not fall at once: it is carried on as cloud and falls over
+  :data:`SPILLOVER_DISTANCE` x canvas size (e-folding), so rain spills over the crest and the rain
+  shadow sets in over a distance, not at one ridge cell. Cloud and background rain fall as
+  ``ocean_rainfall x L x (humidity lost) / step``, so totals do not depend on the cell count.
+
+A prevailing wind is a mean, and real winds veer: the rainfall is the mean of sweeps with the
+wind turned by -1, -1/2, 0, 1/2 and 1 times :data:`WIND_SPREAD` degrees (weights 1, 2, 3, 2, 1), so
+rain shadows fan out instead of running in straight strips along one direction; then
+``rain_smoothing`` neighbour-averaging sweeps remove cell-to-cell noise.
 
 **Temperature** (degrees C): ``sea_level_temperature`` at the canvas centre, which lies at
 ``latitude``; the canvas spans ``latitude_span`` degrees, north (y = 0) to south, and sea-level
 temperature falls by ``latitude_gradient`` per degree away from the equator. Land cools with
 height at ``lapse_rate`` degrees per 1000 m, heights being ``metres_per_elevation`` (150, the
-exporters' default ``height_scale``) x elevation; near the coast the sea moderates it
-(``maritime_moderation x exp(-d / maritime distance)`` of the way back to the sea's temperature).
+exporters' default ``height_scale``) x elevation, and gets :data:`TEMPERATURE_NOISE` degrees of
+smooth low-frequency noise (lattice :data:`TEMPERATURE_NOISE_SCALE` canvas sizes, from the stage's
+own random stream): local climates that bend biome borders away from straight lines of latitude. Near the
+coast the sea moderates it (``maritime_moderation x exp(-d / maritime distance)`` of the way back
+to the sea's temperature, which is never below -1.8 degrees C, where sea water freezes: cold
+coasts are milder than the interior).
 
-**Moisture** (``diffuse_moisture``, seed report 9.2): rainfall over its land maximum, with river
-and lake cells at 1, diffused over the land's cell adjacency (``moisture_sweeps`` Jacobi sweeps of
+**Moisture** (``diffuse_moisture``, seed report 9.2): the larger of rainfall over its land maximum
+and the closeness to a river or lake (``exp(-d / (WATER_DISTANCE x canvas size))``, 1 on the
+water), diffused over the land's cell adjacency (``moisture_sweeps`` Jacobi sweeps of
 ``m = 0.35 s + 0.65 mean(m of land neighbours)``), normalised to [0, 1]; it replaces the seed's
 ``moisture``.
 
 **Biomes** (``whittaker``): :func:`whittaker_biome` of temperature and annual precipitation,
 after Whittaker (1975), *Communities and Ecosystems*, as redrawn by Ricklefs (2008), *The Economy
-of Nature*, fig. 5.5, simplified to rectangles; plus glacier (colder than tundra), beach (low
-coastal land), marsh (low, saturated land) and lake. It replaces ``biome``; its ids follow the
-seed's seven (:data:`islandkit.biomes.ALL_BIOMES`), so an id means the same biome in every file.
+of Nature*, fig. 5.5, simplified to rectangles; the precipitation is the rainfall plus
+:data:`RIPARIAN_RAINFALL` x the closeness to a river or lake (ground water: gallery forest follows a
+river through dry land). Plus glacier (colder than tundra), beach (low coastal land), marsh (low,
+saturated land) and lake. It replaces ``biome``; its ids follow the seed's seven
+(:data:`islandkit.biomes.ALL_BIOMES`), so an id means the same biome in every file.
 """
 from __future__ import annotations
 
@@ -52,7 +72,10 @@ from .biomes import ALL_BIOMES, BIOME_IDS
 from .config import ConfigError, check_bool, check_float, check_int
 from .stage import Stage
 
-__all__ = ["ClimateConfig", "rainfall", "temperature", "diffused_moisture", "whittaker_biome", "biomes",
+__all__ = ["ClimateConfig", "rainfall", "wind_rain", "temperature", "smooth_noise", "water_proximity",
+           "diffused_moisture", "whittaker_biome", "biomes", "SEAWATER_FREEZING", "LAND_EVAPORATION",
+           "SPILLOVER_DISTANCE", "WIND_SPREAD", "UPSLOPE_RAIN", "TEMPERATURE_NOISE", "TEMPERATURE_NOISE_SCALE",
+           "WATER_DISTANCE", "RIPARIAN_RAINFALL",
            "RAINFALL", "TEMPERATURE", "MOISTURE", "BIOME", "RAIN_STAGE", "TEMPERATURE_STAGE",
            "MOISTURE_STAGE", "BIOME_STAGE", "WHITTAKER_TABLE"]
 
@@ -117,6 +140,31 @@ class ClimateConfig:
             object.__setattr__(self, f, float(getattr(self, f)))
 
 
+# -- model constants ---------------------------------------------------------------------------------
+# Constants rather than [climate] settings: every setting is recorded in every file an island
+# writes, the reference preset's too, so a new setting would change files whose islands did not
+# change. The functions take each as a keyword argument for experiments and tests.
+
+#: Evaporation over land that is not a depression, relative to the open sea's: soil and plants
+#: give back part of the rain, so a rain shadow recovers slowly downwind.
+LAND_EVAPORATION = 0.03
+#: Distance (canvas sizes, e-folding) condensed water drifts on with the wind before it falls.
+SPILLOVER_DISTANCE = 0.03
+#: Degrees the wind veers either way of ``wind_direction``; the rain is the mean of five sweeps.
+WIND_SPREAD = 25.0
+#: Share of the humidity above ``rain_threshold`` a slope facing the wind lifts out, per unit of
+#: rise, as ``1 - exp(-UPSLOPE_RAIN x rise)``.
+UPSLOPE_RAIN = 3.0
+#: Degrees C of smooth noise on land temperatures (standard deviation about half of it), and the
+#: spacing of its lattice in canvas sizes.
+TEMPERATURE_NOISE = 2.0
+TEMPERATURE_NOISE_SCALE = 0.15
+#: E-folding distance (canvas sizes) of a river's or lake's reach into moisture and biomes.
+WATER_DISTANCE = 0.03
+#: mm a year a river or lake adds to the precipitation its banks' biome is looked up with.
+RIPARIAN_RAINFALL = 500.0
+
+
 # -- rainfall ----------------------------------------------------------------------------------------
 
 
@@ -127,18 +175,52 @@ def _directed_edges(neighbor_offsets: np.ndarray, neighbor_cells: np.ndarray) ->
 
 def wind_rain(sites: np.ndarray, size: float, is_land: np.ndarray, elevation: np.ndarray,
               neighbor_offsets: np.ndarray, neighbor_cells: np.ndarray, settings: ClimateConfig,
-              is_border: np.ndarray | None = None) -> np.ndarray:
-    """Annual rainfall per cell (mm per year, >= 0): see the module docstring. Pure numpy; one
-    vectorised step per band of wind order (about 2.8 sqrt(n) bands).
+              is_border: np.ndarray | None = None, *, land_evaporation: float = LAND_EVAPORATION,
+              spillover_distance: float = SPILLOVER_DISTANCE, wind_spread: float = WIND_SPREAD,
+              upslope_rain: float = UPSLOPE_RAIN) -> np.ndarray:
+    """Annual rainfall per cell ((n,) float64, mm per year, >= 0): see the module docstring.
 
-    With ``is_border`` given, the land's depressions (cells below their Priority-Flood level,
-    where hydrology will put lakes) evaporate like the sea, ``lake_evaporation`` times as fast.
+    The mean of :func:`_sweep` over the wind rose (``wind_direction`` and, with ``wind_spread``,
+    that direction turned by -spread, -spread/2, +spread/2 and +spread, weighted 1, 2, 3, 2, 1),
+    then ``rain_smoothing`` neighbour-averaging sweeps. With ``is_border`` given, the land's
+    depressions (cells below their Priority-Flood level, where hydrology will put lakes)
+    evaporate like the sea, ``lake_evaporation`` times as fast. The keyword arguments default to
+    the module's constants (:data:`LAND_EVAPORATION`, ...).
     """
     sites = np.asarray(sites, dtype=np.float64)
-    n = len(sites)
     land = np.asarray(is_land, dtype=bool)
     z = np.where(land, np.maximum(np.asarray(elevation, dtype=np.float64), 0.0), 0.0)
-    theta = math.radians(settings.wind_direction)
+    evaporation = np.where(land, land_evaporation, 1.0)
+    if is_border is not None and settings.lake_evaporation > 0 and land.any():
+        from .hydrology import fill_depressions
+
+        filled, _ = fill_depressions(z, land, is_border, neighbor_offsets, neighbor_cells)
+        lakes = land & (filled > z)
+        evaporation[lakes] = np.maximum(evaporation[lakes], settings.lake_evaporation)
+    # A prevailing wind is a mean: real winds veer from day to day, so rain shadows fan out
+    # instead of running in straight strips along the one mean direction.
+    if wind_spread > 0:
+        turns, weights = (-1.0, -0.5, 0.0, 0.5, 1.0), (1.0, 2.0, 3.0, 2.0, 1.0)
+    else:
+        turns, weights = (0.0,), (1.0,)
+    rain = np.zeros(len(sites))
+    for turn, weight in zip(turns, weights):
+        direction = (settings.wind_direction + turn * wind_spread) % 360.0
+        rain += weight * _sweep(sites, size, land, z, evaporation, neighbor_offsets, neighbor_cells, direction,
+                                settings, spillover_distance, upslope_rain)
+    rain /= sum(weights)
+    if settings.rain_smoothing:
+        rain = _smooth(rain, neighbor_offsets, neighbor_cells, settings.rain_smoothing)
+    return rain
+
+
+def _sweep(sites, size, land, z, evaporation, neighbor_offsets, neighbor_cells, direction: float,
+           settings: ClimateConfig, spillover_distance: float, upslope_rain: float) -> np.ndarray:
+    """Rainfall ((n,) mm per year) of one wind blowing towards ``direction`` degrees: one
+    vectorised step per band of wind order (about 2.8 sqrt(n) bands). ``evaporation`` ((n,)) is
+    each cell's evaporation relative to the open sea's."""
+    n = len(sites)
+    theta = math.radians(direction)
     wind = np.array([math.cos(theta), math.sin(theta)])
     # Round the projection so the order cannot depend on the last bit of a cosine.
     proj = np.round(sites @ wind, 9)
@@ -156,6 +238,11 @@ def wind_rain(sites: np.ndarray, size: float, is_land: np.ndarray, elevation: np
     step = np.bincount(cell, weights=weight * along, minlength=n)
     has_upwind = wsum > 0
     step = np.where(has_upwind, step / np.where(has_upwind, wsum, 1.0), band_width)
+    # How far the air climbs into each cell from its upwind neighbours: any slope facing the
+    # wind lifts it, so rain follows the terrain even where the air is far from saturated.
+    z_up = np.bincount(cell, weights=weight * z[nbr], minlength=n)
+    rise = np.where(has_upwind & land, np.maximum(z - z_up / np.where(has_upwind, wsum, 1.0), 0.0), 0.0)
+    lift_loss = 1.0 - np.exp(-upslope_rain * rise)
 
     order = np.lexsort((np.arange(n), band))
     band_start = np.searchsorted(band[order], np.arange(n_bands + 1))
@@ -168,36 +255,43 @@ def wind_rain(sites: np.ndarray, size: float, is_land: np.ndarray, elevation: np
 
     length = settings.rain_distance * size
     keep_rain = np.exp(-step / length)
-    evaporation = np.where(land, 0.0, 1.0)
-    if is_border is not None and settings.lake_evaporation > 0 and land.any():
-        from .hydrology import fill_depressions
-
-        filled, _ = fill_depressions(z, land, is_border, neighbor_offsets, neighbor_cells)
-        evaporation[land & (filled > z)] = settings.lake_evaporation
     recover = np.exp(-evaporation * step / (settings.evaporation_distance * size))
+    # Cloud water condensed on a slope drifts on with the wind before it falls (spillover).
+    if spillover_distance > 0:
+        keep_cloud = np.exp(-step / (spillover_distance * size))
+    else:
+        keep_cloud = np.zeros(n)  # all of it falls where it condenses
     capacity = 1.0 - settings.orographic_lift * z
     floor = settings.rain_threshold
     scale = settings.ocean_rainfall / (1.0 - floor)  # saturated air rains ocean_rainfall
     humidity = np.zeros(n)
+    cloud = np.zeros(n)  # condensed water still aloft, in humidity units
     rain = np.zeros(n)
     for b in range(n_bands):
         cs = order[band_start[b]:band_start[b + 1]]
         if cs.size == 0:
             continue
         e0, e1 = edge_start[b], edge_start[b + 1]
-        gathered = np.bincount(local[e0:e1], weights=weight[e0:e1] * humidity[nbr[e0:e1]], minlength=cs.size)
+        le, we, ne = local[e0:e1], weight[e0:e1], nbr[e0:e1]
         w = wsum[cs]
-        h_in = np.where(w > 0, gathered / np.where(w > 0, w, 1.0), 1.0)  # upwind edge: the ocean beyond
+        has = w > 0
+        inv = np.where(has, 1.0 / np.where(has, w, 1.0), 0.0)
+        # Upwind edge: saturated air from the ocean beyond, no cloud.
+        h_in = np.where(has, np.bincount(le, weights=we * humidity[ne], minlength=cs.size) * inv, 1.0)
+        c_in = np.bincount(le, weights=we * cloud[ne], minlength=cs.size) * inv
         wet = np.maximum(h_in - floor, 0.0)  # only the humidity above the threshold rains
         h = h_in - wet * (1.0 - keep_rain[cs])
         background = wet * (1.0 - keep_rain[cs]) * length / step[cs]  # about (h_in - floor)
-        h = 1.0 - (1.0 - h) * recover[cs]  # recover is 1 (no evaporation) on dry land
+        h = 1.0 - (1.0 - h) * recover[cs]  # recover is 1 where nothing evaporates
         excess = np.maximum(h - capacity[cs], 0.0)
         h = h - excess
+        lifted = lift_loss[cs] * np.maximum(h - floor, 0.0)  # never below the threshold
+        h = h - lifted
+        c = c_in + excess + lifted
+        fall = c * (1.0 - keep_cloud[cs])
         humidity[cs] = h
-        rain[cs] = scale * background + settings.ocean_rainfall * length * excess / step[cs]
-    if settings.rain_smoothing:
-        rain = _smooth(rain, neighbor_offsets, neighbor_cells, settings.rain_smoothing)
+        cloud[cs] = c - fall
+        rain[cs] = scale * background + settings.ocean_rainfall * length * fall / step[cs]
     return rain
 
 
@@ -235,8 +329,32 @@ def sea_temperature(y: np.ndarray, size: float, settings: ClimateConfig) -> np.n
     return settings.sea_level_temperature - settings.latitude_gradient * (np.abs(lat) - abs(settings.latitude))
 
 
-def temperature(sites, size, is_land, elevation, settings: ClimateConfig):
-    """Mean annual temperature per cell (degrees C), or None when ``simulate`` is off."""
+#: Sea water freezes at about -1.8 degrees C: open water is never colder, so cold coasts are milder.
+SEAWATER_FREEZING = -1.8
+
+
+def smooth_noise(sites: np.ndarray, size: float, scale: float, rng: np.random.Generator) -> np.ndarray:
+    """Low-frequency noise at every site ((n,) float64, standard deviation about 0.5, within about
+    -1.5..1.5): uniform random values in [-1, 1] on a square lattice ``scale x size`` apart,
+    interpolated by a cubic spline (which may overshoot them a little between lattice points).
+    Vectorised, and a function of position and stream only, whatever the cell count."""
+    from scipy.ndimage import map_coordinates
+
+    k = int(math.ceil(1.0 / scale)) + 4
+    lattice = rng.uniform(-1.0, 1.0, size=(k, k))
+    coords = np.asarray(sites, dtype=np.float64).T / (scale * size) + 1.5  # margin for the spline
+    # The interpolating spline passes through the lattice values, so the noise keeps their amplitude.
+    return map_coordinates(lattice, coords, order=3, mode="nearest")
+
+
+def temperature(sites, size, is_land, elevation, settings: ClimateConfig, rng: np.random.Generator | None = None,
+                *, noise: float = TEMPERATURE_NOISE, noise_scale: float = TEMPERATURE_NOISE_SCALE):
+    """Mean annual temperature per cell ((n,) float64, degrees C), or None when ``simulate`` is off.
+
+    With ``rng`` (the stage's stream) the land gets ``noise`` degrees of :func:`smooth_noise` at
+    ``noise_scale`` canvas sizes: local climates (cold hollows, sunny slopes) that bend biome
+    borders away from straight lines of latitude.
+    """
     if not settings.simulate:
         return None
     sites = np.asarray(sites, dtype=np.float64)
@@ -244,17 +362,41 @@ def temperature(sites, size, is_land, elevation, settings: ClimateConfig):
     t_sea = sea_temperature(sites[:, 1], size, settings)
     height_m = np.where(land, np.maximum(elevation, 0.0), 0.0) * settings.metres_per_elevation
     t = t_sea - settings.lapse_rate * height_m / 1000.0
+    if rng is not None and noise > 0 and land.any():
+        t[land] = t[land] + noise * smooth_noise(sites[land], size, noise_scale, rng)
     if land.any() and (~land).any() and settings.maritime_moderation > 0:
         d, _ = cKDTree(sites[~land]).query(sites[land])
         pull = settings.maritime_moderation * np.exp(-d / (settings.maritime_distance * size))
-        t[land] = t[land] + pull * (t_sea[land] - t[land])
+        water = np.maximum(t_sea[land], SEAWATER_FREEZING)
+        t[land] = t[land] + pull * (water - t[land])
     return t
 
 
 # -- moisture ----------------------------------------------------------------------------------------
 
 
-def diffused_moisture(is_land, neighbor_offsets, neighbor_cells, rainfall, river, lake, settings: ClimateConfig):
+def water_proximity(sites, size, is_land, river, lake, distance: float = WATER_DISTANCE) -> np.ndarray:
+    """How close each land cell is to a river or lake: ``exp(-d / (distance x size))``, ``d`` the
+    distance from its site to the nearest river or lake cell's site ((n,) float64; 1 on the water,
+    0 at sea and everywhere when there is no river or lake; ``river`` and ``lake`` may be None)."""
+    land = np.asarray(is_land, dtype=bool)
+    wet = np.zeros(land.size, dtype=bool)
+    if river is not None:
+        wet |= np.asarray(river, dtype=bool)
+    if lake is not None:
+        wet |= np.asarray(lake) >= 0
+    wet &= land
+    result = np.zeros(land.size)
+    if not wet.any():
+        return result
+    sites = np.asarray(sites, dtype=np.float64)
+    d, _ = cKDTree(sites[wet]).query(sites[land])
+    result[land] = np.exp(-d / (distance * size))
+    return result
+
+
+def diffused_moisture(sites, size, is_land, neighbor_offsets, neighbor_cells, rainfall, river, lake,
+                      settings: ClimateConfig, *, water_distance: float = WATER_DISTANCE):
     """Moisture from rainfall, rivers and lakes diffused over the land (see the module docstring);
     None unless ``diffuse_moisture``. ``river`` and ``lake`` may be None (no hydrology)."""
     if not settings.diffuse_moisture or rainfall is None:
@@ -265,10 +407,8 @@ def diffused_moisture(is_land, neighbor_offsets, neighbor_cells, rainfall, river
         return result
     top = float(rainfall[land].max())
     source = np.where(land, rainfall / top if top > 0 else 0.0, 0.0)
-    if river is not None:
-        source = np.where(land & np.asarray(river, dtype=bool), 1.0, source)
-    if lake is not None:
-        source = np.where(land & (np.asarray(lake) >= 0), 1.0, source)
+    # Rivers and lakes wet the ground around them (1 on the water), further than cell to cell.
+    source = np.maximum(source, water_proximity(sites, size, land, river, lake, water_distance))
     a, deg = _mean_operator(neighbor_offsets, neighbor_cells, land)
     isolated = deg == 0
     m = source.copy()
@@ -313,14 +453,21 @@ def whittaker_biome(temperature_c, precipitation_cm) -> np.ndarray:
     return out
 
 
-def biomes(is_land, elevation, moisture, neighbor_offsets, neighbor_cells, temperature, rainfall, lake,
-           settings: ClimateConfig):
-    """The Whittaker biome of every cell, with beach, marsh and lake; None unless ``whittaker``."""
+def biomes(sites, size, is_land, elevation, moisture, neighbor_offsets, neighbor_cells, temperature, rainfall,
+           river, lake, settings: ClimateConfig, *, riparian_rainfall: float = RIPARIAN_RAINFALL,
+           water_distance: float = WATER_DISTANCE):
+    """The Whittaker biome of every cell ((n,) uint8), with beach, marsh and lake; None unless ``whittaker``.
+
+    The precipitation looked up is the rainfall plus ``riparian_rainfall`` x
+    :func:`water_proximity`: rivers and lakes water the ground beside them, so gallery forest
+    follows a river through dry land.
+    """
     if not settings.whittaker or temperature is None or rainfall is None:
         return None
     land = np.asarray(is_land, dtype=bool)
     z = np.asarray(elevation, dtype=np.float64)
-    result = np.where(land, whittaker_biome(temperature, np.asarray(rainfall) / 10.0), BIOME_IDS["ocean"])
+    water = np.asarray(rainfall) + riparian_rainfall * water_proximity(sites, size, land, river, lake, water_distance)
+    result = np.where(land, whittaker_biome(temperature, water / 10.0), BIOME_IDS["ocean"])
     cell, nbr = _directed_edges(neighbor_offsets, neighbor_cells)
     coastal = np.bincount(cell, weights=(~land[nbr]).astype(np.float64), minlength=land.size) > 0
     frozen = result == BIOME_IDS["glacier"]
@@ -339,7 +486,8 @@ RAINFALL = Attribute("rainfall", "float", "annual rainfall from the prevailing w
                      "rain where the land rises, rain shadow in the lee (climate.simulate)", unit="mm/year",
                      minimum=0.0, decimals=1)
 TEMPERATURE = Attribute("temperature", "float", "mean annual temperature: sea level by latitude, minus the lapse "
-                        "rate with height, moderated near the coast (climate.simulate)", unit="degC", decimals=2)
+                        "rate with height, plus smooth local noise, moderated near the coast (climate.simulate)",
+                        unit="degC", decimals=2)
 MOISTURE = Attribute("moisture", "float", "on land 1 minus the distance to the nearest freshwater over its "
                      "maximum (seed 5.6), or with climate.diffuse_moisture rainfall, rivers and lakes diffused "
                      "over the cells; 0 at sea", minimum=0.0, maximum=1.0, decimals=6)
@@ -350,13 +498,16 @@ BIOME = Attribute("biome", "category", "biome: the seed's elevation and moisture
 RAIN_STAGE = Stage("rainfall", rainfall, reads=("sites", "canvas_size", "is_land", "elevation", "neighbor_offsets",
                                                  "neighbor_cells", "is_border"),
                    writes=(RAINFALL,), group="climate", settings=ClimateConfig, optional=True)
+# Its stream is derived from its name, so the noise reshuffles no other stage's numbers.
 TEMPERATURE_STAGE = Stage("temperature", temperature, reads=("sites", "canvas_size", "is_land", "elevation"),
-                          writes=(TEMPERATURE,), group="climate", settings=ClimateConfig, optional=True)
+                          writes=(TEMPERATURE,), group="climate", settings=ClimateConfig, random=True,
+                          optional=True)
 MOISTURE_STAGE = Stage("climate_moisture", diffused_moisture,
-                       reads=("is_land", "neighbor_offsets", "neighbor_cells"),
+                       reads=("sites", "canvas_size", "is_land", "neighbor_offsets", "neighbor_cells"),
                        optional_reads=("rainfall", "river", "lake"), writes=(MOISTURE,), group="climate",
                        settings=ClimateConfig, optional=True)
 BIOME_STAGE = Stage("whittaker", biomes,
-                    reads=("is_land", "elevation", "moisture", "neighbor_offsets", "neighbor_cells"),
-                    optional_reads=("temperature", "rainfall", "lake"), writes=(BIOME,), group="climate", settings=ClimateConfig,
+                    reads=("sites", "canvas_size", "is_land", "elevation", "moisture", "neighbor_offsets",
+                           "neighbor_cells"),
+                    optional_reads=("temperature", "rainfall", "river", "lake"), writes=(BIOME,), group="climate", settings=ClimateConfig,
                     optional=True)

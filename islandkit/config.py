@@ -59,8 +59,8 @@ SAMPLING_METHODS = ("uniform", "poisson", "hex")
 PRESETS: dict[str, dict[str, Any]] = {
     "reference": {},
     "large": {"sampling": "hex", "lloyd_iterations": 2},
-    "natural": {"weight": 0.5, "ridged": True, "simulate": True, "erosion_passes": 4, "diffuse_moisture": True,
-                "whittaker": True},
+    "natural": {"weight": 0.5, "ridged": True, "simulate": True, "erosion_passes": 8, "talus": 0.2,
+                "diffuse_moisture": True, "whittaker": True},
 }
 #: Old preset names still accepted, with a deprecation message: ``seed`` read too much like ``--seed``.
 PRESET_ALIASES = {"seed": "reference"}

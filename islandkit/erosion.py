@@ -1,23 +1,35 @@
-"""Erosion: stream-power incision along the drainage, with the flow recomputed between passes, and thermal relaxation.
+"""Erosion: stream-power incision along the drainage (implicit, routed afresh every pass) and talus collapse of oversteepened slopes.
 
-Off unless ``erosion_passes > 0`` (the ``natural`` preset runs 4). Each pass:
+Off unless ``erosion_passes > 0`` (the ``natural`` preset runs 8, with ``talus = 0.2``). Each pass:
 
-1. **Drainage** of the current land surface: :func:`islandkit.hydrology.drain` (depressions filled,
-   steepest downslope, flow accumulated from the climate stage's ``rainfall`` when there is one).
-2. **Stream power** (Howard 1994; Braun & Willett 2013, explicit): a land cell draining to
-   ``downslope`` lowers by ``stream_power x sqrt(A) x S`` elevation units, ``A`` its flow over the
-   land's total input (so the same at any cell count) and ``S`` the drop to its downslope
-   neighbour over their site distance, times the mean cell spacing; never below the cell it drains to (so incision makes no new pit
-   on the drainage path), and never below ``0.2 x`` its height before the pass, so land stays land.
-3. **Thermal relaxation**: across each land edge whose slope exceeds ``talus`` (elevation units
-   per mean cell spacing), a quarter of the excess height moves from the higher cell to the lower.
-4. **No cell rises** (without uplift): a pass ends with every cell at most its height at the start
-   of the pass, so the land's volume (sum of area x elevation) never grows; talus that would pile
-   up above a cell's old height is carried away (to the sea, with the rivers). Nothing is
-   renormalised upward: the highest cell ends at or below 1.
+1. **Routing** of the current land surface (:func:`islandkit.hydrology.route`): depressions filled
+   (Priority-Flood), steepest downslope, flow accumulated from the climate stage's ``rainfall``
+   when there is one.
+2. **Stream power** (Howard 1994), solved implicitly (Braun & Willett 2013): every land cell with
+   a downslope neighbour ``d`` goes to ``(z + F z_d') / (1 + F)``, ``z_d'`` the neighbour's new
+   level (0 at sea, the surface over a lake), ``F = stream_power x A^m x size / run``, ``A`` the
+   cell's flow over the land's total input, ``m`` = :data:`FLOW_EXPONENT` (1) and ``run`` the
+   distance between their sites. Cells are solved outlets first, one vectorised step per drainage depth, so the
+   step is stable at any rate and never leaves a cell below the one it drains to. With ``m = 1``
+   a river carrying a hundred times a hillside's water cuts a hundred times as fast: the main
+   rivers dig valleys, the slopes between them barely change. In canvas terms a knickpoint moves
+   ``stream_power x A^m`` canvas sizes upstream per pass, the same at any cell count. A lake's
+   outlet (the land cell a lake drains through) is not incised: it is the dam, and cutting it
+   would drain every lake within a few passes. No cell goes below a fifth of its height before
+   the pass, so land stays land.
+3. **Talus**: the land is lowered to the highest surface at or below it with no slope steeper
+   than ``talus`` elevation units per 1 % of the canvas (the default 0.08 is 12 m over 15 m at the
+   exporters' default scales, about 39 degrees; the natural preset's 0.2 is 30 m over 15 m): one
+   multi-source Dijkstra over the land's adjacency, each cell a source at its own height (a
+   lake's cells at its surface, so shores are not cut back). Valley walls that incision
+   oversteepens collapse to that slope, so valleys widen into Vs as they deepen, the same width
+   in canvas units at any cell count; the debris is carried away with the rivers.
+4. **No cell rises** (without uplift): both steps only lower cells, so the land's volume (sum of
+   area x elevation) never grows. Nothing is renormalised upward: the highest cell ends at or
+   below 1.
 
 Optional **uplift** (``uplift``, elevation units per pass, default 0): added to the land's interior
-cells (land with no sea neighbour) at the start of each pass, before the drainage; then a cell may
+cells (land with no sea neighbour) at the start of each pass, before the routing; then a cell may
 end a pass up to ``uplift`` above its old height and the volume can grow. Should the highest land
 cell pass 1, the land is scaled down so it is 1 again (never up).
 
@@ -27,17 +39,18 @@ outlet on a strictly descending path) hold, as they do after every pass.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from .config import check_float, check_int
-from .hydrology import HydrologyConfig, drain
+from .hydrology import route
 from .stage import Stage
 from .terrain import ELEVATION
 
-__all__ = ["ErosionConfig", "erode", "erosion_passes", "STAGE"]
+__all__ = ["ErosionConfig", "FLOW_EXPONENT", "erode", "erosion_passes", "STAGE"]
 
 
 @dataclass(frozen=True)
@@ -51,11 +64,17 @@ class ErosionConfig:
 
     def __post_init__(self) -> None:
         check_int("erosion.erosion_passes", self.erosion_passes, 0, 1000)
-        check_float("erosion.stream_power", self.stream_power, 0.0, 1.0)
+        check_float("erosion.stream_power", self.stream_power, 0.0, 100.0)
         check_float("erosion.talus", self.talus, 0.0, 10.0, lo_open=True)
         check_float("erosion.uplift", self.uplift, 0.0, 0.1)
         for f in ("stream_power", "talus", "uplift"):
             object.__setattr__(self, f, float(getattr(self, f)))
+
+
+#: Exponent ``m`` of the flow share in the stream-power law. 1 makes incision proportional to
+#: the water a cell carries, so rivers cut valleys while the hillsides between them stay; it is a
+#: constant, not a setting, because every setting is recorded in every file an island writes.
+FLOW_EXPONENT = 1.0
 
 
 def erode(sites, canvas_size, area, is_land, elevation, cells, rainfall, settings: ErosionConfig):
@@ -69,6 +88,17 @@ def erode(sites, canvas_size, area, is_land, elevation, cells, rainfall, setting
 def erosion_passes(sites, canvas_size, area, is_land, elevation, cells, rainfall, settings: ErosionConfig):
     """Yield the elevation ((n,) float64, a new array each time) after each of the ``erosion_passes`` passes.
 
+    Parameters
+    ----------
+    sites : (n, 2) float64
+    canvas_size : float
+    area : (n,) float64
+    is_land : (n,) bool
+    elevation : (n,) float64, > 0 on land
+    cells : CellTopology (its adjacency and ``is_border``)
+    rainfall : (n,) float64 or None, rain per unit area (uniform when None)
+    settings : ErosionConfig
+
     Yields nothing when ``erosion_passes`` is 0 or there is no land. Without ``uplift`` no cell
     ever ends a pass higher than it started it.
     """
@@ -78,51 +108,102 @@ def erosion_passes(sites, canvas_size, area, is_land, elevation, cells, rainfall
     sites = np.asarray(sites, dtype=np.float64)
     z = np.array(elevation, dtype=np.float64)
     n = z.size
-    spacing = canvas_size / math.sqrt(n)
     off, nbr = cells.neighbor_offsets, cells.neighbor_cells
     src = np.repeat(np.arange(n), np.diff(off))
     dst = np.asarray(nbr, dtype=np.int64)
-    both = land[src] & land[dst] & (src < dst)
-    eu, ev = src[both], dst[both]
-    edge_len = np.hypot(*(sites[eu] - sites[ev]).T)
     interior = land.copy()
     if settings.uplift > 0.0:
         coastal = np.zeros(n, dtype=bool)
         np.logical_or.at(coastal, src, land[src] & ~land[dst])
         interior &= ~coastal
+    # talus is elevation units per 1 % of the canvas: the slope in elevation per canvas unit.
+    talus = _TalusGraph(sites, land, src, dst, 100.0 * settings.talus / canvas_size)
     no_springs = np.zeros(n, dtype=bool)
-    config = HydrologyConfig(river_threshold=1.0, min_lake_cells=1_000_000_000, carve_depth=0.0)
     for _ in range(settings.erosion_passes):
         if settings.uplift > 0.0:
             z = np.where(interior, z + settings.uplift, z)
-        ceiling = z.copy()  # no cell ends the pass above its height after the uplift
-        d = drain(sites, area, land, z, no_springs, off, nbr, cells.is_border, config, rainfall)
-        down = d.downslope
-        cs = np.flatnonzero(land & (down >= 0))
-        to = down[cs]
-        drop = z[cs] - z[to]
-        run = np.hypot(*(sites[cs] - sites[to]).T)
-        share = d.flow[cs] / (d.total_input or 1.0)
-        power = settings.stream_power * np.sqrt(share) * np.maximum(drop, 0.0) / run * spacing
-        # Never below the downstream cell, never below a fifth of the height before the pass.
-        cut = np.minimum(power, np.maximum(drop, 0.0))
-        new = z.copy()
-        new[cs] = np.maximum(z[cs] - cut, 0.2 * z[cs])
-        z = new
-        # Thermal relaxation over land edges steeper than the talus slope.
-        dz = z[eu] - z[ev]
-        limit = settings.talus * edge_len / spacing
-        excess = np.abs(dz) - limit
-        steep = excess > 0
-        move = 0.25 * excess[steep] * np.sign(dz[steep])
-        delta = np.zeros(n)
-        np.add.at(delta, eu[steep], -move)
-        np.add.at(delta, ev[steep], move)
-        z = np.where(land, np.minimum(np.maximum(z + delta, 0.2 * z), ceiling), z)
+        r = route(sites, area, land, z, no_springs, off, nbr, cells.is_border, 0.0, rainfall)
+        # A lake's outlet is its dam: incising it would drain the lake within a few passes.
+        flooded = land & (r.filled > z)
+        sill = np.zeros(n, dtype=bool)
+        sill[r.downslope[flooded & (r.downslope >= 0)]] = True
+        sill &= ~flooded
+        z = _incise(z, land, sites, canvas_size, r, sill, settings)
+        # Talus on the new surface with the lakes still full, so their shores are not cut back
+        # as if the water were gone.
+        z = talus.limit(z, np.where(flooded, np.maximum(r.filled, z), z))
         top = float(z[land].max())
         if top > 1.0:  # only with uplift; scale down, never up
             z[land] = z[land] / top
         yield z.copy()
+
+
+def _incise(z, land, sites, size, r, sill, settings):
+    """One implicit stream-power step ((n,) float64): every land cell with a downslope neighbour
+    lowered towards that neighbour's new level, outlets first (see the module docstring).
+
+    ``r`` is the :class:`~islandkit.hydrology.Routing` of ``z``; ``sill`` ((n,) bool) marks cells
+    that are not incised.
+    """
+    down = r.downslope
+    cs = np.flatnonzero(land & (down >= 0))
+    to = down[cs]
+    run = np.hypot(*(sites[cs] - sites[to]).T)
+    share = r.flow[cs] / (r.total_input or 1.0)
+    factor = np.zeros(z.size)
+    factor[cs] = settings.stream_power * share ** FLOW_EXPONENT * size / np.maximum(run, 1e-12)
+    factor[sill] = 0.0
+    # The level water leaves each cell at: sea level at sea, the lake surface on a lake.
+    level = np.where(land, r.filled, 0.0)
+    new = z.copy()
+    depth = r.depth[cs]
+    order = np.argsort(depth, kind="stable")
+    cs = cs[order]
+    # Each cell's downslope neighbour is one step nearer its outlet, so solving depth by depth
+    # from the outlets finds every neighbour's new level already there.
+    for group in np.split(cs, np.flatnonzero(np.diff(depth[order])) + 1):
+        base = level[down[group]]
+        zg = z[group]
+        f = factor[group]
+        # Implicit in the new levels (Braun & Willett 2013), so stable at any rate: never below
+        # the neighbour's new level, never raised (a cell below its outlet's level is in a lake).
+        lowered = np.maximum(np.minimum(zg, (zg + f * base) / (1.0 + f)), 0.2 * zg)
+        new[group] = lowered
+        level[group] = np.maximum(lowered, np.minimum(level[group], base))
+    return new
+
+
+class _TalusGraph:
+    """The land cells' adjacency as a Dijkstra graph with edge costs ``slope x site distance`` and
+    one extra source node linked to every land cell, built once per erosion run."""
+
+    def __init__(self, sites, land, src, dst, slope):
+        ids = np.flatnonzero(land)
+        k = ids.size
+        local = np.full(land.size, -1, dtype=np.int64)
+        local[ids] = np.arange(k)
+        keep = land[src] & land[dst]
+        a, b = local[src[keep]], local[dst[keep]]
+        cost = slope * np.hypot(*(sites[src[keep]] - sites[dst[keep]]).T)
+        rows = np.concatenate([a, np.full(k, k)])
+        cols = np.concatenate([b, np.arange(k)])
+        # Explicit zeros would read as "no edge"; the source costs are overwritten before use.
+        data = np.concatenate([np.maximum(cost, np.finfo(np.float64).tiny), np.ones(k)])
+        self.graph = csr_matrix((data, (rows, cols)), shape=(k + 1, k + 1))
+        lo, hi = self.graph.indptr[k], self.graph.indptr[k + 1]
+        self.source = slice(lo, hi)
+        self.source_cells = ids[self.graph.indices[lo:hi]]
+        self.ids, self.k = ids, k
+
+    def limit(self, z, top):
+        """``z`` ((n,)) lowered to the highest surface no steeper than the slope anywhere, each land
+        cell at most its ``top`` ((n,), >= z) plus the slope's rise from any other cell: the
+        cheapest path from the source node, whose link to cell j costs ``top[j]``."""
+        self.graph.data[self.source] = np.maximum(top[self.source_cells], np.finfo(np.float64).tiny)
+        reach = dijkstra(self.graph, directed=True, indices=self.k)
+        out = z.copy()
+        out[self.ids] = np.minimum(z[self.ids], reach[:self.k])
+        return out
 
 
 STAGE = Stage("erosion", erode, reads=("sites", "canvas_size", "area", "is_land", "elevation", "cells"),

@@ -28,6 +28,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 import heapq
+from typing import NamedTuple
 
 import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
@@ -43,6 +44,8 @@ __all__ = [
     "River",
     "Lake",
     "drain",
+    "route",
+    "Routing",
     "border_cells",
     "fill_depressions",
     "priority_flood_reference",
@@ -660,6 +663,72 @@ def _empty(z: np.ndarray) -> Drainage:
     )
 
 
+class Routing(NamedTuple):
+    """The water routing of :func:`route`: every array (n,), per cell (see :class:`Drainage`).
+
+    ``terminal`` is the cell each cell's downslope path ends at (a sea cell, a border outlet, or
+    the cell itself outside the land); ``depth`` the number of downslope steps to it (0 off land
+    and at border outlets), so a cell's downslope neighbour is always one step shallower;
+    ``mean_cell`` the mean land cell's rain x area (1.0 for a rainless map).
+    """
+
+    filled: np.ndarray
+    filled_eps: np.ndarray
+    downslope: np.ndarray
+    inflow: np.ndarray
+    flow: np.ndarray
+    terminal: np.ndarray
+    depth: np.ndarray
+    total_input: float
+    mean_cell: float
+
+
+def route(sites, area, is_land, elevation, is_freshwater, neighbor_offsets, neighbor_cells, is_border,
+          spring_flow: float = 1.0, rainfall=None) -> Routing:
+    """Fill depressions, route water downslope and accumulate flow: the first steps of :func:`drain`
+    without lakes, rivers or watersheds (what erosion needs once per pass).
+
+    Parameters are those of :func:`drain` (``spring_flow`` as in :class:`HydrologyConfig`); there
+    must be land.
+
+    Returns
+    -------
+    Routing
+    """
+    sites = np.asarray(sites, dtype=np.float64)
+    land = np.asarray(is_land, dtype=bool)
+    z = np.asarray(elevation, dtype=np.float64)
+    border = np.asarray(is_border, dtype=bool)
+    _check_inputs(z.size, z, land, border, np.asarray(neighbor_offsets, dtype=np.int64),
+                  np.asarray(neighbor_cells, dtype=np.int64))
+    src, dst = _land_edges(land, neighbor_offsets, neighbor_cells)
+    return _route(sites, np.asarray(area, dtype=np.float64), land, z, np.asarray(is_freshwater, dtype=bool),
+                  border, spring_flow, rainfall, src, dst)
+
+
+def _route(sites, area, land, z, fresh, border, spring_flow, rainfall, src, dst) -> Routing:
+    n = z.size
+    filled, filled_eps = _fill(z, land, border, src, dst)
+    down = _steepest_lower(filled_eps, sites, src, dst)
+
+    # Inputs: rain x area on land, springs as multiples of the mean land cell's input.
+    rain = np.ones(n) if rainfall is None else np.asarray(rainfall, dtype=np.float64)
+    if rain.shape != (n,) or not np.all(np.isfinite(rain[land])) or np.any(rain[land] < 0):
+        raise ValueError("rainfall must have shape (n,) and be finite and >= 0 on land")
+    inflow = np.where(land, rain * area, 0.0)
+    # A zero-rain map still needs a unit for spring flow and widths.
+    mean_cell = float(inflow[land].mean()) or 1.0
+    inflow = inflow + np.where(land & fresh, spring_flow * mean_cell, 0.0)
+    total = float(inflow[land].sum())
+
+    terminal, depth = _levels(down, np.flatnonzero(land))
+    flow = inflow.copy()
+    # Every upstream cell is deeper than the cell it drains to, so one pass per depth, deepest first.
+    for cs in _by_depth(np.flatnonzero(depth > 0), depth):
+        np.add.at(flow, down[cs], flow[cs])
+    return Routing(filled, filled_eps, down, inflow, flow, terminal, depth, total, mean_cell)
+
+
 def drain(
     sites: np.ndarray,
     area: np.ndarray,
@@ -712,24 +781,9 @@ def drain(
         return _empty(z)
 
     src, dst = _land_edges(land, off, nbr)
-    filled, filled_eps = _fill(z, land, border, src, dst)
-    down = _steepest_lower(filled_eps, sites, src, dst)
-
-    # Inputs: rain x area on land, springs as multiples of the mean land cell's input.
-    rain = np.ones(n) if rainfall is None else np.asarray(rainfall, dtype=np.float64)
-    if rain.shape != (n,) or not np.all(np.isfinite(rain[land])) or np.any(rain[land] < 0):
-        raise ValueError("rainfall must have shape (n,) and be finite and >= 0 on land")
-    inflow = np.where(land, rain * area, 0.0)
-    # A zero-rain map still needs a unit for spring flow and widths.
-    mean_cell = float(inflow[land].mean()) or 1.0
-    inflow = inflow + np.where(land & fresh, config.spring_flow * mean_cell, 0.0)
-    total = float(inflow[land].sum())
-
-    terminal, depth = _levels(down, np.flatnonzero(land))
-    flow = inflow.copy()
-    # Every upstream cell is deeper than the cell it drains to, so one pass per depth, deepest first.
-    for cs in _by_depth(np.flatnonzero(depth > 0), depth):
-        np.add.at(flow, down[cs], flow[cs])
+    r = _route(sites, area, land, z, fresh, border, config.spring_flow, rainfall, src, dst)
+    filled, filled_eps, down, inflow, flow = r.filled, r.filled_eps, r.downslope, r.inflow, r.flow
+    terminal, depth, total, mean_cell = r.terminal, r.depth, r.total_input, r.mean_cell
 
     outlets = np.unique(terminal[land])
     watershed = np.full(n, -1, dtype=np.int64)

@@ -1,8 +1,10 @@
 """Render a perspective preview of an islandkit .glb with Blender (Cycles on the CPU, no display).
 
-    blender -b --factory-startup --python samples/render_preview.py -- island.glb preview.png
+    blender -b --factory-startup --python samples/render_preview.py -- island.glb preview.png [--close]
 
-Made for the default 1500 m canvas; the camera looks at the canvas centre from the south.
+Made for the default 1500 m canvas; the camera looks at the canvas centre from the south, or with
+``--close`` from low in the south-west at the western half (the erosion pair: the valleys show in
+the low light).
 """
 import math
 import sys
@@ -13,7 +15,9 @@ import numpy as np
 if not hasattr(np, "bool"):  # Blender 3.4's glTF importer still uses np.bool, gone from numpy 1.24
     np.bool = bool
 
-src, out = sys.argv[sys.argv.index("--") + 1 :][:2]
+args = sys.argv[sys.argv.index("--") + 1 :]
+src, out = args[:2]
+close = "--close" in args[2:]
 bpy.ops.wm.read_factory_settings(use_empty=True)
 bpy.ops.import_scene.gltf(filepath=src)
 scene = bpy.context.scene
@@ -21,8 +25,12 @@ scene = bpy.context.scene
 camera = bpy.data.cameras.new("camera")
 camera.lens, camera.clip_end = 30, 20000
 camera_object = bpy.data.objects.new("camera", camera)
-camera_object.location = (0, -1500, 1100)
-camera_object.rotation_euler = (math.radians(55), 0, 0)
+if close:
+    camera_object.location = (-620, -760, 360)
+    camera_object.rotation_euler = (math.radians(70), 0, math.radians(-40))
+else:
+    camera_object.location = (0, -1500, 1100)
+    camera_object.rotation_euler = (math.radians(55), 0, 0)
 scene.collection.objects.link(camera_object)
 scene.camera = camera_object
 

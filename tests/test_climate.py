@@ -45,10 +45,15 @@ def ridge():
     return topo, land, z, mirror
 
 
+#: The rain model's constants, which wind_rain takes as keyword arguments.
+_RAIN_CONSTANTS = ("land_evaporation", "spillover_distance", "wind_spread", "upslope_rain")
+
+
 def _rain(ridge, **settings):
     topo, land, z, _ = ridge
+    model = {k: settings.pop(k) for k in _RAIN_CONSTANTS if k in settings}
     return climate.wind_rain(topo.sites, SIZE, land, z, topo.neighbor_offsets, topo.neighbor_cells,
-                             climate.ClimateConfig(simulate=True, **settings))
+                             climate.ClimateConfig(simulate=True, **settings), **model)
 
 
 def test_rain_shadow_leeward_gets_far_less_rain_than_windward(ridge):
@@ -57,8 +62,8 @@ def test_rain_shadow_leeward_gets_far_less_rain_than_windward(ridge):
     west = land & (topo.sites[:, 0] < SIZE / 2 - 60)
     east = land & (topo.sites[:, 0] > SIZE / 2 + 60)
     ratio = rain[east].mean() / rain[west].mean()
-    # Measured 0.32: windward about 2750 mm a year (orographic rain on the slope), leeward about 880;
-    # on the plains away from the ridge (|x - centre| > 200) 1510 against 480, again 0.32.
+    # Measured 0.36: windward about 3010 mm a year (orographic rain on the slope), leeward about 1080;
+    # on the plains away from the ridge (|x - centre| > 200) 1930 against 680, 0.35.
     assert ratio < 0.45, ratio
     plains_w = land & (topo.sites[:, 0] < SIZE / 2 - 200)
     plains_e = land & (topo.sites[:, 0] > SIZE / 2 + 200)
@@ -74,6 +79,68 @@ def test_wind_turned_180_degrees_mirrors_the_rain(ridge):
     east_wind = _rain(ridge, wind_direction=0.0)
     west_wind = _rain(ridge, wind_direction=180.0)
     assert np.allclose(west_wind[mirror], east_wind, rtol=1e-6, atol=1e-6)
+
+
+def _lee_profile(ridge, edges, **settings):
+    """Mean land rainfall (mm a year) in bands of x from the ridge crest (x = SIZE / 2), in the
+    middle rows where the ridge is high, with a steady wind towards +x."""
+    topo, land, _, _ = ridge
+    rain = _rain(ridge, wind_spread=0.0, **settings)
+    x, y = (topo.sites - SIZE / 2).T
+    middle = land & (np.abs(y) < 200)
+    return np.array([rain[middle & (x >= a) & (x < b)].mean() for a, b in zip(edges[:-1], edges[1:])])
+
+
+def test_the_rain_shadow_recovers_downwind_as_the_land_gives_water_back(ridge):
+    edges = [150, 250, 300, 450]
+    recovering = _lee_profile(ridge, edges)
+    dry = _lee_profile(ridge, edges, land_evaporation=0.0)
+    gain = recovering - dry
+    # Measured: 620 against 560 mm just behind the crest (150-250), 370 against 220 further on
+    # (300-450): the air picks up water from the ground, so the further downwind, the more it
+    # rains again.
+    assert np.all(gain > 0) and gain[2] > 2.0 * gain[0] and gain[2] > 0.4 * dry[2], (recovering, dry)
+
+
+def test_cloud_water_spills_over_the_crest_so_the_shadow_sets_in_gradually(ridge):
+    edges = [0, 50, 100, 150, 200]  # the crest band (the wettest), then three past it
+    spilling = _lee_profile(ridge, edges)
+    at_once = _lee_profile(ridge, edges, spillover_distance=0.0)
+    # Measured: 11600, 5350, 2190, 850 mm with spillover against 14600, 2370, 460, 320 without:
+    # less on the crest, more just past it.
+    assert spilling[0] < at_once[0] and np.all(spilling[1:] > 2.0 * at_once[1:]), (spilling, at_once)
+    # Still a rain shadow: wettest on the crest, drier with every band past it.
+    assert np.all(np.diff(spilling) < 0), spilling
+
+
+def test_slopes_facing_the_wind_get_more_rain_than_the_slopes_beside_them(ridge):
+    topo, land, _, _ = ridge
+    x = topo.sites[:, 0]
+    phase = 2 * np.pi * x / 200.0
+    hills = np.where(land, 0.05 + 0.05 * (1 + np.sin(phase)), -0.5)  # a washboard of low hills
+    args = (topo.sites, SIZE, land, hills, topo.neighbor_offsets, topo.neighbor_cells)
+    facing, away = land & (np.cos(phase) > 0.5), land & (np.cos(phase) < -0.5)  # rising, falling towards +x
+    # No capacity limit (orographic_lift 0): only the lifting of the air by each slope counts.
+    steady = climate.ClimateConfig(simulate=True, orographic_lift=0.0)
+    lifted = climate.wind_rain(*args, steady, wind_spread=0.0)
+    flat = climate.wind_rain(*args, steady, wind_spread=0.0, upslope_rain=0.0)
+    # Measured 2730 against 1720 mm; without upslope rain 1250 against 1230.
+    assert lifted[facing].mean() > 1.3 * lifted[away].mean()
+    assert abs(flat[facing].mean() - flat[away].mean()) < 0.05 * flat[away].mean()
+
+
+def test_a_veering_wind_fans_the_shadow_of_a_peak_out(ridge):
+    topo, land, _, _ = ridge
+    dx, dy = (topo.sites - SIZE / 2).T
+    peak = np.where(land, 0.05 + 0.95 * np.exp(-(dx**2 + dy**2) / 80.0**2), -0.5)
+    args = (topo.sites, SIZE, land, peak, topo.neighbor_offsets, topo.neighbor_cells)
+    steady = climate.wind_rain(*args, ON, wind_spread=0.0)
+    veering = climate.wind_rain(*args, ON)
+    assert climate.WIND_SPREAD == 25.0
+    lee = land & (dx > 150) & (dx < 450)
+    behind, beside = lee & (np.abs(dy) < 50), lee & (np.abs(dy) > 100) & (np.abs(dy) < 200)
+    # Straight behind the peak the shadow is shallower, beside it deeper: the same shadow, wider.
+    assert veering[behind].mean() > steady[behind].mean() and veering[beside].mean() < steady[beside].mean()
 
 
 def test_lakes_evaporate_and_raise_the_rain_downwind():
@@ -120,6 +187,79 @@ def test_temperature_falls_with_height_at_a_fixed_latitude_and_poleward_at_a_fix
     assert t_mod[0] > t_raw[0]
 
 
+def test_temperature_noise_is_smooth_bounded_and_from_the_stage_stream():
+    rng = np.random.default_rng(2)
+    sites = rng.uniform(0.0, SIZE, (4000, 2))
+    land = np.ones(4000, dtype=bool)
+    z = np.full(4000, 0.3)
+    s = climate.ClimateConfig(simulate=True, maritime_moderation=0.0)
+    plain = climate.temperature(sites, SIZE, land, z, s)
+    noisy = climate.temperature(sites, SIZE, land, z, s, np.random.default_rng(9))
+    again = climate.temperature(sites, SIZE, land, z, s, np.random.default_rng(9))
+    other = climate.temperature(sites, SIZE, land, z, s, np.random.default_rng(10))
+    assert np.array_equal(noisy, again) and not np.allclose(noisy, other)
+    bump = noisy - plain
+    # A few degrees at most, and low-frequency: sites 10 units apart differ by a small part of it.
+    assert climate.TEMPERATURE_NOISE == 2.0
+    assert 0.5 < bump.std() < 2.0 and np.abs(bump).max() < 3.0 * climate.TEMPERATURE_NOISE
+    near, far = [], []
+    for d, out in ((10.0, near), (400.0, far)):
+        moved = np.clip(sites + [d, 0.0], 0.0, SIZE)
+        out.append(climate.temperature(moved, SIZE, land, z, s, np.random.default_rng(9))
+                   - climate.temperature(moved, SIZE, land, z, s))
+    assert np.abs(near[0] - bump).mean() < 0.1 * np.abs(far[0] - bump).mean()
+    # The stage declares a random stream, so the noise is the same in every process for a seed.
+    assert climate.TEMPERATURE_STAGE.random
+
+
+def test_cold_coasts_are_held_near_the_freezing_point_of_sea_water():
+    # An arctic row of land cells at sea level, the first on the coast: the sea is never colder
+    # than -1.8 degrees C, so the coast is much milder than the interior at the same latitude.
+    sites = np.array([[700.0, 750.0], [720.0, 750.0], [1100.0, 750.0], [690.0, 750.0]])
+    land = np.array([True, True, True, False])
+    z = np.array([0.01, 0.01, 0.01, -0.1])
+    s = climate.ClimateConfig(simulate=True, sea_level_temperature=-20.0, latitude=75.0)
+    t = climate.temperature(sites, SIZE, land, z, s)
+    assert t[0] > t[1] > t[2] and t[2] < -19.0 and t[0] > -20.0 + 0.4 * (20.0 - 1.8)
+    # Where the sea is warmer than freezing it only pulls towards the air's sea-level temperature.
+    mild = climate.temperature(sites, SIZE, land, z, climate.ClimateConfig(simulate=True))
+    assert np.ptp(mild[land]) < 0.05
+
+
+def test_rivers_and_lakes_water_the_dry_land_beside_them():
+    # A dry strip (300 mm a year at 12 degrees C: temperate grassland) with a river in its first cell.
+    x = np.arange(0.0, 1000.0, 20.0)
+    sites = np.column_stack([x + 200.0, np.full(x.size, 750.0)])
+    n = x.size
+    off = np.concatenate([[0], np.cumsum([1] + [2] * (n - 2) + [1])])
+    nbr = np.concatenate([[1]] + [[i - 1, i + 1] for i in range(1, n - 1)] + [[n - 2]]).astype(np.int64)
+    land = np.ones(n, dtype=bool)
+    river = np.zeros(n, dtype=bool)
+    river[0] = True
+    lake = np.full(n, -1)
+    z = np.full(n, 0.5)
+    s = climate.ClimateConfig(simulate=True, whittaker=True, diffuse_moisture=True)
+    close = climate.water_proximity(sites, SIZE, land, river, lake)
+    assert close[0] == 1.0 and np.all(np.diff(close) < 0) and close[-1] < 1e-6
+    assert np.isclose(close[3], np.exp(-60.0 / (climate.WATER_DISTANCE * SIZE)))
+    biome = climate.biomes(sites, SIZE, land, z, np.zeros(n), off, nbr, np.full(n, 12.0), np.full(n, 300.0),
+                           river, lake, s)
+    names = [ALL_BIOMES[i].name for i in biome]
+    # 300 + 500 x closeness mm: shrubland (over 500 mm) within about 40 units of the river,
+    # grassland beyond.
+    assert names[:3] == ["shrubland"] * 3 and set(names[3:]) == {"temperate grassland"}, names
+    dry = climate.biomes(sites, SIZE, land, z, np.zeros(n), off, nbr, np.full(n, 12.0), np.full(n, 300.0),
+                         river, lake, s, riparian_rainfall=0.0)
+    assert {ALL_BIOMES[i].name for i in dry} == {"temperate grassland"}
+    # Moisture, too, reaches from the river further than cell-to-cell diffusion alone carries it
+    # (measured 0.40 against 0.05 three cells away, 60 units).
+    rainless = np.zeros(n)
+    m = climate.diffused_moisture(sites, SIZE, land, off, nbr, rainless, river, lake, s)
+    only_diffused = climate.diffused_moisture(sites, SIZE, land, off, nbr, rainless, river, lake,
+                                              s, water_distance=1e-6)
+    assert m[0] == 1.0 and np.all(np.diff(m) <= 0) and m[3] > 0.3 > 5 * only_diffused[3]
+
+
 # -- Whittaker -----------------------------------------------------------------------------------------
 
 HAND_CHECKED = [
@@ -163,7 +303,8 @@ def natural():
 def test_natural_preset_settings_and_validation():
     config = islandkit.IslandConfig().with_preset("natural")
     assert config.climate.simulate and config.climate.whittaker and config.climate.diffuse_moisture
-    assert config.relief.weight == 0.5 and config.relief.ridged and config.erosion.erosion_passes == 4
+    assert config.relief.weight == 0.5 and config.relief.ridged and config.erosion.erosion_passes == 8
+    assert config.erosion.talus == 0.2 and config.erosion.stream_power == 0.5
     with pytest.raises(ConfigError, match="need climate.simulate"):
         islandkit.IslandConfig().replace(whittaker=True)
     with pytest.raises(ConfigError, match="climate.wind_direction"):
@@ -208,6 +349,50 @@ def _erosion_inputs(seed=7, cells=1500, **settings):
     args = (before.sites, before.canvas_size, before.area, before.is_land, before.elevation, before.cells,
             before.rainfall, config.erosion)
     return before, args
+
+
+@pytest.mark.parametrize("seed", [7, 3])
+def test_erosion_carves_valleys_along_the_rivers(seed):
+    # The natural defaults at 2000 cells; heights in metres at the exporters' default height scale.
+    config = islandkit.IslandConfig(seed=seed).with_preset("natural").replace(cells=2000, lloyd=10)
+    before = islandkit.generate(config.replace(erosion_passes=0))
+    after = islandkit.generate(config)
+    metres = exporters.ExportOptions().height_scale
+    land = after.is_land
+    river = land & after.river
+    lowered = metres * (before.elevation - after.elevation)
+    # Measured (seed 7 / 3): rivers 22 / 23 m lower, the rest of the land 5.9 / 4.9 m (with a tenth
+    # of the stream power: 3.4 / 3.3 m).
+    assert lowered[river].mean() > 10.0 and lowered[river].mean() > 2.5 * lowered[land & ~river].mean()
+    # A valley: each river cell sinks below the mean of its land neighbours, and much more than
+    # before erosion (measured 4.5 -> 13.6 m and 3.2 -> 12.5 m).
+    cell = np.repeat(np.arange(land.size), np.diff(after.neighbor_offsets))
+    nbr = after.neighbor_cells
+    on_land = land[nbr]
+    count = np.bincount(cell, weights=on_land, minlength=land.size)
+
+    def sunk(z):
+        around = np.bincount(cell, weights=np.where(on_land, z[nbr], 0.0), minlength=land.size)
+        return metres * (around / np.maximum(count, 1) - z)[river]
+
+    assert sunk(after.elevation).mean() > 8.0 and sunk(after.elevation).mean() > 2.5 * sunk(before.elevation).mean()
+    assert np.mean(sunk(after.elevation) > 0) > 0.9
+
+
+def test_talus_leaves_no_land_slope_steeper_than_the_angle_of_repose():
+    before, args = _erosion_inputs(talus=0.04)  # 4 elevation units per canvas size
+    z = erosion.erode(*args)
+    land = before.is_land
+    cell = np.repeat(np.arange(land.size), np.diff(before.neighbor_offsets))
+    nbr = before.neighbor_cells
+    both = land[cell] & land[nbr]
+    run = np.hypot(*(before.sites[cell] - before.sites[nbr]).T) / before.canvas_size
+
+    def steep(e):
+        return both & ((e[cell] - e[nbr]) / run > 4.0 * (1 + 1e-9))
+
+    # 175 land neighbour pairs were steeper than 4 elevation units per canvas size; none are now.
+    assert steep(before.elevation).sum() > 50 and not steep(z).any()
 
 
 def test_erosion_without_uplift_never_raises_a_cell_nor_grows_the_land_volume():

@@ -334,6 +334,22 @@ def test_rainfall_and_springs_feed_flow():
     assert (land & inp["is_freshwater"]).any()
 
 
+def test_route_gives_the_first_steps_of_drain():
+    # What erosion calls once per pass: the same filling, directions and flow as drain, and a
+    # depth by which every cell's downslope neighbour is one step nearer its outlet.
+    inp = island_inputs(2, noise=0.05)
+    rain = np.linspace(0.5, 2.0, inp["is_land"].size)
+    full = run(inp, hy.HydrologyConfig(spring_flow=1.5), rainfall=rain)
+    r = hy.route(inp["sites"], inp["area"], inp["is_land"], inp["elevation"], inp["is_freshwater"],
+                 inp["neighbor_offsets"], inp["neighbor_cells"], inp["is_border"], 1.5, rain)
+    for name in ("filled", "filled_eps", "downslope", "inflow", "flow"):
+        np.testing.assert_array_equal(getattr(r, name), getattr(full, name), err_msg=name)
+    assert r.total_input == full.total_input
+    step = inp["is_land"] & (r.downslope >= 0) & inp["is_land"][np.maximum(r.downslope, 0)]
+    assert np.all(r.depth[r.downslope[step]] == r.depth[step] - 1)
+    assert np.array_equal(full.outlets, np.unique(r.terminal[inp["is_land"]]))
+
+
 def test_inputs_are_not_modified():
     inp = island_inputs(1, noise=0.05)
     before = {k: np.array(v, copy=True) for k, v in inp.items()}

@@ -26,9 +26,8 @@ linearised; the texture stays sRGB (``sourceColorSpace = "sRGB"``).
 """
 from __future__ import annotations
 
-import json
-import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -44,7 +43,7 @@ from .texture import texture_png
 from .tiles import tile_meshes, tile_name
 from .watermesh import WATER_ALPHA, WATER_COLOR, build_water
 
-__all__ = ["write", "write_usdz", "ROOT"]
+__all__ = ["write", "write_usdz", "terrain_geometry", "TerrainGeometry", "ROOT", "PRODUCT"]
 
 #: Root prim of every layer (the defaultPrim); the asset's own name is in assetInfo.
 ROOT = "/Island"
@@ -68,58 +67,58 @@ BASE = "base"
 
 
 def write(island, folder: Path, name: str, options) -> list[Path]:
-    """Write the USD asset in the layout ``options.usd_layout`` asks for; return every file written."""
+    """Write the USD asset in the layout ``options.usd_layout`` asks for; return every file written.
+
+    Each layer is exported as soon as it is built and dropped before the next is made, so at most
+    one layer's prims are alive at a time; the geometry's arrays are the export's shared
+    :func:`terrain_geometry`, which usdz reuses.
+    """
     folder = Path(folder)
     content = _Content(island, options)
     if options.usd_layout == "single":
         texture = f"{name}.texture.png"
         (folder / texture).write_bytes(content.png)
-        layer = content.single_layer(name, f"./{texture}", f"./{name}.usdc")
-        layer.Export(str(folder / f"{name}.usdc"))
+        content.single_layer(name, f"./{texture}", f"./{name}.usdc").Export(str(folder / f"{name}.usdc"))
         return [folder / f"{name}.usdc", folder / texture]
 
     sub = folder / name
     sub.mkdir(parents=True, exist_ok=True)
     # Progress per layer: the geometry layer of a million-cell island takes several seconds.
     report("export usd", 1, 8)
-    files = {sub / "geo.usdc": content.geo_layer()}
-    report("export usd", 2, 8)
-    files[sub / "mtl.usda"] = content.mtl_layer("./texture.png")
-    files[sub / "payload.usda"] = content.payload_layer()
-    files[folder / f"{name}.usda"] = content.interface_layer(name, f"./{name}/payload.usda")
-    report("export usd", 3, 8)
+    layers = (
+        (sub / "geo.usdc", content.geo_layer),
+        (sub / "mtl.usda", lambda: content.mtl_layer("./texture.png")),
+        (sub / "payload.usda", content.payload_layer),
+        (folder / f"{name}.usda", lambda: content.interface_layer(name, f"./{name}/payload.usda")),
+    )
+    for k, (path, build) in enumerate(layers):
+        build().Export(str(path))  # the layer is dropped here, before the next one is built
+        report("export usd", 2 + k, 8)
     (sub / "texture.png").write_bytes(content.png)
-    for k, (path, layer) in enumerate(files.items()):
-        layer.Export(str(path))
-        report("export usd", 4 + k, 8)  # 8: export_many reports the last step
+    report("export usd", 7, 8)  # 8: export_many reports the last step
     return [folder / f"{name}.usda", *(sub / f for f in ("payload.usda", "geo.usdc", "mtl.usda", "texture.png"))]
-
-
-_ZIP_EPOCH = 315532800  # 1980-01-01 00:00:00 UTC
 
 
 def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
     """Pack the single-layer asset and its texture into ``NAME.usdz`` (root layer first, as usdz requires).
 
     Always +Y up, whatever ``up_axis`` says: usdz is for AR viewers, and ARKit's rules (and
-    usd-core's ComplianceChecker) require ``upAxis = "Y"``.
+    usd-core's ComplianceChecker) require ``upAxis = "Y"``. The archive is written by
+    :func:`exporters.usdzip.write_usdz` (the layout ``Sdf.ZipFileWriter`` writes, several times faster).
     """
+    from .usdzip import write_usdz as pack
+
     folder = Path(folder)
     content = _Content(island, options.replace(up_axis="Y"))
     target = folder / f"{name}.usdz"
+    report("export usdz", 1, 4)
     with tempfile.TemporaryDirectory(prefix=".usdz-", dir=folder) as tmp:
         root, tex = Path(tmp) / f"{name}.usdc", Path(tmp) / "texture.png"
         content.single_layer(name, "./texture.png", f"./{name}.usdz").Export(str(root))
+        report("export usdz", 2, 4)
         tex.write_bytes(content.png)
-        # The zip entries carry the files' modification times; a fixed one (the zip epoch,
-        # 1980-01-01) keeps the archive byte-identical from run to run.
-        for member in (root, tex):
-            os.utime(member, (_ZIP_EPOCH, _ZIP_EPOCH))
-        writer = Sdf.ZipFileWriter.CreateNew(str(target))
-        writer.AddFile(str(root), root.name)
-        writer.AddFile(str(tex), tex.name)
-        if not writer.Save():
-            raise OSError(f"could not write {target}")
+        pack(target, [(root, root.name), (tex, tex.name)])
+    report("export usdz", 3, 4)
     return [target]
 
 
@@ -129,15 +128,10 @@ def _linear(hex_color: str) -> Gf.Vec3f:
 
 #: Rows converted at a time from the mesh's float64 arrays to the float32 Vt arrays.
 _ROW_CHUNK = 1 << 20
-
-
-def _mesh_specs(options) -> tuple:
-    """The frozen option groups a mesh (terrain or sea) is built from: the key of its Vt arrays."""
-    from .heights import HeightOptions, UnitsOptions
-    from .mesh import MeshOptions
-    from .texture import PaletteOptions
-
-    return tuple(options.spec(cls) for cls in (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions))
+#: The memo product of :func:`terrain_geometry` (the name the usd formats declare in ``uses``).
+PRODUCT = "usd terrain"
+#: The memo product of :func:`exporters.mesh.build_mesh`, released once the geometry is built.
+_MESH_PRODUCT = "mesh"
 
 
 def _float32_rows(source: np.ndarray, width: int, convert) -> np.ndarray:
@@ -149,21 +143,38 @@ def _float32_rows(source: np.ndarray, width: int, convert) -> np.ndarray:
     return out
 
 
-def _mesh_arrays(m, points) -> dict:
-    """The Vt arrays of one mesh prim (``points`` maps (v, 3) float64 into the stage's frame):
-    the same values as converting each whole array at once, made chunk by chunk."""
-    from .mesh import _linear_colors, _stored
+def _mesh_fields(m) -> dict:
+    """The arrays of mesh ``m`` that :func:`_mesh_arrays` reads, as stored (compact normals and
+    colours are not gathered into whole arrays): ``vertices``, ``faces``, ``vertex_normals``,
+    ``vertex_colors``, ``uv``."""
+    from .mesh import _stored
+
+    return {"vertices": np.asarray(m.vertices), "faces": np.asarray(m.faces),
+            "vertex_normals": _stored(m, "vertex_normals"), "vertex_colors": _stored(m, "vertex_colors"),
+            "uv": np.asarray(m.uv)}
+
+
+def _mesh_arrays(fields: dict, points) -> dict:
+    """The Vt arrays of one mesh prim from its :func:`_mesh_fields` (``points`` maps (v, 3)
+    float64 into the stage's frame): the same values as converting each whole array at once, made
+    chunk by chunk. Each field is taken out of ``fields`` as it is converted, so where the caller
+    holds the only reference to the mesh's arrays, each is freed as soon as its Vt array exists."""
+    from .mesh import _linear_colors
 
     arrays = {}
-    arrays["points"] = Vt.Vec3fArray.FromNumpy(_float32_rows(np.asarray(m.vertices), 3, points))
-    faces = np.asarray(m.faces)
+    vertices = fields.pop("vertices")
+    arrays["points"] = Vt.Vec3fArray.FromNumpy(_float32_rows(vertices, 3, points))
+    del vertices
+    faces = fields.pop("faces")
     arrays["counts"] = Vt.IntArray.FromNumpy(np.full(len(faces), 3, dtype=np.int32))
     arrays["indices"] = Vt.IntArray.FromNumpy(np.ascontiguousarray(faces, dtype=np.int32).reshape(-1))
+    del faces
     # Normals and colours may be stored compactly (exporters.mesh): read them a chunk at a time.
-    arrays["normals"] = Vt.Vec3fArray.FromNumpy(_float32_rows(_stored(m, "vertex_normals"), 3, points))
-    srgb = _stored(m, "vertex_colors")
+    arrays["normals"] = Vt.Vec3fArray.FromNumpy(_float32_rows(fields.pop("vertex_normals"), 3, points))
+    srgb = fields.pop("vertex_colors")
     arrays["colors"] = Vt.Vec3fArray.FromNumpy(_float32_rows(srgb, 3, lambda rows: _linear_colors(rows)[:, :3]))
     alpha = _float32_rows(srgb, 1, lambda rows: rows[:, 3:4]).reshape(-1)
+    del srgb
     arrays["opacity"] = Vt.FloatArray.FromNumpy(alpha) if (alpha < 1.0).any() else None
     del alpha
 
@@ -171,8 +182,156 @@ def _mesh_arrays(m, points) -> dict:
         rows = np.asarray(rows, dtype=np.float64)
         return np.column_stack([rows[:, 0], 1.0 - rows[:, 1]])  # glTF's top-left origin to USD's bottom-left
 
-    arrays["st"] = Vt.Vec2fArray.FromNumpy(_float32_rows(np.asarray(m.uv), 2, st))
+    arrays["st"] = Vt.Vec2fArray.FromNumpy(_float32_rows(fields.pop("uv"), 2, st))
     return arrays
+
+
+def _stage_points(v: np.ndarray, up_axis: str) -> np.ndarray:
+    """(v, 3) mesh-frame points (+Y up) in the stage's frame: turned to +Z up for ``up_axis = "Z"``."""
+    v = np.asarray(v, dtype=np.float64)
+    if up_axis == "Z":
+        return np.column_stack([v[:, 0], -v[:, 2], v[:, 1]])
+    return v
+
+
+def _stage_bounds(v: np.ndarray, up_axis: str) -> tuple[np.ndarray, np.ndarray]:
+    """The per-axis minimum and maximum of ``_stage_points(v, up_axis)``: two (3,) float64,
+    without making that (v, 3) copy (negation is exact, so the values are the same)."""
+    v = np.asarray(v, dtype=np.float64)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    if up_axis == "Z":
+        return np.array([lo[0], -hi[2], lo[1]]), np.array([hi[0], -lo[2], hi[1]])
+    return lo, hi
+
+
+@dataclass(frozen=True, eq=False)
+class TerrainPrim:
+    """One terrain mesh prim (the terrain, or one tile of it) as Vt arrays.
+
+    Attributes
+    ----------
+    path : prim path (``TERRAIN`` or a tile under ``TILES``)
+    arrays : name -> Vt array of the mesh (:func:`_mesh_arrays`: points, counts, indices, normals,
+        colors, opacity or None, st; ``extent`` is added the first time it is authored)
+    primvars : ``(name, Sdf value type, Vt array)`` per face: ``cellId``, ``faceKind`` and every
+        cell attribute, in authoring order
+    subsets : ``(group, Vt.IntArray of its face indices)`` per look group present on this prim
+    """
+
+    path: str
+    arrays: dict
+    primvars: tuple
+    subsets: tuple
+
+    @property
+    def groups(self) -> list[int]:
+        return [g for g, _ in self.subsets]
+
+
+@dataclass(frozen=True, eq=False)
+class TerrainGeometry:
+    """Everything the USD layers take from the island's mesh, as Vt arrays, so that once it is
+    built the mesh itself (:func:`exporters.mesh.build_mesh`) is no longer needed.
+
+    Attributes
+    ----------
+    prims : the terrain prims (one, or one per non-empty tile)
+    groups : look groups present on the terrain (biome ids, then freshwater and base)
+    sea : Vt arrays of the sea surface (``options.sea``), or None
+    bounds : ``(lo, hi)``, (3,) float64 each: the terrain's (and sea's) bounds in the stage frame
+    n_faces : triangles of the whole terrain (the collision mesh's default budget reads it)
+    """
+
+    prims: tuple
+    groups: tuple
+    sea: dict | None
+    bounds: tuple
+    n_faces: int
+
+
+def terrain_geometry(island, options) -> TerrainGeometry:
+    """The USD terrain of ``options`` (:class:`TerrainGeometry`), built once per export and
+    shared by the usd and usdz formats (VtArrays are copy-on-write: a second layer holding them
+    costs no memory)."""
+    from islandkit.formats import memoized
+
+    from .heights import HeightOptions, UnitsOptions
+    from .mesh import MeshOptions
+    from .texture import PaletteOptions
+    from .tiles import TileOptions
+
+    specs = tuple(options.spec(cls) for cls in (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions, TileOptions))
+    return memoized(island, (PRODUCT, options.up_axis, *specs), lambda: _build_geometry(island, options))
+
+
+#: Per-face primvar value of faces that belong to no cell (the bottom cap), by kind.
+_NO_CELL = {"bool": False, "int": -1, "float": 0.0}
+
+
+def _build_geometry(island, options) -> TerrainGeometry:
+    from islandkit.formats import release
+
+    up_axis = options.up_axis
+    points = lambda rows: _stage_points(rows, up_axis)  # noqa: E731
+    terrain = build_mesh(island, options)
+    n = island.n_cells
+    lo, hi = _stage_bounds(terrain.vertices, up_axis)
+    n_faces = len(terrain.faces)
+    cell_of_face = np.asarray(terrain.cell_of_face)
+    face_kind = np.asarray(terrain.face_kind)
+    if getattr(options, "tiles", 1) > 1:
+        # Faces by centroid (exporters.tiles), in place of TERRAIN.
+        parts = [(f"{TILES}/{tile_name(i, j)}", _mesh_fields(part), part.faces_of_terrain)
+                 for i, j, part in tile_meshes(island, terrain, options)]
+    else:
+        parts = [(TERRAIN, _mesh_fields(terrain), None)]
+    # From here on only these arrays are read: unless a format still to run reads the mesh, drop it,
+    # so that _mesh_arrays frees each of its arrays once converted (about 2 GB at a million cells).
+    del terrain
+    release(_MESH_PRODUCT)
+    # Per face, its row in per-cell tables that have one more row, n, for faces of no cell.
+    row = np.where(cell_of_face >= 0, cell_of_face, n).astype(np.int32)
+    # One look per biome; freshwater cells get their own when the texture shows them (so the
+    # subset materials and the texture agree), and the bottom cap (cell -1) its own.
+    n_biomes = len(island.biome_names)
+    group_of_cell = island.biome.astype(np.int32)
+    if options.show_freshwater:
+        group_of_cell = np.where(island.is_freshwater, n_biomes, group_of_cell).astype(np.int32)
+    face_group = np.append(group_of_cell, np.int32(n_biomes + 1))[row]
+    del group_of_cell
+    # (bincount, not np.unique: numpy's hash-based unique of integers is slow on millions)
+    groups = tuple(int(g) for g in np.flatnonzero(np.bincount(face_group)))
+    prims = []
+    while parts:
+        path, fields, chosen = parts.pop(0)
+        arrays = _mesh_arrays(fields, points)
+        pick = (lambda a: a) if chosen is None else (lambda a: a[chosen])  # noqa: E731
+        primvars = []
+        for pname, values in (("cellId", cell_of_face), ("faceKind", face_kind)):
+            vtype, array, dtype = _PRIMVAR_TYPES["int"]
+            primvars.append((pname, vtype, array.FromNumpy(np.ascontiguousarray(pick(values), dtype=dtype))))
+        rows = pick(row)
+        # Every cell attribute per face: the cell's value in the primvar's type, gathered through a
+        # table with one more row for faces of no cell (-1, 0 or false there).
+        for spec in island.cell_data.specs:
+            kind = "int" if spec.kind == "category" else spec.kind
+            vtype, array, dtype = _PRIMVAR_TYPES[kind]
+            table = np.empty(n + 1, dtype=dtype)
+            table[:n] = island.cell_data[spec.name]
+            table[n] = _NO_CELL[kind]
+            primvars.append((spec.name, vtype, array.FromNumpy(table[rows])))
+        del rows
+        groups_here = pick(face_group)
+        present = groups if chosen is None else [int(g) for g in np.flatnonzero(np.bincount(groups_here))]
+        subsets = tuple((g, Vt.IntArray.FromNumpy(np.flatnonzero(groups_here == g).astype(np.int32))) for g in present)
+        prims.append(TerrainPrim(path, arrays, tuple(primvars), subsets))
+    sea = None
+    if options.sea:
+        sea_mesh = build_sea_surface(island, options)
+        sea = _mesh_arrays(_mesh_fields(sea_mesh), points)
+        sea_lo, sea_hi = _stage_bounds(sea_mesh.vertices, up_axis)
+        lo, hi = np.minimum(lo, sea_lo), np.maximum(hi, sea_hi)
+    return TerrainGeometry(tuple(prims), groups, sea, (lo, hi), n_faces)
 
 
 class _Content:
@@ -181,31 +340,11 @@ class _Content:
     def __init__(self, island, options) -> None:
         self.island = island
         self.options = options
-        self.terrain = build_mesh(island, options)
-        self.sea = build_sea_surface(island, options) if options.sea else None
+        # All the layers take from the mesh; building it drops the mesh unless a format still to
+        # run reads it (Format.uses), and a second format of the export finds it built.
+        self.geometry = terrain_geometry(island, options)
         self.png = texture_png(island, options)
-        # One look per biome; freshwater cells get their own when the texture shows them (so the
-        # subset materials and the texture agree), and the bottom cap (cell -1) its own.
-        cell_of_face = np.asarray(self.terrain.cell_of_face)
-        self.on_cell = cell_of_face >= 0
-        cell = np.where(self.on_cell, cell_of_face, 0)
-        group = island.biome[cell].astype(np.int64)
-        if options.show_freshwater:
-            group = np.where(island.is_freshwater[cell], self._n_biomes, group)
-        self.face_group = np.where(self.on_cell, group, self._n_biomes + 1)
-        # (bincount, not np.unique: numpy's hash-based unique of integers is slow on millions)
-        self.groups = [int(g) for g in np.flatnonzero(np.bincount(self.face_group))]
-        # With tiles > 1: [(prim path, TileMesh)], faces by centroid (exporters.tiles), in place of TERRAIN.
-        self.tiles = ([(f"{TILES}/{tile_name(i, j)}", part) for i, j, part in tile_meshes(island, self.terrain, options)]
-                      if getattr(options, "tiles", 1) > 1 else [])
-
-    def terrain_prims(self):
-        """``[(path, mesh, faces of the terrain it holds or None for all, groups present)]``."""
-        if not self.tiles:
-            return [(TERRAIN, self.terrain, None, self.groups)]
-        return [(path, part, part.faces_of_terrain,
-                 [int(g) for g in np.flatnonzero(np.bincount(self.face_group[part.faces_of_terrain]))])
-                for path, part in self.tiles]
+        self.groups = list(self.geometry.groups)
 
     @property
     def provenance(self) -> dict:
@@ -278,61 +417,36 @@ class _Content:
             "version": provenance.record(self.island)["islandkit_version"],
         })
         # Bounds a pipeline can read without loading the payload.
-        lo, hi = self._bounds()
+        lo, hi = self.geometry.bounds
         UsdGeom.ModelAPI.Apply(root).SetExtentsHint(Vt.Vec3fArray([Gf.Vec3f(*lo), Gf.Vec3f(*hi)]))
         root.SetDocumentation(f"islandkit island, seed {self.island.seed}")
 
-    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        pts = [self._points(self.terrain.vertices)]
-        if self.sea is not None:
-            pts.append(self._points(self.sea.vertices))
-        allp = np.vstack(pts)
-        return allp.min(axis=0), allp.max(axis=0)
-
     def _points(self, v: np.ndarray) -> np.ndarray:
-        v = np.asarray(v, dtype=np.float64)
-        if self.options.up_axis == "Z":
-            return np.column_stack([v[:, 0], -v[:, 2], v[:, 1]])
-        return v
+        return _stage_points(v, self.options.up_axis)
 
     def _author_geometry(self, stage: Usd.Stage) -> None:
         UsdGeom.Scope.Define(stage, GEOM)
-        if self.tiles:
+        if getattr(self.options, "tiles", 1) > 1:
             UsdGeom.Scope.Define(stage, TILES)
-        for path, part, chosen, groups in self.terrain_prims():
-            self._author_terrain(stage, path, part, chosen, groups)
-        if self.sea is not None:
-            self._author_mesh(stage, SEA, self.sea)
+        for prim in self.geometry.prims:
+            self._author_terrain(stage, prim)
+        if self.geometry.sea is not None:
+            self._author_mesh(stage, SEA, self.geometry.sea)
         self._author_water(stage)
         if getattr(self.options, "collision", False):
             self._author_collision(stage)
 
-    def _author_terrain(self, stage: Usd.Stage, path: str, part, chosen, groups) -> None:
-        """The terrain (or one tile of it: the faces ``chosen`` of the terrain) with its per-face
-        primvars and biome subsets."""
-        mesh = self._author_mesh(stage, path, part)
+    def _author_terrain(self, stage: Usd.Stage, prim: TerrainPrim) -> None:
+        """The terrain (or one tile of it) with its per-face primvars and biome subsets."""
+        mesh = self._author_mesh(stage, prim.path, prim.arrays)
         pv = UsdGeom.PrimvarsAPI(mesh)
         # Per-face cell attributes, every one of the island's cell_data; faces of no cell (the
         # bottom cap) read -1, 0 or false.
-        pick = (lambda a: np.asarray(a)) if chosen is None else (lambda a: np.asarray(a)[chosen])
-        cells = pick(self.terrain.cell_of_face)
-        on = pick(self.on_cell)
-        cell = np.where(on, cells, 0)
-        per_face = [("cellId", "int", cells), ("faceKind", "int", pick(self.terrain.face_kind))]
-        for spec in self.island.cell_data.specs:
-            values = self.island.cell_data[spec.name][cell]
-            kind = "int" if spec.kind == "category" else spec.kind
-            off = {"bool": False, "int": -1, "float": 0.0}[kind]
-            per_face.append((spec.name, kind, np.where(on, values, off)))
-        for pname, kind, values in per_face:
-            vtype, array, dtype = _PRIMVAR_TYPES[kind]
-            primvar = pv.CreatePrimvar(pname, vtype, UsdGeom.Tokens.uniform)
-            primvar.Set(array.FromNumpy(np.ascontiguousarray(values, dtype=dtype)))
-        face_group = pick(self.face_group)
-        for g in groups:
-            faces = np.flatnonzero(face_group == g).astype(np.int32)
+        for pname, vtype, values in prim.primvars:
+            pv.CreatePrimvar(pname, vtype, UsdGeom.Tokens.uniform).Set(values)
+        for g, faces in prim.subsets:
             UsdGeom.Subset.CreateGeomSubset(
-                mesh, self.group_prim(g), UsdGeom.Tokens.face, Vt.IntArray.FromNumpy(faces),
+                mesh, self.group_prim(g), UsdGeom.Tokens.face, faces,
                 UsdShade.Tokens.materialBind, UsdGeom.Tokens.partition)
         UsdGeom.Subset.SetFamilyType(mesh, UsdShade.Tokens.materialBind, UsdGeom.Tokens.partition)
 
@@ -341,7 +455,8 @@ class _Content:
         treats as a triangle-mesh collider (``MeshCollisionAPI`` approximation ``none``)."""
         from .collision import build_collision
 
-        shape = build_collision(self.island, self.options)
+        # The render mesh's triangle count from the geometry: the mesh itself may be gone.
+        shape = build_collision(self.island, self.options, render_triangles=self.geometry.n_faces)
         mesh = UsdGeom.Mesh.Define(stage, COLLISION)
         mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(self._points(shape.vertices).astype(np.float32)))
         mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(shape.faces), 3, dtype=np.int32)))
@@ -380,14 +495,9 @@ class _Content:
             lakes.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
             lakes.CreateExtentAttr(UsdGeom.Boundable.ComputeExtentFromPlugins(lakes, Usd.TimeCode.Default()))
 
-    def _author_mesh(self, stage: Usd.Stage, path: str, m) -> UsdGeom.Mesh:
-        from islandkit.formats import memoized
-
+    def _author_mesh(self, stage: Usd.Stage, path: str, arrays: dict) -> UsdGeom.Mesh:
+        """A Mesh prim from the Vt arrays of :func:`_mesh_arrays` (shared, not copied)."""
         mesh = UsdGeom.Mesh.Define(stage, path)
-        # The Vt arrays are built once per export (usd and usdz share them: VtArrays are
-        # copy-on-write, so a second layer holding them costs no memory).
-        arrays = memoized(self.island, ("usd mesh arrays", path, self.options.up_axis, *_mesh_specs(self.options)),
-                          lambda: _mesh_arrays(m, self._points))
         mesh.CreatePointsAttr(arrays["points"])
         mesh.CreateFaceVertexCountsAttr(arrays["counts"])
         mesh.CreateFaceVertexIndicesAttr(arrays["indices"])
@@ -419,12 +529,12 @@ class _Content:
         textured = _textured_material(stage, TEXTURED, texture, None)
         looks = {g: _textured_material(stage, f"{LOOKS}/{self.group_prim(g)}", texture, self.group_color(g))
                  for g in self.groups}
-        for path, _, _, groups in self.terrain_prims():
-            UsdShade.MaterialBindingAPI.Apply(stage.OverridePrim(path)).Bind(textured)
-            for g in groups:
-                subset = stage.OverridePrim(f"{path}/{self.group_prim(g)}")
+        for prim in self.geometry.prims:
+            UsdShade.MaterialBindingAPI.Apply(stage.OverridePrim(prim.path)).Bind(textured)
+            for g in prim.groups:
+                subset = stage.OverridePrim(f"{prim.path}/{self.group_prim(g)}")
                 UsdShade.MaterialBindingAPI.Apply(subset).Bind(looks[g])
-        if self.sea is not None:
+        if self.geometry.sea is not None:
             sea = UsdShade.Material.Define(stage, SEA_LOOK)
             shader = _surface(stage, sea, 0.1)
             shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(_linear(_mesh.SEA_COLOR))

@@ -40,6 +40,11 @@ __all__ = [
     "neighbor_texts",
     "attribute_texts",
     "record_columns",
+    "shared_rounded",
+    "shared_columns",
+    "close_rings",
+    "ROUNDED",
+    "COLUMNS",
     "array_chunks",
     "write_streamed",
     "json_default",
@@ -287,6 +292,40 @@ def record_columns(island, rounded: RoundedCells, lo: int, hi: int, closed: bool
     polygon rings (:func:`ring_texts`), neighbour lists, rounded areas and attribute members."""
     return (ring_texts(rounded, lo, hi, closed), neighbor_texts(island, lo, hi), rounded.area[lo:hi].tolist(),
             attribute_texts(island, rounded, lo, hi))
+
+
+#: Memo products of the JSON formats (what they name in ``Format.uses``): the rounded island and,
+#: chunk by chunk, the record columns both the region list and the GeoJSON write.
+ROUNDED = "rounded cells"
+COLUMNS = "cell texts"
+
+
+def shared_rounded(island) -> RoundedCells:
+    """:func:`round_cells` of ``island`` at the default precision, once per export for the
+    formats that name :data:`ROUNDED` in their ``uses``."""
+    from islandkit.formats import memoized
+
+    return memoized(island, (ROUNDED,), lambda: round_cells(island), only_declared=True)
+
+
+def shared_columns(island, rounded: RoundedCells, lo: int, hi: int) -> tuple[list, list, list, list]:
+    """:func:`record_columns` of cells ``lo .. hi - 1`` with open rings, formatted once per export:
+    kept for a format still to run that names :data:`COLUMNS` (the region list's texts are the
+    GeoJSON's; :func:`close_rings` closes them), reused when an earlier one kept them, else made
+    and dropped. A million cells' columns take about 0.6 GB while they wait."""
+    from islandkit.formats import lookup, memoized, wanted_later
+
+    key = (COLUMNS, rounded.coordinate_decimals, rounded.area_decimals, lo, hi)
+    if wanted_later(COLUMNS):
+        return memoized(island, key, lambda: record_columns(island, rounded, lo, hi, closed=False),
+                        only_declared=True)
+    found = lookup(island, key)
+    return record_columns(island, rounded, lo, hi, closed=False) if found is None else found
+
+
+def close_rings(rings: list[str]) -> list[str]:
+    """Open ring texts (:func:`ring_texts`) closed: the first corner ``[x,y]`` repeated at the end."""
+    return [f"{r},{r[: r.index(']') + 1]}" for r in rings]
 
 
 def array_chunks(n: int, chunk: int, stage: str, lines_of: Callable[[int, int], list[str]]) -> Iterator[str]:

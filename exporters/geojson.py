@@ -28,8 +28,9 @@ from islandkit.formats import Format
 from islandkit.pipeline import optional_attributes
 
 from .celltext import (
-    biome_table, water_records, CHUNK_CELLS, RoundedCells, array_chunks, attribute_schema, category_rules,
-    declared_cell_attributes, json_header, record_columns, round_cells, schema_text, write_streamed,
+    biome_table, water_records, CHUNK_CELLS, COLUMNS, ROUNDED, RoundedCells, array_chunks, attribute_schema,
+    category_rules, close_rings, declared_cell_attributes, json_header, schema_text, shared_columns, shared_rounded,
+    write_streamed,
 )
 from .heights import UnitsOptions
 
@@ -73,7 +74,8 @@ def header(island, name: str, options, rounded: RoundedCells) -> dict:
 
 def _feature_lines(island, rounded: RoundedCells, lo: int, hi: int) -> list[str]:
     """The ``features`` of cells ``lo .. hi - 1``, one GeoJSON Feature each."""
-    rings, neighbors, area, attributes = record_columns(island, rounded, lo, hi, closed=True)
+    rings, neighbors, area, attributes = shared_columns(island, rounded, lo, hi)
+    rings = close_rings(rings)
     return [
         f'{{"type":"Feature","id":{i},"geometry":{{"type":"Polygon","coordinates":[[{r}]]}},'
         f'"properties":{{"kind":"cell","id":{i},"area":{a!r},{at},"neighbors":[{nb}]}}}}'
@@ -91,7 +93,7 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     name : file stem, also the layer name
     options : ExportOptions (reads ``meters_per_unit``)
     """
-    rounded = round_cells(island)
+    rounded = shared_rounded(island)
     head = json_header(header(island, name, options, rounded))
     path = Path(folder) / f"{name}.geojson"
     chunks = array_chunks(island.n_cells, CHUNK_CELLS, "export geojson",
@@ -268,7 +270,7 @@ def _water_feature(kind: str, description: str, geometry_types: list[str], min_c
 
 
 FORMAT = Format("geojson", (".geojson",), "GeoJSON FeatureCollection, one polygon per cell (local canvas frame)",
-                write, options=(UnitsOptions,))
+                write, options=(UnitsOptions,), uses=(ROUNDED, COLUMNS))
 
 
 if __name__ == "__main__":  # python -m exporters.geojson: rewrite the shipped schema

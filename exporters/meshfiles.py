@@ -46,9 +46,10 @@ def write_ply(island, folder: Path, name: str, options) -> list[Path]:
 
 _OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, PaletteOptions)
 _TRIMESH = (("trimesh", "trimesh"),)
+_USES = ("mesh",)  # the shared product they read (islandkit.formats.memoized)
 OBJ_FORMAT = Format("obj", (".obj",), "elevation mesh as Wavefront OBJ with vertex colours (through trimesh)",
-                    write_obj, options=_OPTIONS, requires=_TRIMESH)
+                    write_obj, options=_OPTIONS, requires=_TRIMESH, uses=_USES)
 STL_FORMAT = Format("stl", (".stl",), "elevation mesh as binary STL (through trimesh)", write_stl,
-                    options=_OPTIONS, requires=_TRIMESH)
+                    options=_OPTIONS, requires=_TRIMESH, uses=_USES)
 PLY_FORMAT = Format("ply", (".ply",), "elevation mesh as binary PLY with vertex colours (through trimesh)",
-                    write_ply, options=_OPTIONS, requires=_TRIMESH)
+                    write_ply, options=_OPTIONS, requires=_TRIMESH, uses=_USES)

@@ -31,9 +31,9 @@ from islandkit.formats import Format
 from islandkit.pipeline import optional_attributes
 
 from .celltext import (
-    biome_table, water_records, ATTRIBUTE_DECIMALS, CHUNK_CELLS, RoundedCells, array_chunks, attribute_schema,
-    category_rules, config_schema, declared_cell_attributes, json_header, record_columns, round_cells,
-    round_values, schema_text, write_streamed,
+    biome_table, water_records, ATTRIBUTE_DECIMALS, CHUNK_CELLS, COLUMNS, ROUNDED, RoundedCells, array_chunks,
+    attribute_schema, category_rules, config_schema, declared_cell_attributes, json_header, round_values, schema_text,
+    shared_columns, shared_rounded, write_streamed,
 )
 from .heightmap import HeightmapOptions, heightmap_mapping
 from .heights import HeightOptions, UnitsOptions
@@ -97,7 +97,7 @@ def header(island, options, rounded: RoundedCells) -> dict:
 def _region_lines(island, rounded: RoundedCells, lo: int, hi: int) -> list[str]:
     """The ``regions`` entries of cells ``lo .. hi - 1``, one JSON object each."""
     site_x, site_y = rounded.sites[lo:hi, 0].tolist(), rounded.sites[lo:hi, 1].tolist()
-    rings, neighbors, area, attributes = record_columns(island, rounded, lo, hi, closed=False)
+    rings, neighbors, area, attributes = shared_columns(island, rounded, lo, hi)
     return [
         f'{{"id":{i},"site":[{x!r},{y!r}],"polygon":[{r}],"neighbors":[{nb}],"area":{a!r},{at}}}'
         for i, x, y, r, nb, a, at in zip(range(lo, hi), site_x, site_y, rings, neighbors, area, attributes)
@@ -114,7 +114,7 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     name : file stem
     options : ExportOptions (reads ``meters_per_unit`` and the heightmap settings)
     """
-    rounded = round_cells(island)
+    rounded = shared_rounded(island)
     head = json_header(header(island, options, rounded))
     path = Path(folder) / f"{name}.regions.json"
     chunks = array_chunks(island.n_cells, CHUNK_CELLS, "export json",
@@ -315,7 +315,7 @@ def schema() -> dict:
 
 
 FORMAT = Format("json", (".regions.json",), "region list: every cell with polygon, neighbours and attributes",
-                write, options=(UnitsOptions, HeightOptions, HeightmapOptions))
+                write, options=(UnitsOptions, HeightOptions, HeightmapOptions), uses=(ROUNDED, COLUMNS))
 
 
 if __name__ == "__main__":  # python -m exporters.regions: rewrite the shipped schema

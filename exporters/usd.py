@@ -64,8 +64,19 @@ def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
 _OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, UsdOptions,
             CollisionOptions, TileOptions)
 _PXR = (("pxr", "usd-core"),)
+#: The shared products both read (islandkit.formats.memoized): the USD terrain's Vt arrays
+#: (``_usdlayers.PRODUCT``), the texture, the water and collision meshes.
+_USES = ("usd terrain", "texture_png", "water_mesh", "collision mesh")
+
+
+def _usdz_uses(options) -> tuple[str, ...]:
+    # usdz is always +Y up: it reuses the usd format's terrain when that is +Y up too, and
+    # otherwise builds its own from the mesh.
+    return _USES if options.up_axis == "Y" else (*_USES, "mesh")
+
+
 FORMAT = Format("usd", (".usda", ".usdc", ".texture.png", "/payload.usda", "/geo.usdc", "/mtl.usda", "/texture.png"),
                 "layered USD asset: interface layer with geometry and material payload layers", write,
-                options=_OPTIONS, requires=_PXR)
+                options=_OPTIONS, requires=_PXR, uses=(*_USES, "mesh"))
 USDZ_FORMAT = Format("usdz", (".usdz",), "the USD asset packed into one .usdz archive", write_usdz,
-                     options=_OPTIONS, requires=_PXR)
+                     options=_OPTIONS, requires=_PXR, uses=_usdz_uses)

@@ -220,30 +220,46 @@ def circumcentres(points: np.ndarray, simplices: np.ndarray) -> np.ndarray:
 
 
 def areas_and_centroids(
-    points: np.ndarray, simplices: np.ndarray, centres: np.ndarray, n: int
-) -> tuple[np.ndarray, np.ndarray]:
+    points: np.ndarray, simplices: np.ndarray, centres: np.ndarray, n: int, *, centroids: bool = True
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Sum the signed kite pieces per site; ``simplices`` must be counter-clockwise.
 
     With ``u = (b - a) / 2``, ``v = (c - a) / 2`` and ``w = o - a`` the two pieces of site ``a`` have
     signed areas ``cross(u, w) / 2`` and ``cross(w, v) / 2`` and centroids ``a + (u + w) / 3`` and
-    ``a + (w + v) / 3``; working relative to the site keeps the sums precise.
+    ``a + (w + v) / 3``; working relative to the site keeps the sums precise. With
+    ``centroids=False`` only the areas are summed (the same numbers) and the centroid is None.
     """
-    x, y = points[:, 0][simplices], points[:, 1][simplices]   # (t, 3) each: a, b, c
-    ox, oy = centres[:, 0:1], centres[:, 1:2]
-    nx = x[:, [1, 2, 0]]
-    ny = y[:, [1, 2, 0]]
-    px = x[:, [2, 0, 1]]
-    py = y[:, [2, 0, 1]]
-    ux, uy = 0.5 * (nx - x), 0.5 * (ny - y)
-    vx, vy = 0.5 * (px - x), 0.5 * (py - y)
-    wx, wy = ox - x, oy - y
-    a1 = 0.5 * (ux * wy - uy * wx)
-    a2 = 0.5 * (wx * vy - wy * vx)
+    # Column by column (vertex k of every triangle as a), each value computed exactly as on whole
+    # (t, 3) arrays, and summed in the same order (row-major), so the same bits, with far fewer
+    # temporaries of a million triangles.
+    t = len(simplices)
+    xs, ys = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
+    ox, oy = centres[:, 0], centres[:, 1]
+    corner_x = [xs[simplices[:, k]] for k in range(3)]
+    corner_y = [ys[simplices[:, k]] for k in range(3)]
+    w_area = np.empty((t, 3))
+    if centroids:
+        w_mx, w_my = np.empty((t, 3)), np.empty((t, 3))
+    for k in range(3):
+        x, y = corner_x[k], corner_y[k]
+        nx, ny = corner_x[(k + 1) % 3], corner_y[(k + 1) % 3]
+        px, py = corner_x[(k + 2) % 3], corner_y[(k + 2) % 3]
+        ux, uy = 0.5 * (nx - x), 0.5 * (ny - y)
+        vx, vy = 0.5 * (px - x), 0.5 * (py - y)
+        wx, wy = ox - x, oy - y
+        a1 = 0.5 * (ux * wy - uy * wx)
+        a2 = 0.5 * (wx * vy - wy * vx)
+        w_area[:, k] = a1 + a2
+        if centroids:
+            w_mx[:, k] = a1 * (ux + wx) + a2 * (wx + vx)
+            w_my[:, k] = a1 * (uy + wy) + a2 * (wy + vy)
     site = simplices.ravel()
     m = len(points)  # mirrored sites fall in bins >= n and are cut off below
-    area = np.bincount(site, weights=(a1 + a2).ravel(), minlength=m)[:n]
-    mx = np.bincount(site, weights=(a1 * (ux + wx) + a2 * (wx + vx)).ravel(), minlength=m)[:n]
-    my = np.bincount(site, weights=(a1 * (uy + wy) + a2 * (wy + vy)).ravel(), minlength=m)[:n]
+    area = np.bincount(site, weights=w_area.ravel(), minlength=m)[:n]
+    if not centroids:
+        return area, None
+    mx = np.bincount(site, weights=w_mx.ravel(), minlength=m)[:n]
+    my = np.bincount(site, weights=w_my.ravel(), minlength=m)[:n]
     return area, points[:n] + np.column_stack([mx, my]) / (3.0 * area[:, None])
 
 
@@ -332,18 +348,32 @@ class CellTopology:
         return border
 
 
-def build_topology(sites: np.ndarray, size: float) -> CellTopology:
-    """The complete clipped Voronoi diagram of ``sites`` as :class:`CellTopology`."""
+def build_topology(sites: np.ndarray, size: float, triangulation=None) -> CellTopology:
+    """The complete clipped Voronoi diagram of ``sites`` as :class:`CellTopology`.
+
+    ``triangulation`` may hand over a Delaunay triangulation of :func:`covering_points` already
+    made, ``(points, ccw simplices with a site, their circumcentres, every simplex)`` as
+    :func:`_triangulate_covering` returns it, or an object whose ``covering_triangulation(sites)``
+    returns that or None (the Lloyd relaxation's repaired triangulation,
+    :meth:`islandkit.lloyd.FlipMesh.covering_triangulation`); without one, or when it returns None,
+    Qhull triangulates. The topology is the same either way: corners are numbered in the order the
+    cells' rings first meet them, not in the triangulation's order.
+    """
     n = len(sites)
     # The covering band (deeper than the cells need, with corner images) gives the same cells
     # (inside the canvas no image is nearer than its original) and a triangulation the heightmap
     # can reuse; if it does not bound every cell, the mirroring goes deeper as in Lloyd.
-    covering = _triangulate_covering(sites, size)
+    covering = None
+    if triangulation is not None:
+        covering = triangulation.covering_triangulation(sites) if hasattr(triangulation, "covering_triangulation") \
+            else triangulation
+    if covering is None:
+        covering = _triangulate_covering(sites, size)
     if covering is not None:
         points, simplices, centres, every = covering
     else:
         (points, simplices, centres), every = triangulate_bounded(sites, size), None
-    area, _ = areas_and_centroids(points, simplices, centres, n)
+    area, _ = areas_and_centroids(points, simplices, centres, n, centroids=False)
 
     # One corner per circumcentre location.
     centres = np.clip(centres, 0.0, size)
@@ -368,9 +398,14 @@ def build_topology(sites: np.ndarray, size: float) -> CellTopology:
     keep = corner_id != previous
     site_of, corner_id = site_of[keep], corner_id[keep]
 
-    # Reindex to the corners actually used by cells; corners on the border sit exactly on it.
-    # (np.unique(corner_id, return_inverse=True) by counting: the ids are small integers.)
-    used = np.flatnonzero(np.bincount(corner_id, minlength=len(corners)))
+    # Reindex to the corners actually used by cells, in the order the rings (cell by cell, each
+    # from its smallest angle) first meet them: the same numbering whatever order the triangles
+    # came in. Corners on the border sit exactly on it.
+    first = np.full(len(corners), len(corner_id), dtype=np.int64)
+    np.minimum.at(first, corner_id, np.arange(len(corner_id)))
+    is_first = np.zeros(len(corner_id), dtype=bool)
+    is_first[first[first < len(corner_id)]] = True
+    used = corner_id[is_first]  # each used corner once, in order of first appearance
     renumber = np.zeros(len(corners), dtype=np.int64)
     renumber[used] = np.arange(len(used))
     corner_id = renumber[corner_id]
@@ -504,4 +539,5 @@ def _cell_edges(offsets: np.ndarray, polygon_corners: np.ndarray, n: int) -> tup
     return edge_corners, edge_cells
 
 
-STAGE = Stage("cells", build_topology, reads=("sites", "canvas_size"), writes=("cells",))
+STAGE = Stage("cells", build_topology, reads=("sites", "canvas_size"), optional_reads=("_triangulation",),
+              writes=("cells",))

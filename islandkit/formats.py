@@ -12,7 +12,11 @@ other format keeps working. :func:`register_format` adds one in-process (tests, 
 All files of one export are written to a hidden staging folder first and renamed into place only
 when every requested format has finished (:mod:`islandkit.publish`), so a failure leaves nothing
 half-written. Within one export, :func:`memoized` computes each shared product (the texture, the
-mesh) once, keyed by the frozen option groups it was built from.
+mesh) once, keyed by the frozen option groups it was built from, and keeps it only while a format
+still to run may read it: each format names the products it reads (:attr:`Format.uses`), and after
+each format :func:`export_many` drops every product no later format names, so a million-cell
+export does not carry the mesh (about 2 GB) into the formats that no longer need it. A format
+that is done with a product before it has finished says so with :func:`release`.
 """
 from __future__ import annotations
 
@@ -45,6 +49,9 @@ __all__ = [
     "export_many",
     "shared_work",
     "memoized",
+    "release",
+    "wanted_later",
+    "lookup",
     "ExportError",
     "ExportOptionError",
     "UnknownFormatError",
@@ -76,6 +83,10 @@ class Format:
     check : ``check(options)``, raising :class:`ExportOptionError` for a combination of options
         this format cannot write (across groups, such as tiles that must divide the texture);
         run before any island is generated
+    uses : the shared products it reads through :func:`memoized` (the first item of their keys:
+        ``"mesh"``, ``"texture_png"``, ...), or ``uses(options)`` giving them; within an export a
+        product is kept only while a format still to run names it. None (the default, for
+        formats that do not say) keeps every product until the format has run.
     """
 
     name: str
@@ -85,6 +96,13 @@ class Format:
     options: tuple[type, ...] = ()
     requires: tuple[tuple[str, str], ...] = ()
     check: Callable[[Any], None] | None = None
+    uses: tuple[str, ...] | Callable[[Any], Iterable[str]] | None = None
+
+    def products(self, options: Any) -> frozenset[str] | None:
+        """The names of the shared products this format reads with ``options``; None: unknown (all)."""
+        if self.uses is None:
+            return None
+        return frozenset(self.uses(options) if callable(self.uses) else self.uses)
 
     def check_requirements(self) -> None:
         """Raise :class:`ExportError` naming the pip package of the first missing requirement."""
@@ -259,11 +277,18 @@ def export_many(
         fmt.check_requirements()
     with staging_dir(out_dir) as stage, shared_work(), reporting(progress), single_blas_thread():
         staged: list[Path] = []
-        for fmt in chosen:
+        needs = [fmt.products(options) for fmt in chosen]
+        for k, fmt in enumerate(chosen):
+            # What the formats after this one read: release() and the eviction below keep only that.
+            later = _Later.of(needs[k + 1 :])
+            token = _later.set(later)
             try:
                 staged.extend(fmt.write(island, stage, name, options))
             except OSError as exc:
                 raise ExportError(f"writing {fmt.name} failed: {exc.strerror or exc}") from None
+            finally:
+                _later.reset(token)
+            _evict(later)
             if progress is not None:
                 progress(f"export {fmt.name}", 1, 1)
         return publish(stage, staged, out_dir)
@@ -272,6 +297,45 @@ def export_many(
 # -- work shared between the formats of one export -----------------------------------------------
 
 _scope: ContextVar[dict | None] = ContextVar("islandkit_export_scope", default=None)
+
+
+@dataclass(frozen=True)
+class _Later:
+    """What the formats still to run read: ``every`` the products any of them may read (None when
+    one does not say: then it may read anything), ``declared`` those some of them name."""
+
+    every: frozenset[str] | None
+    declared: frozenset[str]
+
+    @staticmethod
+    def of(needs: list[frozenset[str] | None]) -> "_Later":
+        named = [n for n in needs if n is not None]
+        return _Later(None if len(named) < len(needs) else frozenset().union(*named), frozenset().union(*named))
+
+    def keeps(self, product: Hashable, only_declared: bool) -> bool:
+        if only_declared:
+            return product in self.declared
+        return self.every is None or product in self.every
+
+
+# What the formats still to run read; None outside export_many (keep everything).
+_later: ContextVar[_Later | None] = ContextVar("islandkit_later_products", default=None)
+
+
+def _product(key: Hashable) -> Hashable:
+    """A memo key's product name: its first item (``("mesh", specs...)`` is a ``"mesh"``)."""
+    return key[0] if isinstance(key, tuple) and key else key
+
+
+def _evict(later: _Later | None, only: Hashable | None = None) -> None:
+    """Drop the memoized products no format still to run reads (all of them, or only ``only``)."""
+    scope = _scope.get()
+    if scope is None or later is None:
+        return
+    for full_key, (_, _, only_declared) in list(scope.items()):
+        product = _product(full_key[1])
+        if (only is None or product == only) and not later.keeps(product, only_declared):
+            del scope[full_key]
 
 
 @contextmanager
@@ -285,11 +349,15 @@ def shared_work() -> Iterator[None]:
         _scope.reset(token)
 
 
-def memoized(island: Any, key: Hashable, compute: Callable[[], T]) -> T:
+def memoized(island: Any, key: Hashable, compute: Callable[[], T], *, only_declared: bool = False) -> T:
     """``compute()``, or its earlier result for the same island and key within this scope.
 
     ``key`` is what the product was built from: a product name and the frozen option groups.
     Results are shared, so callers must not modify them (arrays come back read-only where it matters).
+    A product is kept while a format still to run reads it (:attr:`Format.uses`; a format that
+    does not say keeps everything), or with ``only_declared`` only while one names it in its
+    ``uses``: for products only their own formats read (the JSON formats' cell texts), which a
+    format that does not say what it reads must not keep alive.
     """
     scope = _scope.get()
     if scope is None:
@@ -297,5 +365,30 @@ def memoized(island: Any, key: Hashable, compute: Callable[[], T]) -> T:
     full_key = (id(island), key)
     if full_key not in scope:
         # Keep the island itself in the entry so its id cannot be reused while the scope lives.
-        scope[full_key] = (island, compute())
+        scope[full_key] = (island, compute(), only_declared)
     return scope[full_key][1]
+
+
+def lookup(island: Any, key: Hashable, default: Any = None) -> Any:
+    """The memoized result for ``island`` and ``key`` in this scope, or ``default`` (nothing is computed)."""
+    scope = _scope.get()
+    entry = None if scope is None else scope.get((id(island), key))
+    return default if entry is None else entry[1]
+
+
+def wanted_later(product: str) -> bool:
+    """Whether a format still to run in this export names ``product`` in its :attr:`Format.uses`
+    (False outside :func:`export_many`): worth memoizing a product only a later format would reuse."""
+    later = _later.get()
+    return later is not None and product in later.declared
+
+
+def release(product: str) -> None:
+    """Say that the running format is done with ``product`` (a memo key's first item, ``"mesh"``):
+    it is dropped now unless a format still to run in this export reads it (:attr:`Format.uses`).
+
+    The caller must drop its own references too for the memory to come back. Outside
+    :func:`export_many` nothing is dropped, nor while a later format does not say what it reads
+    (unless the product was memoized ``only_declared``).
+    """
+    _evict(_later.get(), only=product)

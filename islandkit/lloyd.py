@@ -5,6 +5,11 @@ keeps the triangulation (:class:`FlipMesh`), moves its points (each mirror image
 site) and restores the Delaunay property with batches of Lawson edge flips, and triangulates
 afresh only when that cannot work (a triangle inverts, a site needs a mirror image it lacks, a
 cell would leave the canvas). ``reuse=False`` triangulates every step: the reference.
+
+The triangulation carries the images the final cells need too (the covering band of
+:func:`islandkit.cells.covering_band`, corners included), so the stage hands its last one to the
+cell stage, which moves it to the final sites (:meth:`FlipMesh.covering_triangulation`) instead of
+triangulating again.
 """
 from __future__ import annotations
 
@@ -14,8 +19,8 @@ import numpy as np
 from scipy.spatial import Delaunay
 
 from .cells import (
-    QHULL_OPTIONS, areas_and_centroids, circumcentres, mirror_depth, mirror_sources, reflect, tie_breaking_nudge,
-    triangulate_bounded,
+    QHULL_OPTIONS, areas_and_centroids, circumcentres, covering_band, covering_points, mirror_depth, mirror_sources,
+    reflect, tie_breaking_nudge, triangulate_bounded,
 )
 from .sampling import SitesConfig, keep_inside
 from .stage import Stage
@@ -68,6 +73,13 @@ def lloyd_relax(
 def relax(sites: np.ndarray, size: float, iterations: int, progress=None, *, reuse: bool = True
           ) -> tuple[np.ndarray, LloydStats]:
     """:func:`lloyd_relax` plus what it did (:class:`LloydStats`)."""
+    relaxed, stats, _ = _relax(sites, size, iterations, progress, reuse=reuse)
+    return relaxed, stats
+
+
+def _relax(sites: np.ndarray, size: float, iterations: int, progress=None, *, reuse: bool = True):
+    """``(relaxed, stats, mesh)``: :func:`relax` and its last :class:`FlipMesh` (None without reuse
+    or iterations), whose :meth:`FlipMesh.covering_triangulation` gives the cells of ``relaxed``."""
     relaxed = np.array(sites, dtype=float)
     stats = {"rebuilds": [], "flips": [], "rounds": []}
     mesh = None
@@ -87,7 +99,7 @@ def relax(sites: np.ndarray, size: float, iterations: int, progress=None, *, reu
         relaxed = keep_inside(relaxed, size)
         if progress is not None:
             progress(step + 1, iterations)
-    return relaxed, LloydStats(*(tuple(stats[k]) for k in ("rebuilds", "flips", "rounds")))
+    return relaxed, LloydStats(*(tuple(stats[k]) for k in ("rebuilds", "flips", "rounds"))), mesh
 
 
 # Four fixed points this many canvas sizes outside the canvas make the hull of the repaired
@@ -125,10 +137,14 @@ class FlipMesh:
         self.need_depth = mirror_depth(n, size)
         self.tol = 0.05 * size / np.sqrt(n)
         depth = self.need_depth
+        # Images as deep as the final cells' covering band (islandkit.cells.covering_band) and across
+        # the corners too, so that after the last step the same triangulation, its images moved to
+        # their exact places, is that of the final cells (covering_triangulation).
+        cover = 1.25 * covering_band(sites, size)
         while True:
-            band = min(1.25 * depth, size)
+            band = min(max(1.25 * depth, cover), size)
             fixed = _guard_points(size, band, size / np.sqrt(n))
-            self.source, self.across = mirror_sources(sites, size, band)
+            self.source, self.across = mirror_sources(sites, size, band, corners=True)
             # has_image[e, i]: site i has an image across edge e
             self.has_image = np.zeros((4, n), dtype=bool)
             self.has_image[self.across.max(axis=1), self.source] = True
@@ -198,6 +214,91 @@ class FlipMesh:
             return False
         self.last_flips, self.last_rounds = flips, rounds
         return self._cells_inside()
+
+    def covering_triangulation(self, sites: np.ndarray):
+        """The Delaunay triangulation of ``covering_points(sites)`` (:mod:`islandkit.cells`) made
+        from this one: ``(points, ccw simplices with a site, their circumcentres, every simplex of
+        those points)``, as the cell stage's Qhull call returns it, or None where that cannot be
+        vouched for (then the caller triangulates afresh). Moves this mesh's points: use it last.
+
+        The sites move to ``sites`` and the images to their exact mirror positions (no nudge), and
+        edge flips make the triangulation Delaunay again. It is then the Delaunay triangulation of
+        the covering points plus images beyond the covering band and the guards, and its triangles
+        with only covering points are Delaunay triangles of the covering points alone (their empty
+        circles hold no point of the larger set). They are *the* triangles the cells and the
+        heightmap read (up to ties of cocircular points) when every triangle with a site has only
+        covering points (so each cell is exact and bounded) and no triangle with another point
+        meets the canvas (so the covering triangles alone cover it). Both are checked.
+        """
+        n, size = self.n, self.size
+        if len(sites) != n or n < 2:
+            return None  # (one site: the cell stage's own fallback, as for a fresh triangulation)
+        points_c, source_c = covering_points(sites, size)
+        _, across_c = mirror_sources(sites, size, covering_band(sites, size), corners=True)
+        # Every image the covering points need must be one of this mesh's: (source, edges) as one key.
+        def key(source, across):
+            return (source.astype(np.int64) * 3 + (across[:, 0] + 1)) * 5 + (across[:, 1] + 1)
+        have = key(self.source, self.across)
+        order = np.argsort(have, kind="stable")
+        need = key(source_c, across_c)
+        at = np.minimum(np.searchsorted(have, need, sorter=order), len(have) - 1) if len(have) else None
+        if at is None and len(need):
+            return None
+        if len(need) and not np.array_equal(have[order[at]], need):
+            return None
+        image_of = order[at] if len(need) else np.empty(0, dtype=np.int64)
+        points = self.points
+        points[:n] = sites
+        points[n:self.fixed_start] = reflect(sites, self.source, self.across, size)
+        if not (orientation(points[:, 0], points[:, 1], self.simplices) > 0).all():
+            return None
+        _, rounds = _lawson_flips(points, self.simplices, self.neighbors)
+        if rounds < 0:
+            return None
+        # Renumber: sites, the covering images in their order, then the other images and guards.
+        m, k = len(points), len(need)
+        new = np.full(m, -1, dtype=np.int64)
+        new[:n] = np.arange(n)
+        new[n + image_of] = n + np.arange(k)
+        rest = np.flatnonzero(new < 0)
+        new[rest] = n + k + np.arange(len(rest))
+        moved = np.empty_like(points)
+        moved[new] = points
+        if not np.array_equal(moved[: n + k], points_c):
+            return None
+        tris = new[self.simplices]
+        covering = (tris < n + k).all(axis=1)
+        with_site = (tris < n).any(axis=1)
+        if (with_site & ~covering).any():
+            return None  # a cell would reach a point beyond the covering band
+        if _meets_square(moved, tris[~covering], size).any():
+            return None  # the covering triangles alone might not cover the canvas
+        simplices = tris[with_site]
+        centres = circumcentres(points_c, simplices)
+        tol = 1e-7 * size
+        if (centres < -tol).any() or (centres > size + tol).any():
+            return None
+        return points_c, simplices, centres, tris[covering].astype(np.int32)
+
+
+def _meets_square(points: np.ndarray, triangles: np.ndarray, size: float) -> np.ndarray:
+    """Whether each CCW triangle meets the closed square ``[0, size]^2``: (t,) bool.
+
+    Separating axes: the square's two axes (the bounding boxes) and the triangle's three edge
+    normals (all four square corners strictly outside one edge). Touching counts as meeting.
+    """
+    x, y = points[:, 0][triangles], points[:, 1][triangles]
+    meets = (x.min(axis=1) <= size) & (x.max(axis=1) >= 0.0) & (y.min(axis=1) <= size) & (y.max(axis=1) >= 0.0)
+    corners = np.array([[0.0, 0.0], [size, 0.0], [size, size], [0.0, size]])
+    for i in range(3):
+        j = (i + 1) % 3
+        ex, ey = x[:, j] - x[:, i], y[:, j] - y[:, i]
+        # CCW: the inside is to the left of every edge; outside when the cross product is negative.
+        outside = np.ones(len(triangles), dtype=bool)
+        for cx, cy in corners:
+            outside &= ex * (cy - y[:, i]) - ey * (cx - x[:, i]) < 0.0
+        meets &= ~outside
+    return meets
 
 
 def _guard_points(size: float, band: float, spacing: float) -> np.ndarray:
@@ -360,9 +461,13 @@ def _flip(xs, ys, simplices, neighbors, t, k, u, j) -> bool:
     return True
 
 
-def _relax_stage(sites: np.ndarray, canvas_size: float, settings: SitesConfig, *, progress=None) -> np.ndarray:
-    return lloyd_relax(sites, canvas_size, settings.lloyd_iterations, progress)
+def _relax_stage(sites: np.ndarray, canvas_size: float, settings: SitesConfig, *, progress=None):
+    relaxed, _, mesh = _relax(sites, canvas_size, settings.lloyd_iterations, progress)
+    return relaxed, mesh
 
 
-STAGE = Stage("lloyd", _relax_stage, reads=("sites", "canvas_size"), writes=("sites",),
+#: The stage hands its last repaired triangulation to the cell stage (``_triangulation``, a value
+#: for later stages only, not kept in the island), which makes the final cells from it instead of
+#: triangulating afresh (:meth:`FlipMesh.covering_triangulation`).
+STAGE = Stage("lloyd", _relax_stage, reads=("sites", "canvas_size"), writes=("sites", "_triangulation"),
               group="sites", settings=SitesConfig, progress=True)

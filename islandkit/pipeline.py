@@ -84,9 +84,14 @@ def _run_stages(config: IslandConfig, progress: ProgressCallback | None) -> Isla
     produced: list[tuple[Any, Any]] = []
     products: dict[str, Any] = {}
     seconds: dict[str, float] = {}
-    for stage in STAGES:
+    # A transient value (``_name``) goes once the last stage reading it has run.
+    last_read = {name: k for k, stage in enumerate(STAGES) for name in (*stage.reads, *stage.optional_reads)
+                 if name.startswith("_")}
+    for k, stage in enumerate(STAGES):
         args = [values[name] for name in stage.reads]
         args += [values.get(name) for name in stage.optional_reads]  # None: no stage made it
+        for name in [n for n, last in last_read.items() if last == k]:
+            values.pop(name, None)
         if stage.settings is not None:
             args.append(config.groups[stage.group])
         if stage.random:
@@ -111,6 +116,8 @@ def _run_stages(config: IslandConfig, progress: ProgressCallback | None) -> Isla
             values[name] = value
             if name == "cells":
                 values.update({k: getattr(value, k) for k in _TOPOLOGY_VALUES})
+            elif name.startswith("_"):
+                pass  # a value for later stages only (the Lloyd stage's triangulation), not kept
             elif not isinstance(spec, str):
                 produced.append((spec, value))
             elif name not in _GEOMETRY:

@@ -34,7 +34,9 @@ class Stage:
     optional_reads : names of values it takes after ``reads`` when an earlier stage made them, and
         None in their place when not (an optional stage switched off: hydrology reads ``rainfall``)
     writes : the :class:`Attribute` specs of its results (one array each, a tuple when several),
-        or plain names: ``sites`` and ``cells`` are geometry, any other name a product kept in
+        or plain names: ``sites`` and ``cells`` are geometry, a name starting with ``_`` a value
+        for later stages only (the Lloyd stage hands its triangulation to the cell stage as
+        ``_triangulation``; the island does not keep it), any other name a product kept in
         ``Island.products`` (river polylines, lake records)
     group : config group name (``land``), or None
     settings : the frozen dataclass of that group (validated on construction)

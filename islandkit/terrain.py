@@ -10,8 +10,9 @@ from scipy.spatial import cKDTree
 from .attributes import Attribute
 from .config import check_float, check_int
 from .stage import Stage
+from .threads import island_threads
 
-__all__ = ["LandConfig", "noise_offsets", "land_mask", "land", "elevation", "IS_LAND", "ELEVATION",
+__all__ = ["LandConfig", "noise_offsets", "land_mask", "land", "elevation", "coastal", "IS_LAND", "ELEVATION",
            "LAND_STAGE", "ELEVATION_STAGE"]
 
 @dataclass(frozen=True)
@@ -92,7 +93,8 @@ def land(sites: np.ndarray, size: float, settings: LandConfig, rng: np.random.Ge
     return land_mask(sites, size, settings, noise_offsets(rng))
 
 
-def elevation(sites: np.ndarray, size: float, is_land: np.ndarray) -> np.ndarray:
+def elevation(sites: np.ndarray, size: float, is_land: np.ndarray, neighbor_offsets: np.ndarray | None = None,
+              neighbor_cells: np.ndarray | None = None) -> np.ndarray:
     """Height per cell from the distance to the other side of the coast (seed, section 5.4).
 
     Land cells get ``d / d_max`` with ``d`` the distance to the nearest sea site: near 0 on the coast,
@@ -101,6 +103,15 @@ def elevation(sites: np.ndarray, size: float, is_land: np.ndarray) -> np.ndarray
 
     With no sea at all, the canvas border stands in for the sea (the ocean beyond the map); with no
     land at all, the sea floor is flat at -1.
+
+    Parameters
+    ----------
+    sites : (n, 2) float64
+    is_land : (n,) bool
+    neighbor_offsets, neighbor_cells : the cells' adjacency (CSR, :class:`islandkit.cells.CellTopology`),
+        or None. With it only coastal sites (those with a neighbour across the coast) are searched:
+        the nearest sea site of a land site always is one (see :func:`coastal`), so the distances
+        are the same numbers, found in a small KD-tree instead of one holding half the island.
 
     Returns
     -------
@@ -118,11 +129,35 @@ def elevation(sites: np.ndarray, size: float, is_land: np.ndarray) -> np.ndarray
         d = np.minimum.reduce([x, y, size - x, size - y])
         result[:] = _normalised(d)
         return result
-    d_land, _ = cKDTree(sites[sea_idx]).query(sites[land_idx])
-    d_sea, _ = cKDTree(sites[land_idx]).query(sites[sea_idx])
+    sea_targets, land_targets = sea_idx, land_idx
+    if neighbor_offsets is not None and neighbor_cells is not None:
+        shore = coastal(is_land, neighbor_offsets, neighbor_cells)
+        sea_targets, land_targets = np.flatnonzero(shore & ~is_land), np.flatnonzero(shore & is_land)
+    workers = island_threads()
+    d_land, _ = cKDTree(sites[sea_targets]).query(sites[land_idx], workers=workers)
+    d_sea, _ = cKDTree(sites[land_targets]).query(sites[sea_idx], workers=workers)
     result[land_idx] = _normalised(d_land)
     result[sea_idx] = -_normalised(d_sea)
     return result
+
+
+def coastal(is_land: np.ndarray, neighbor_offsets: np.ndarray, neighbor_cells: np.ndarray) -> np.ndarray:
+    """Whether each cell has a neighbour on the other side of the coast: (n,) bool.
+
+    The nearest sea site ``q`` of a land site ``p`` is always such a coastal sea site: walking from
+    ``p`` to ``q``, the cell entered last before ``q``'s shares an edge with it, and its site ``r``
+    lies in the disc about a point of the segment through ``q``, inside the disc about ``p`` through
+    ``q``, so ``r`` is nearer to ``p`` than ``q`` and therefore land. (Where the walk crosses a
+    Voronoi corner, every cell at that corner but ``q``'s is land for the same reason, and ``q``'s
+    cell has an edge there.) The same holds with land and sea swapped. The cells are clipped to the
+    canvas, which is convex, so the walk never leaves them.
+    """
+    counts = np.diff(neighbor_offsets)
+    owner = np.repeat(np.arange(len(is_land)), counts)
+    across = is_land[owner] != is_land[neighbor_cells]
+    shore = np.zeros(len(is_land), dtype=bool)
+    shore[owner[across]] = True
+    return shore
 
 
 def _normalised(d: np.ndarray) -> np.ndarray:
@@ -138,4 +173,5 @@ ELEVATION = Attribute("elevation", "float", "height: on land the distance to the
 # Stream 1: the second of the seed's three streams.
 LAND_STAGE = Stage("land", land, reads=("sites", "canvas_size"), writes=(IS_LAND,),
                    group="land", settings=LandConfig, random=True, stream=1)
-ELEVATION_STAGE = Stage("elevation", elevation, reads=("sites", "canvas_size", "is_land"), writes=(ELEVATION,))
+ELEVATION_STAGE = Stage("elevation", elevation, reads=("sites", "canvas_size", "is_land", "neighbor_offsets", "neighbor_cells"),
+                        writes=(ELEVATION,))

@@ -271,3 +271,128 @@ def test_repaired_step_stays_exact_where_the_reference_lets_a_cell_poke_out():
     reference = lloyd.lloyd_relax(sites, size, 1, reuse=False)
     np.testing.assert_allclose(repaired, exact, rtol=0, atol=1e-6 * size)
     assert np.abs(reference - exact).max() > 1e-5
+
+
+# -- the final cells from the Lloyd stage's repaired triangulation --------------------------------------
+
+
+def _hex_start(n: int, size: float, seed: int) -> np.ndarray:
+    return sampling.sample_jittered_hex(n, size, np.random.default_rng(seed))
+
+
+_TOPOLOGY_INTEGERS = ("polygon_offsets", "polygon_corners", "neighbor_offsets", "neighbor_cells", "edge_corners",
+                      "edge_cells")
+
+
+def _assert_same_cells(a, b, size):
+    for name in _TOPOLOGY_INTEGERS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    # The same corners and areas; only summation order can differ (cocircular ties split otherwise).
+    np.testing.assert_allclose(a.corners, b.corners, rtol=0, atol=1e-12 * size)
+    np.testing.assert_allclose(a.area, b.area, rtol=1e-10)
+
+
+@pytest.mark.parametrize("n, size, seed", [(3000, 1500.0, 1), (20000, 1500.0, 5), (4000, 1.0, 2), (2500, 1e6, 3)])
+def test_final_cells_from_the_repaired_triangulation_are_the_fresh_ones(n, size, seed):
+    sites = _hex_start(n, size, seed)
+    relaxed, _, mesh = lloyd._relax(sites, size, 2)
+    ours = mesh.covering_triangulation(relaxed)
+    assert ours is not None, "from jittered hexagonal sites the repaired triangulation serves"
+    points, simplices, centres, every = ours
+    fresh_points, _ = cells.covering_points(relaxed, size)
+    assert points.tobytes() == fresh_points.tobytes(), "the heightmap reuses it: the very covering points"
+    fresh = cells.build_topology(relaxed, size)
+    repaired = cells.build_topology(relaxed, size, (points, simplices, centres, every))
+    _assert_same_cells(repaired, fresh, size)
+    # The same Delaunay triangles as Qhull's among the sites; across the border the cocircular
+    # quads of a site, a neighbour and their mirror images may be split either way.
+    as_set = lambda tris: set(map(tuple, np.sort(tris[(tris < n).all(axis=1)], axis=1).tolist()))  # noqa: E731
+    qhull = Delaunay(fresh_points, qhull_options=cells.QHULL_OPTIONS).simplices
+    assert as_set(every) == as_set(qhull)
+
+
+def test_the_heightmap_on_the_repaired_triangulation_is_the_one_on_a_fresh_delaunay():
+    from exporters import ExportOptions
+    from exporters.heightmap import heightmap_metres, heightmap_points
+
+    island = islandkit.generate(islandkit.IslandConfig().with_preset("large").replace(cells=3000, seed=4))
+    topo = island.cells
+    points = heightmap_points(island, ExportOptions())[0]
+    assert topo.triangulation_points is not None and np.array_equal(topo.triangulation_points, points)
+    grid = heightmap_metres(island, 129, ExportOptions())
+    # The same island without the triangulation: the heightmap triangulates the points with Qhull.
+    kept = ("sites", "area", "corners", "polygon_offsets", "polygon_corners", "neighbor_offsets", "neighbor_cells",
+            "edge_corners", "edge_cells")
+    bare = islandkit.Island(island.config, cells.CellTopology(**{f: getattr(topo, f) for f in kept}),
+                            island.cell_data, island.corner_data, island.edge_data, island.products)
+    fresh = heightmap_metres(bare, 129, ExportOptions())
+    assert not np.isnan(grid).any()
+    np.testing.assert_allclose(grid, fresh, rtol=0, atol=1e-9)
+
+
+def test_the_cell_stage_uses_the_lloyd_triangulation_and_the_island_does_not_keep_it(monkeypatch):
+    used = []
+    original = lloyd.FlipMesh.covering_triangulation
+
+    def spy(self, sites):
+        result = original(self, sites)
+        used.append(result is not None)
+        return result
+
+    monkeypatch.setattr(lloyd.FlipMesh, "covering_triangulation", spy)
+    island = islandkit.generate(islandkit.IslandConfig().with_preset("large").replace(cells=4000, seed=2))
+    assert used == [True]
+    assert "_triangulation" not in island.products and not any(k.startswith("_") for k in island.products)
+    fresh = cells.build_topology(island.sites, island.canvas_size)
+    _assert_same_cells(island.cells, fresh, island.canvas_size)
+
+
+def test_corners_are_numbered_by_the_rings_whatever_order_the_triangles_come_in():
+    size = 1500.0
+    sites = lloyd.lloyd_relax(_start("uniform", 2000, size, seed=8), size, 5)
+    points, simplices, centres, every = cells._triangulate_covering(sites, size)
+    rng = np.random.default_rng(0)
+    order = rng.permutation(len(simplices))
+    rolled = np.roll(simplices[order], 1, axis=1)  # same triangles, other first vertex, same winding
+    a = cells.build_topology(sites, size, (points, simplices, centres, every))
+    b = cells.build_topology(sites, size, (points, rolled, cells.circumcentres(points, rolled), every))
+    _assert_same_cells(a, b, size)
+    # First appearance along the rings: ring by ring, corner ids only ever grow by one.
+    seen = np.maximum.accumulate(a.polygon_corners)
+    assert (np.diff(np.concatenate([[-1], seen])) <= 1).all()
+
+
+def test_the_repaired_triangulation_is_refused_where_it_cannot_vouch_for_the_cells():
+    size = 1500.0
+    # From uniform sites the first steps rebuild; the last mesh lacks images the covering band
+    # of the final sites needs (or not): either way the cells equal the fresh ones.
+    sites = _start("uniform", 2000, size, seed=7)
+    relaxed, _, mesh = lloyd._relax(sites, size, 50)
+    got = mesh.covering_triangulation(relaxed)
+    fresh = cells.build_topology(relaxed, size)
+    if got is not None:
+        _assert_same_cells(cells.build_topology(relaxed, size, got), fresh, size)
+    # Sites moved far: triangles invert, and the mesh says so rather than flipping garbage.
+    sites = _hex_start(3000, size, 1)
+    relaxed, _, mesh = lloyd._relax(sites, size, 1)
+    pushed = relaxed.copy()
+    pushed[1500] += 3.0 * size / np.sqrt(len(sites))
+    assert mesh.covering_triangulation(pushed) is None
+    assert lloyd._relax(sites, size, 0)[2] is None, "no steps, no triangulation"
+
+
+def test_meets_square_tells_triangles_that_reach_into_the_square_from_those_beside_it():
+    def meets(*corners):
+        pts = np.array(corners, dtype=float)
+        tri = np.array([[0, 1, 2]])
+        if lloyd.orientation(pts[:, 0], pts[:, 1], tri)[0] < 0:
+            tri = tri[:, [0, 2, 1]]
+        return bool(lloyd._meets_square(pts, tri, 1.0)[0])
+
+    assert not meets((-2, -2), (-1, -2), (-2, -1)), "bounding boxes apart"
+    # Bounding boxes overlap the square; the long edge (x + y = -0.5) keeps the corner (0, 0) outside.
+    assert not meets((-1, 0.5), (0.5, -1), (-1, -1))
+    assert meets((-1, 1.5), (1.5, -1), (-1, -1)), "this long edge (x + y = 0.5) cuts the corner off"
+    assert meets((-1, 0), (0, 0), (-1, -1)), "touching the corner counts"
+    assert meets((0.2, 0.2), (0.4, 0.2), (0.2, 0.4)), "inside"
+    assert meets((-5, -5), (5, -5), (0, 5)), "around the square"

@@ -108,3 +108,22 @@ def test_biome_table_ids_and_colours():
     for b in biomes.BIOMES:
         assert len(b.color) == 7 and b.color.startswith("#")
         assert all(0 <= c <= 255 for c in biomes.hex_to_rgb(b.color))
+
+
+def test_elevation_searches_only_the_coast_and_finds_the_same_distances():
+    """With the cells' adjacency only coastal sites are searched (the nearest site across the coast
+    is always a coastal one): the elevations are the very same numbers as searching every site."""
+    import islandkit
+    from islandkit.terrain import coastal
+
+    island = islandkit.generate(seed=11, cells=3000, lloyd=3, noise_amplitude=1.5)  # ragged coasts, islets
+    sites, land = island.sites, island.is_land
+    everywhere = terrain.elevation(sites, island.canvas_size, land)
+    coast = terrain.elevation(sites, island.canvas_size, land, island.neighbor_offsets, island.neighbor_cells)
+    assert coast.tobytes() == everywhere.tobytes() == island.elevation.tobytes()
+    shore = coastal(land, island.neighbor_offsets, island.neighbor_cells)
+    assert 0 < shore.sum() < 0.5 * len(land)
+    # Coastal: a neighbour on the other side. Every coastal land cell touches a coastal sea cell.
+    for i in np.flatnonzero(shore)[:200]:
+        assert (land[island.neighbors(i)] != land[i]).any()
+    assert not any((land[island.neighbors(i)] != land[i]).any() for i in np.flatnonzero(~shore)[:500])

@@ -164,6 +164,26 @@ def test_terrain_matches_the_mesh_in_memory(layered, mesh, small_island):
         np.testing.assert_allclose(np.array(primvar.Get())[on], values[mesh.cell_of_face[on]], atol=1e-6)
 
 
+def test_every_cell_attribute_is_a_face_primvar_and_reads_minus_one_zero_or_false_off_the_cells(layered, mesh,
+                                                                                                 small_island):
+    stage = Usd.Stage.Open(str(layered / f"{NAME}.usda"))
+    pv = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/Island/Geom/Terrain"))
+    on = mesh.cell_of_face >= 0
+    assert not on.all(), "the bottom cap belongs to no cell"
+    cells = mesh.cell_of_face[on]
+    for spec in small_island.cell_data.specs:
+        values = np.array(pv.GetPrimvar(spec.name).Get())
+        assert len(values) == len(mesh.faces), spec.name
+        expected = small_island.cell_data[spec.name][cells]
+        if spec.kind == "float":
+            np.testing.assert_array_equal(values[on], expected.astype(np.float32), err_msg=spec.name)
+        else:
+            assert values[on].tolist() == expected.tolist(), spec.name
+        # A category (biome: uint8 in memory) must not wrap to 255 on the cap: int primvars read -1.
+        off = {"bool": False, "float": 0.0}.get(spec.kind, -1)
+        assert set(values[~on].tolist()) == {off}, spec.name
+
+
 def test_faces_are_counter_clockwise_seen_from_outside(layered, mesh):
     """USD's rightHanded orientation makes counter-clockwise faces front faces: the normal the
     winding implies must agree with the authored normals and point up on the terraces."""
@@ -340,3 +360,43 @@ def test_smooth_style_validates_too(small_island, tmp_path):
     export(small_island, tmp_path, mesh_style="smooth", up_axis="Z", texture_size=64)
     for rel in (f"{NAME}.usda", f"{NAME}/geo.usdc", f"{NAME}/mtl.usda"):
         assert_usd_valid(tmp_path / rel)
+
+
+# Name lengths give every kind of padding: 34 none (30 + 34 = 64), 32 too little for the extra
+# field's header (2 bytes, so 66), 6 the common case.
+@pytest.mark.parametrize("names", [("a.usdc", "texture.png"), ("n" * 29 + ".usdc", "t.png"),
+                                   ("m" * 27 + ".usdc", "tex.png"), ("long_name_" * 5 + ".usdc", "texture.png")])
+def test_usdz_archive_is_the_one_sdf_zip_file_writer_writes(tmp_path, names):
+    """exporters.usdzip writes, byte for byte, what Sdf.ZipFileWriter writes from files dated at
+    the zip epoch: stored entries, data 64-byte aligned (padding of every size, 0 and >= 4 bytes)."""
+    from exporters.usdzip import write_usdz
+
+    rng = np.random.default_rng(len(names[0]))
+    files = []
+    for k, name in enumerate(names):
+        path = tmp_path / name
+        path.write_bytes(rng.integers(0, 256, size=1000 + 997 * k, dtype=np.uint8).tobytes())
+        os.utime(path, (315532800, 315532800))  # 1980-01-01 00:00 UTC
+        files.append((path, name))
+    ours = write_usdz(tmp_path / "ours.usdz", files)
+    writer = Sdf.ZipFileWriter.CreateNew(str(tmp_path / "sdf.usdz"))
+    for path, name in files:
+        writer.AddFile(str(path), name)
+    assert writer.Save()
+    if _epoch_is_local_midnight():  # Sdf dates entries in local time; ours always 1980-01-01 00:00
+        assert ours.read_bytes() == (tmp_path / "sdf.usdz").read_bytes()
+    with zipfile.ZipFile(ours) as z:
+        assert z.testzip() is None and [i.filename for i in z.infolist()] == list(names)
+        for info, (path, _) in zip(z.infolist(), files):
+            assert info.compress_type == zipfile.ZIP_STORED and z.read(info) == path.read_bytes()
+            data_at = info.header_offset + 30 + len(info.filename.encode()) + len(info.extra)
+            assert data_at % 64 == 0
+    package = Sdf.ZipFile.Open(str(ours))
+    assert [package.GetFileInfo(n).dataOffset % 64 for n in names] == [0] * len(names)
+
+
+def _epoch_is_local_midnight() -> bool:
+    import time
+
+    t = time.localtime(315532800)
+    return (t.tm_year, t.tm_mon, t.tm_mday, t.tm_hour, t.tm_min, t.tm_sec) == (1980, 1, 1, 0, 0, 0)

@@ -22,6 +22,14 @@ Printed:
    peak RSS (``os.wait4``'s rusage of that child), and every file's size.
 
 ``--quick`` runs only part 1.
+
+``--engine-outputs`` runs only the engine outputs of issue 13 instead (:func:`engine_outputs`):
+for each of 5000 and 100,000 cells (reference preset) and, with ``--engine-million``, 1,000,000
+(large preset), one child process generates the island once and times ``export_many`` of each
+variant (glTF plain, ``--gltf-quantize``, ``--tiles 4``, ``--collision``, all three; png with each
+heightmap format and with ``--tiles 4``), medians of ``--repeat``, with the size of the files each
+writes; with ``--engine-million`` also the whole 1M CLI job plain and with ``--tiles 4
+--gltf-quantize --collision`` (wall time, peak RSS, .glb size), medians of ``--repeat``.
 """
 from __future__ import annotations
 
@@ -158,6 +166,102 @@ def million_job(repeat: int) -> dict:
     return best
 
 
+# -- issue 13: engine outputs ------------------------------------------------------------------------
+
+#: label -> (formats, export options) of each engine-output variant.
+ENGINE_VARIANTS = {
+    "gltf": (["gltf"], {}),
+    "gltf --gltf-quantize": (["gltf"], {"gltf_quantize": True}),
+    "gltf --tiles 4": (["gltf"], {"tiles": 4}),
+    "gltf --collision": (["gltf"], {"collision": True}),
+    "gltf --tiles 4 --gltf-quantize --collision": (["gltf"], {"tiles": 4, "gltf_quantize": True, "collision": True}),
+    "png (heightmap png16)": (["png"], {"heightmap_format": "png16"}),
+    "png --heightmap-format r16": (["png"], {"heightmap_format": "r16"}),
+    "png --heightmap-format exr": (["png"], {"heightmap_format": "exr"}),
+    "png --tiles 4": (["png"], {"tiles": 4}),
+}
+
+_ENGINE_CHILD = r"""
+import json, statistics, sys, tempfile, time
+from pathlib import Path
+import exporters, islandkit
+
+n, preset, repeat, variants = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), json.loads(sys.argv[4])
+for fmt in ("png", "gltf"):
+    exporters.get_format(fmt)
+import OpenEXR  # noqa: F401 - imported before the clock, as the formats are
+island = islandkit.generate(islandkit.IslandConfig().with_preset(preset).replace(cells=n))
+out = {}
+for label, (formats, options) in variants.items():
+    times, files = [], {}
+    for _ in range(repeat):
+        with tempfile.TemporaryDirectory() as tmp:
+            start = time.perf_counter()
+            paths = exporters.export_many(island, formats, tmp, "bench", exporters.ExportOptions(**options))
+            times.append(time.perf_counter() - start)
+            files = {p.name: p.stat().st_size for p in paths}
+    out[label] = {"seconds": statistics.median(times), "runs": times, "files": files}
+print(json.dumps(out))
+"""
+
+
+def _engine_sizes(label: str, files: dict[str, int]) -> str:
+    """The size column of a variant: the .glb, or the heightmap files (tiles summed) and all png files."""
+    total = sum(files.values())
+    if label.startswith("gltf"):
+        return f"{files['bench.glb'] / 1e6:.1f} MB"
+    height = sum(size for name, size in files.items() if ".height." in name)
+    return f"{height / 1e6:.2f} MB heightmap ({total / 1e6:.1f} MB in all)"
+
+
+def engine_outputs(repeat: int, million: bool) -> None:
+    """Issue 13's engine outputs: per variant export time (median) and file sizes, per cell count;
+    with ``million`` also the 1M whole-job CLI comparison (see the module docstring)."""
+    jobs = [(5000, "reference"), (100000, "reference")] + ([(1_000_000, "large")] if million else [])
+    results = {}
+    for n, preset in jobs:
+        runs = repeat if n <= 100000 else max(1, min(repeat, 3))
+        done = subprocess.run([sys.executable, "-c", _ENGINE_CHILD, str(n), preset, str(runs), json.dumps(ENGINE_VARIANTS)],
+                              capture_output=True, text=True)
+        if done.returncode != 0:
+            raise SystemExit(f"engine-outputs child failed for {n} cells:\n{done.stderr[-3000:]}")
+        results[(n, preset)] = (runs, json.loads(done.stdout))
+    print("\nengine outputs: export time in process (island generated before the clock; median of the runs) "
+          "and file sizes:")
+    for (n, preset), (runs, table) in results.items():
+        plain = table["gltf"]["files"]["bench.glb"]
+        print(f"\n  {n} cells, {preset} preset, {runs} run(s):")
+        for label, r in table.items():
+            ratio = f"  ({100 * r['files']['bench.glb'] / plain:.1f} % of plain)" if label.startswith("gltf") else ""
+            print(f"    {label:<46} {r['seconds']:>8.2f} s   {_engine_sizes(label, r['files'])}{ratio}")
+    if million:
+        _engine_million(max(1, repeat))
+
+
+def _engine_million(repeat: int) -> None:
+    """The 1M large-preset CLI job, plain glTF against --tiles 4 --gltf-quantize --collision, alternated."""
+    jobs = {"plain": [], "--tiles 4 --gltf-quantize --collision": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeat):
+            for label, runs in jobs.items():
+                out = Path(tmp) / "out"
+                shutil.rmtree(out, ignore_errors=True)
+                extra = [] if label == "plain" else label.split()
+                wall, rss, _ = timed_process([*islandkit_cli(), "export", "--preset", "large", "--cells", "1000000",
+                                              "--format", "gltf", *extra, "--out", str(out), "-q"])
+                runs.append({"wall": wall, "rss_mb": rss, "glb": sum(p.stat().st_size for p in out.glob("*.glb"))})
+    print(f"\n1,000,000 cells, large preset, `islandkit export --format gltf [...] -q`, whole process, "
+          f"medians of {repeat}, load average {load_average()}:")
+    plain = statistics.median(r["glb"] for r in jobs["plain"])
+    for label, runs in jobs.items():
+        wall = statistics.median(r["wall"] for r in runs)
+        rss = max(r["rss_mb"] for r in runs)
+        glb = statistics.median(r["glb"] for r in runs)
+        walls = ", ".join(f"{r['wall']:.1f}" for r in runs)
+        print(f"  {label:<40} {wall:>7.1f} s (runs {walls})   peak RSS {rss / 1024:.2f} GB   "
+              f".glb {glb / 1e6:.1f} MB ({100 * glb / plain:.1f} %)")
+
+
 def load_average() -> str:
     try:
         return " ".join(Path("/proc/loadavg").read_text().split()[:3])
@@ -173,8 +277,17 @@ def main() -> None:
     ap.add_argument("--quick", "--compare-only", action="store_true", dest="quick",
                     help="only the whole-process comparison at 5000 cells")
     ap.add_argument("--cells", type=int, default=5000, help="cells of the whole-process comparison")
+    ap.add_argument("--engine-outputs", action="store_true",
+                    help="only issue 13's engine outputs (glTF quantize/tiles/collision, heightmap formats)")
+    ap.add_argument("--engine-million", action="store_true",
+                    help="with --engine-outputs: also at 1,000,000 cells, and the 1M whole-job comparison (slow)")
     args = ap.parse_args()
     import islandkit
+
+    if args.engine_outputs:
+        print(f"islandkit {islandkit.__version__}, {os.cpu_count()} cpus, load average {load_average()}")
+        engine_outputs(args.repeat, args.engine_million)
+        return
 
     print(f"islandkit {islandkit.__version__}, {os.cpu_count()} cpus, load average {load_average()}, "
           f"medians of {args.repeat} runs; formats: {', '.join(FORMATS)}")

@@ -63,16 +63,26 @@ def grid_side(budget: int) -> int:
     return n
 
 
-def build_collision(island, options) -> CollisionMesh:
-    """The collision mesh for ``options`` (memoised within one export)."""
+def build_collision(island, options, render_triangles: int | None = None) -> CollisionMesh:
+    """The collision mesh for ``options`` (memoised within one export).
+
+    ``render_triangles`` is the render mesh's triangle count, which the default budget (1/8 of
+    it) reads; when not given it is counted on :func:`exporters.mesh.build_mesh` (a caller that
+    built the shared-vertex mesh, with the same triangles, passes its count and saves building
+    the other).
+    """
     from islandkit.formats import memoized
 
+    budget = options.collision_triangles
+    if not budget:
+        if render_triangles is None:
+            render_triangles = len(build_mesh(island, options).faces)
+        budget = max(1, render_triangles // 8)
     specs = tuple(options.spec(cls) for cls in (CollisionOptions, MeshOptions, HeightOptions, UnitsOptions))
-    return memoized(island, ("collision mesh", *specs), lambda: _build(island, options))
+    return memoized(island, ("collision mesh", *specs, budget), lambda: _build(island, options, budget))
 
 
-def _build(island, options) -> CollisionMesh:
-    budget = options.collision_triangles or max(1, len(build_mesh(island, options).faces) // 8)
+def _build(island, options, budget: int) -> CollisionMesh:
     n = grid_side(budget)
     s = float(island.canvas_size)
     mpu = options.meters_per_unit

@@ -26,6 +26,14 @@ for the frame: seen from above the island looks exactly like the PNG texture, wh
   and ``cell_attributes``: name, kind, description (and unit, labels) of every cell attribute,
   which NAME.regions.json lists per cell (the ``_CELL_ID`` of a hit is the region's ``id``).
 
+With ``gltf_quantize`` (KHR_mesh_quantization, :func:`_quantized_mesh`): positions normalised
+int16 under each node's translation and scale, normals int8, UVs and colours normalised uint16,
+16-bit indices. The terraced terrain is then :mod:`exporters.sharedmesh`'s mesh: no NORMAL (glTF
+2.0, Meshes > Overview: "When normals are not specified, client implementations MUST calculate
+flat normals", which is what the terraced solid's are) and one vertex per cell, corner and height,
+about 12 a cell instead of 20; a mesh of more than ``INDEX16_VERTICES`` vertices is cut into
+primitives of whole cells, so no vertex is written twice. Without the option every byte is as before.
+
 The file is written directly (json + one binary buffer) rather than through ``trimesh.exchange.gltf``:
 that exporter writes 8-bit colours, has no way to add a custom attribute, node names of our choosing,
 ``asset.extras`` or ``bufferView.target`` (the validator hints about it), and the layout here is
@@ -51,6 +59,7 @@ from islandkit.progress import report
 from .collision import CollisionOptions, build_collision
 from .heights import HeightOptions, UnitsOptions
 from .mesh import SEA_ALPHA, SEA_COLOR, IslandMesh, MeshOptions, build_mesh, build_sea_surface, srgb_to_linear
+from .sharedmesh import build_shared_mesh
 from .texture import PaletteOptions, TextureOptions, texture_png
 from .tiles import TileOptions, tile_meshes, tile_name
 from .watermesh import WATER_ALPHA, WATER_COLOR, build_water
@@ -69,7 +78,8 @@ class GltfOptions(OptionSpec):
     cell_id: bool = option(True, "glTF: leave out the _CELL_ID attribute (for loaders that fail on custom "
                            "attributes, such as panda3d-gltf 1.3)")
     gltf_quantize: bool = option(False, "glTF: compact vertex data (KHR_mesh_quantization: int16 positions "
-                                 "under a node scale, int8 normals, uint16 UVs and colours)")
+                                 "under a node scale, uint16 UVs and colours, 16-bit indices; the terraced "
+                                 "terrain without normals, its vertices shared)")
 
 CELL_ID_ATTRIBUTE = "_CELL_ID"
 KHR_MESH_QUANTIZATION = "KHR_mesh_quantization"
@@ -81,6 +91,13 @@ _BYTE, _SHORT, _USHORT = 5120, 5122, 5123
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 _LINEAR, _LINEAR_MIPMAP_LINEAR, _CLAMP_TO_EDGE = 9729, 9987, 33071
 _GLB_MAGIC, _GLB_VERSION = 0x46546C67, 2
+#: Most vertices of a primitive with 16-bit indices: glTF forbids the index 65535 (the primitive
+#: restart value of graphics APIs; Meshes, Overview), so they run 0 .. 65534.
+INDEX16_VERTICES = 65535
+#: Most primitives a quantized mesh is cut into for 16-bit indices: Godot's limit on the surfaces
+#: of one mesh (``RenderingServer.MAX_MESH_SURFACES``); a mesh that would need more keeps one
+#: primitive with 32-bit indices.
+MAX_PRIMITIVES = 256
 _CHUNK_JSON, _CHUNK_BIN = 0x4E4F534A, 0x004E4942
 
 
@@ -119,7 +136,10 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     ``(doc, buffer)`` is returned; with them set the buffer and image are referenced by those
     relative URIs and ``(doc, buffer, png)`` is returned.
     """
-    terrain = build_mesh(island, options)
+    quantize = getattr(options, "gltf_quantize", False)
+    # Quantized, the terraced mesh shares its vertices and leaves NORMAL out (exporters.sharedmesh).
+    shared = quantize and options.mesh_style == "terraced"
+    terrain = build_shared_mesh(island, options) if shared else build_mesh(island, options)
     png = texture_png(island, options)
     buf = GltfBuffer()
     doc: dict = {
@@ -158,15 +178,16 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
         "bufferViews": [],
         "buffers": [],
     }
-    quantize = getattr(options, "gltf_quantize", False)
     if quantize:
         doc["extensionsUsed"] = [KHR_MESH_QUANTIZATION]
         doc["extensionsRequired"] = [KHR_MESH_QUANTIZATION]
     k = getattr(options, "tiles", 1)
+    # The shared mesh is coloured by cell: its COLOR_0 values are converted once for all tiles.
+    colours = _colours16(terrain.color_table).astype(np.uint16) if shared and options.vertex_colors else None
     if k == 1:
         doc["meshes"].append(_mesh_entry(doc, buf, "Island", terrain, material=0, full=True,
                                           vertex_colors=options.vertex_colors, cell_id=options.cell_id,
-                                          node=doc["nodes"][0] if quantize else None))
+                                          node=doc["nodes"][0] if quantize else None, colour_table=colours))
     else:
         # One node per tile under "Island" (which then has no mesh of its own), each face in the
         # tile its centroid falls in (exporters.tiles.face_tiles), so engines can cull and stream them.
@@ -177,7 +198,7 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
             node = {"name": tile_name(i, j), "mesh": len(doc["meshes"]), "extras": {"tile": [i, j], "tiles": k}}
             doc["meshes"].append(_mesh_entry(doc, buf, tile_name(i, j), part, material=0, full=True,
                                               vertex_colors=options.vertex_colors, cell_id=options.cell_id,
-                                              node=node if quantize else None))
+                                              node=node if quantize else None, colour_table=colours))
             island_node["children"].append(len(doc["nodes"]))
             doc["nodes"].append(node)
     if options.sea:
@@ -212,11 +233,14 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     if getattr(options, "collision", False):
         # Godot's importer turns a node named "-colonly" into a StaticBody with a collision shape
         # and no visual mesh; other engines see a plain mesh they can use as a collider.
-        shape = build_collision(island, options)
+        shape = build_collision(island, options, render_triangles=len(terrain.faces))
+        position = buf.accessor(doc, shape.vertices, _FLOAT, "VEC3", _ARRAY_BUFFER, bounds=True)
+        if quantize and len(shape.vertices) <= INDEX16_VERTICES:
+            indices = buf.index16_accessor(doc, shape.faces.reshape(-1))
+        else:
+            indices = buf.accessor(doc, shape.faces.reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER)
         doc["meshes"].append({"name": COLLISION_NODE, "primitives": [{
-            "attributes": {"POSITION": buf.accessor(doc, shape.vertices, _FLOAT, "VEC3", _ARRAY_BUFFER, bounds=True)},
-            "indices": buf.accessor(doc, shape.faces.reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER),
-            "mode": 4}]})
+            "attributes": {"POSITION": position}, "indices": indices, "mode": 4}]})
         doc["nodes"].append({"name": COLLISION_NODE, "mesh": len(doc["meshes"]) - 1,
                              "extras": {"collision": True, "triangles": int(len(shape.faces)), "grid_side": shape.side}})
         doc["scenes"][0]["nodes"].append(len(doc["nodes"]) - 1)
@@ -359,19 +383,11 @@ class GltfBuffer:
         self.write_to(out)
         return out.getvalue()
 
-    def quantized_accessor(self, doc: dict, data: np.ndarray, component: int, kind: str,
-                           stride: int | None = None, lo=None, hi=None) -> int:
-        """A normalised integer vertex attribute of ``data`` (count, stored width), already in its
-        stored dtype; ``stride`` (a multiple of 4) when a row is padded beyond ``kind``'s width."""
-        view = self.view(doc, np.ascontiguousarray(data), _ARRAY_BUFFER)
-        if stride is not None:
-            doc["bufferViews"][view]["byteStride"] = stride
-        entry = {"bufferView": view, "componentType": component, "normalized": True,
-                 "count": len(data), "type": kind}
-        if lo is not None:  # in the stored integers, as the validator reads them
-            entry["min"] = [int(v) for v in lo]
-            entry["max"] = [int(v) for v in hi]
-        doc["accessors"].append(entry)
+    def index16_accessor(self, doc: dict, indices: np.ndarray) -> int:
+        """An UNSIGNED_SHORT index accessor of ``indices`` (every value below 65535)."""
+        data = np.ascontiguousarray(indices, dtype=np.uint16)
+        doc["accessors"].append({"bufferView": self.view(doc, data, _ELEMENT_ARRAY_BUFFER), "componentType": _USHORT,
+                                 "count": len(data), "type": "SCALAR"})
         return len(doc["accessors"]) - 1
 
     def accessor(self, doc: dict, array: np.ndarray, component: int, kind: str, target: int,
@@ -420,24 +436,48 @@ def _quantized_rows(source, width: int, dtype, convert) -> np.ndarray:
 
 def _snorm(values: np.ndarray, bits: int) -> np.ndarray:
     top = 2 ** (bits - 1) - 1
-    return np.clip(np.rint(values * top), -top, top)
+    out = values * top  # one new array, rounded and clipped in place
+    np.rint(out, out=out)
+    return np.clip(out, -top, top, out=out)
 
 
 def _unorm(values: np.ndarray, bits: int) -> np.ndarray:
     top = 2**bits - 1
-    return np.clip(np.rint(values * top), 0, top)
+    out = values * top
+    np.rint(out, out=out)
+    return np.clip(out, 0, top, out=out)
 
 
-def _quantized_entry(doc: dict, buf: GltfBuffer, mesh, node: dict, full: bool, vertex_colors: bool,
-                     cell_id: bool) -> dict:
-    """The attributes of one mesh under KHR_mesh_quantization; sets ``node``'s translation and scale.
+def _centred(rows: np.ndarray, centre: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """``(rows - centre) / half`` in one new array."""
+    out = rows - centre
+    out /= half
+    return out
 
-    POSITION: normalised int16 (padded to 8 bytes a vertex, byteStride 8) of ``(p - centre) /
-    half``, where the node's translation is the bounding box centre and its scale the half extents,
-    so the node maps the stored values back to metres (error at most half / 65534 per axis).
-    NORMAL: normalised int8 (padded to 4 bytes); TEXCOORD_0 and COLOR_0: normalised uint16.
+
+def _colours16(rows: np.ndarray) -> np.ndarray:
+    """sRGBA rows as COLOR_0 stores them quantized: RGB made linear, all four normalised uint16 values."""
+    from .mesh import _linear_colors
+
+    return _unorm(_linear_colors(np.asarray(rows).astype(np.float32)), 16)
+
+
+def _quantized_mesh(doc: dict, buf: GltfBuffer, name: str, mesh, material: int, node: dict, full: bool,
+                    vertex_colors: bool, cell_id: bool, colour_table: np.ndarray | None = None) -> dict:
+    """One mesh under KHR_mesh_quantization; sets ``node``'s translation and scale.
+
+    POSITION: normalised int16 (padded to 8 bytes a vertex) of ``(p - centre) / half``, where the
+    node's translation is the bounding box centre and its scale the half extents, so the node maps
+    the stored values back to metres (error at most half / 65534 per axis). NORMAL: normalised
+    int8 (padded to 4 bytes), left out for a mesh without normals (the shared-vertex terraced mesh,
+    whose reader computes flat ones); TEXCOORD_0 and COLOR_0: normalised uint16 (``colour_table``:
+    the stored COLOR_0 of every cell and, last, of no cell, for a mesh coloured by cell); _CELL_ID float.
+
+    Indices are 16-bit: the mesh is one primitive when it has at most ``INDEX16_VERTICES``
+    vertices, else it is cut into primitives of whole cells (:func:`_index16_pieces`) sharing one
+    bufferView per attribute; a mesh that cannot be cut so keeps one primitive with 32-bit indices.
     """
-    from .mesh import _linear_colors, _stored
+    from .mesh import _stored
 
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     lo, hi = (vertices.min(axis=0), vertices.max(axis=0)) if len(vertices) else (np.zeros(3), np.zeros(3))
@@ -446,42 +486,120 @@ def _quantized_entry(doc: dict, buf: GltfBuffer, mesh, node: dict, full: bool, v
     half[half <= 0.0] = 1.0
     node["translation"] = [float(v) for v in centre]
     node["scale"] = [float(v) for v in half]
-    positions = _quantized_rows(vertices, 4, np.int16, lambda rows: _snorm((rows - centre) / half, 16))
-    q = positions[:, :3]
-    attributes = {"POSITION": buf.quantized_accessor(doc, positions, _SHORT, "VEC3", stride=8,
-                                                     lo=q.min(axis=0), hi=q.max(axis=0))}
-    attributes["NORMAL"] = buf.quantized_accessor(
-        doc, _quantized_rows(_stored(mesh, "vertex_normals"), 4, np.int8, lambda rows: _snorm(_unit_rows(rows), 8)),
-        _BYTE, "VEC3", stride=4)
+    # (semantic, stored rows, component type, accessor type, byte stride, normalised)
+    columns = [("POSITION", _quantized_rows(vertices, 4, np.int16, lambda rows: _snorm(_centred(rows, centre, half), 16)),
+                _SHORT, "VEC3", 8, True)]
+    del vertices
+    normals = _stored(mesh, "vertex_normals")
+    if normals is not None:
+        columns.append(("NORMAL", _quantized_rows(normals, 4, np.int8, lambda rows: _snorm(_unit_rows(rows), 8)),
+                        _BYTE, "VEC3", 4, True))
     if full:
-        attributes["TEXCOORD_0"] = buf.quantized_accessor(
-            doc, _quantized_rows(mesh.uv, 2, np.uint16, lambda rows: _unorm(rows, 16)), _USHORT, "VEC2")
+        columns.append(("TEXCOORD_0", _quantized_rows(mesh.uv, 2, np.uint16, lambda rows: _unorm(rows, 16)),
+                        _USHORT, "VEC2", 4, True))
         if vertex_colors:
-            attributes["COLOR_0"] = buf.quantized_accessor(
-                doc, _quantized_rows(_stored(mesh, "vertex_colors"), 4, np.uint16,
-                                     lambda rows: _unorm(_linear_colors(rows.astype(np.float32)), 16)),
-                _USHORT, "VEC4")
+            if colour_table is None:
+                colours = _quantized_rows(_stored(mesh, "vertex_colors"), 4, np.uint16, _colours16)
+            else:  # by cell, from the table converted once (the same values as row by row)
+                colours = np.take(colour_table, np.asarray(mesh.cell_of_vertex), axis=0)
+            columns.append(("COLOR_0", colours, _USHORT, "VEC4", 8, True))
         if cell_id:
-            attributes[CELL_ID_ATTRIBUTE] = buf.accessor(doc, mesh.cell_of_vertex, _FLOAT, "SCALAR", _ARRAY_BUFFER)
-    return attributes
+            columns.append((CELL_ID_ATTRIBUTE, np.asarray(mesh.cell_of_vertex, dtype=np.float32), _FLOAT, "SCALAR", 4,
+                            False))
+    faces = np.asarray(mesh.faces)
+    pieces = _index16_pieces(mesh)
+    wide = pieces is None
+    if wide:
+        pieces = [(0, len(mesh.vertices), 0, len(faces))]
+    views = []
+    for _, data, _, _, stride, _ in columns:
+        view = buf.view(doc, data, _ARRAY_BUFFER)
+        doc["bufferViews"][view]["byteStride"] = stride  # one view, an accessor per piece
+        views.append(view)
+    if wide:
+        index_view = None
+    else:
+        # Each piece's indices count from its own first vertex.
+        shift = np.repeat(np.array([v0 for v0, _, _, _ in pieces], dtype=np.int64),
+                          [f1 - f0 for _, _, f0, f1 in pieces])
+        local = faces - shift[:, None]
+        del shift
+        index_view = buf.view(doc, local.astype(np.uint16).reshape(-1), _ELEMENT_ARRAY_BUFFER)
+        del local
+    starts = np.array([v0 for v0, _, _, _ in pieces], dtype=np.int64)
+    q = columns[0][1][:, :3]
+    piece_lo = np.minimum.reduceat(q, starts, axis=0) if len(q) else np.zeros((1, 3), dtype=np.int16)
+    piece_hi = np.maximum.reduceat(q, starts, axis=0) if len(q) else np.zeros((1, 3), dtype=np.int16)
+    primitives = []
+    for p, (v0, v1, f0, f1) in enumerate(pieces):
+        attributes = {}
+        for (semantic, _, component, kind, stride, normalized), view in zip(columns, views):
+            entry = {"bufferView": view, "componentType": component, "count": v1 - v0, "type": kind}
+            if v0:
+                entry["byteOffset"] = v0 * stride
+            if normalized:
+                entry["normalized"] = True
+            if semantic == "POSITION":  # in the stored integers, as the validator reads them
+                entry["min"] = [int(v) for v in piece_lo[p]]
+                entry["max"] = [int(v) for v in piece_hi[p]]
+            doc["accessors"].append(entry)
+            attributes[semantic] = len(doc["accessors"]) - 1
+        if wide:
+            indices = buf.accessor(doc, faces.reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER)
+        else:
+            entry = {"bufferView": index_view, "componentType": _USHORT, "count": 3 * (f1 - f0), "type": "SCALAR"}
+            if f0:
+                entry["byteOffset"] = 6 * f0
+            doc["accessors"].append(entry)
+            indices = len(doc["accessors"]) - 1
+        primitives.append({"attributes": attributes, "indices": indices, "material": material, "mode": 4})
+    return {"name": name, "primitives": primitives}
+
+
+def _index16_pieces(mesh) -> list[tuple[int, int, int, int]] | None:
+    """``mesh`` cut into pieces of whole cells of at most ``INDEX16_VERTICES`` vertices each, as
+    ``[(first vertex, end vertex, first face, end face)]``; None when it cannot be: more vertices
+    and not grouped by cell (vertices and faces in cell order, every face on vertices of its own
+    cell: :class:`exporters.sharedmesh.SharedMesh` and its tiles are), a cell too big, or more
+    than ``MAX_PRIMITIVES`` pieces. No vertex is duplicated: a face never leaves its cell."""
+    nv, nf = len(mesh.vertices), len(mesh.faces)
+    if nv <= INDEX16_VERTICES:
+        return [(0, nv, 0, nf)]
+    cells = getattr(mesh, "cell_of_vertex", None)
+    if cells is None:
+        return None
+    group = np.where(np.asarray(cells) < 0, np.iinfo(np.int64).max, cells)  # the bottom cap last
+    faces = np.asarray(mesh.faces)
+    face_group = group[faces[:, 0]]
+    if ((np.diff(group) < 0).any() or (np.diff(face_group) < 0).any()
+            or (group[faces[:, 1]] != face_group).any() or (group[faces[:, 2]] != face_group).any()):
+        return None
+    bounds = np.concatenate([[0], np.flatnonzero(np.diff(group)) + 1, [nv]])
+    cuts = [0]
+    while cuts[-1] < nv:  # one step per piece (at most MAX_PRIMITIVES), not per cell
+        end = int(bounds[np.searchsorted(bounds, cuts[-1] + INDEX16_VERTICES, side="right") - 1])
+        if end <= cuts[-1] or len(cuts) > MAX_PRIMITIVES:
+            return None
+        cuts.append(end)
+    # A piece's faces are those of its cells: from the first face of its first cell on.
+    face_cuts = [0, *np.searchsorted(face_group, group[cuts[1:-1]]).tolist(), nf]
+    return [(cuts[k], cuts[k + 1], face_cuts[k], face_cuts[k + 1]) for k in range(len(cuts) - 1)]
 
 
 def _mesh_entry(doc: dict, buf: GltfBuffer, name: str, mesh: IslandMesh, material: int, full: bool,
-                vertex_colors: bool = True, cell_id: bool = True, node: dict | None = None) -> dict:
+                vertex_colors: bool = True, cell_id: bool = True, node: dict | None = None,
+                colour_table: np.ndarray | None = None) -> dict:
     """Accessors for one IslandMesh and the glTF mesh that draws it with ``material``.
 
     The attributes reference the mesh's own arrays and are converted to float32 / uint32 chunk
     by chunk as the buffer is written (normals normalised, colours made linear on the way).
     With ``node`` (the node that will draw it) the attributes are quantized instead
-    (:func:`_quantized_entry`) and the node gets the transform that decodes the positions.
+    (:func:`_quantized_mesh`) and the node gets the transform that decodes the positions.
     """
     from .mesh import _linear_colors, _stored
 
     if node is not None:
-        attributes = _quantized_entry(doc, buf, mesh, node, full, vertex_colors, cell_id)
-        indices = buf.accessor(doc, np.asarray(mesh.faces).reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER)
-        return {"name": name, "primitives": [{"attributes": attributes, "indices": indices,
-                                              "material": material, "mode": 4}]}
+        return _quantized_mesh(doc, buf, name, mesh, material, node, full, vertex_colors, cell_id, colour_table)
 
     attributes = {
         "POSITION": buf.accessor(doc, mesh.vertices, _FLOAT, "VEC3", _ARRAY_BUFFER, bounds=True),

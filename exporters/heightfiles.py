@@ -13,6 +13,12 @@ on the canvas corners, row 0 at canvas y = 0).
 - ``NAME.height.exr``: one FLOAT channel ``Y``, metres above sea level (no mapping needed; it is in
   string header attributes ``islandkit:height_min_m`` etc. anyway, exact reprs), ZIP-compressed scanlines, written with the ASWF ``OpenEXR``
   bindings (PyPI ``OpenEXR``).
+
+For ``tiles`` K > 1, :func:`exr_tiles` and :func:`raw_tiles` give every tile (column i, row j;
+:mod:`exporters.tiles`) the same files, ``NAME_x{i}_y{j}.height.exr`` / ``.height.r16`` /
+``.height.json``, cut from the very grid like the png16 tiles: (N - 1) / K + 1 square, neighbours
+sharing their border row and column; each tile's sidecar gives its own size and import settings
+and, under ``tile``, where it lies in the untiled heightmap.
 """
 from __future__ import annotations
 
@@ -21,7 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["r16_bytes", "sidecar", "sidecar_bytes", "write_exr", "UNREAL_Z_RANGE_AT_100"]
+__all__ = ["r16_bytes", "sidecar", "sidecar_bytes", "write_exr", "exr_tiles", "raw_tiles", "tile_sidecar",
+           "UNREAL_Z_RANGE_AT_100"]
 
 #: Unreal: at Z scale 100 the 16-bit range spans 512 m (value 32768 at the landscape actor's Z).
 UNREAL_Z_RANGE_AT_100 = 512.0
@@ -33,7 +40,7 @@ def r16_bytes(values: np.ndarray) -> bytes:
 
 
 def sidecar(mapping: dict, name: str, formats: tuple[str, ...], canvas: float, meters_per_unit: float,
-            provenance: dict) -> dict:
+            provenance: dict, size: int | None = None) -> dict:
     """The NAME.height.json content: what the RAW/EXR files are and how to import them.
 
     ``metres = value * metres_per_value + height_min_m``; the ground is ``(N - 1) * metres_per_pixel``
@@ -41,10 +48,11 @@ def sidecar(mapping: dict, name: str, formats: tuple[str, ...], canvas: float, m
     Z scale 100 the 16-bit range is 512 m) and location Z = the height of value 32768, so every
     value lands at its metres; Unity: terrain height = span, terrain position y = ``height_min_m``.
     """
-    size = int(mapping["size"])
+    whole = int(mapping["size"])
+    size = whole if size is None else int(size)  # a tile's side (:func:`tile_sidecar`)
     lo, hi = float(mapping["height_min_m"]), float(mapping["height_max_m"])
     span = hi - lo
-    mpp = float(canvas) * float(meters_per_unit) / (size - 1)
+    mpp = float(canvas) * float(meters_per_unit) / (whole - 1)
     ground = mpp * (size - 1)
     files = {}
     if "r16" in formats:
@@ -85,6 +93,74 @@ def sidecar(mapping: dict, name: str, formats: tuple[str, ...], canvas: float, m
             "z_range_m_at_scale_100": UNREAL_Z_RANGE_AT_100,
         },
     }
+
+
+def tile_sidecar(content: dict, name: str, i: int, j: int, k: int, rows: tuple[int, int],
+                 columns: tuple[int, int]) -> dict:
+    """The sidecar of tile (column ``i``, row ``j``) of ``k`` x ``k``, from the untiled file's
+    (:func:`sidecar`, called with ``size`` the tile's side): its own files and, under ``tile``,
+    the pixel ``rows`` and ``columns`` of the untiled heightmap it holds (given as ``(lo, hi)``,
+    hi excluded; written inclusive) and where its first pixel lies in metres from the canvas
+    corner (x right, y down, as the texture)."""
+    from .tiles import tile_suffix
+
+    stem = f"{name}{tile_suffix(i, j)}"
+    mpp = content["metres_per_pixel"]
+    out = dict(content)
+    out["files"] = {kind: f"{stem}{file[len(name):]}" for kind, file in content["files"].items()}
+    out["tile"] = {
+        "x": i, "y": j, "tiles": k,
+        "rows": [rows[0], rows[1] - 1], "columns": [columns[0], columns[1] - 1],
+        "of": f"{name}.height.json",
+        "origin_m": [columns[0] * mpp, rows[0] * mpp],
+        "layout": "rows and columns (inclusive) of the untiled heightmap; neighbouring tiles share their border "
+                  "row and column; mapping is the untiled heightmap's",
+    }
+    return out
+
+
+def exr_tiles(folder: Path, name: str, metres: np.ndarray, mapping: dict, text: dict[str, str],
+              k: int) -> list[tuple[Path, None]]:
+    """Write ``NAME_x{i}_y{j}.height.exr`` of every tile of ``metres`` (the untiled (N, N) grid,
+    :func:`exporters.tiles.heightmap_ranges`); ``[(path, None)]``, nothing when ``k`` is 1."""
+    from .tiles import heightmap_ranges, tile_indices, tile_suffix
+
+    if k == 1:
+        return []
+    ranges = heightmap_ranges(metres.shape[0], k)
+    out = []
+    for i, j in tile_indices(k):
+        (r0, r1), (c0, c1) = ranges[j], ranges[i]
+        where = {"islandkit:tile": f"x={i} y={j} of {k} x {k}",
+                 "islandkit:tile_pixels": f"rows {r0}..{r1 - 1}, columns {c0}..{c1 - 1} of the untiled heightmap "
+                                          "(neighbouring tiles share their border row and column)"}
+        path = Path(folder) / f"{name}{tile_suffix(i, j)}.height.exr"
+        write_exr(path, metres[r0:r1, c0:c1], mapping, {**text, **where})
+        out.append((path, None))
+    return out
+
+
+def raw_tiles(folder: Path, name: str, formats: tuple[str, ...], values: np.ndarray, mapping: dict, canvas: float,
+              meters_per_unit: float, provenance: dict, k: int) -> list[tuple[Path, bytes]]:
+    """``NAME_x{i}_y{j}.height.r16`` (with r16) and ``.height.json`` (with r16 or exr) of every tile
+    of ``values`` (the untiled (N, N) uint16 grid), as ``[(path, bytes)]``; ``mapping`` to
+    ``provenance`` are :func:`sidecar`'s arguments for the untiled file. Nothing when ``k`` is 1."""
+    from .tiles import heightmap_ranges, tile_indices, tile_suffix
+
+    if k == 1 or not ({"r16", "exr"} & set(formats)):
+        return []
+    ranges = heightmap_ranges(values.shape[0], k)
+    side = ranges[0][1] - ranges[0][0]
+    meta = sidecar(mapping, name, formats, canvas, meters_per_unit, provenance, size=side)
+    out = []
+    for i, j in tile_indices(k):
+        (r0, r1), (c0, c1) = ranges[j], ranges[i]
+        stem = Path(folder) / f"{name}{tile_suffix(i, j)}"
+        if "r16" in formats:
+            out.append((stem.with_name(stem.name + ".height.r16"), r16_bytes(values[r0:r1, c0:c1])))
+        tile = tile_sidecar(meta, name, i, j, k, (r0, r1), (c0, c1))
+        out.append((stem.with_name(stem.name + ".height.json"), sidecar_bytes(tile)))
+    return out
 
 
 def sidecar_bytes(content: dict) -> bytes:

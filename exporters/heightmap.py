@@ -20,7 +20,7 @@ from .heights import HeightOptions, elevation_to_metres
 from .trigrid import linear_on_delaunay, linear_on_triangles
 
 __all__ = ["HeightmapOptions", "HEIGHTMAP_SIZES", "surface_elevation", "heightmap_points", "heightmap_axis", "heightmap_metres", "heightmap",
-           "heightmap_mapping", "heightmap_values", "heightmap_formats", "HEIGHTMAP_FORMATS", "UNITY_HEIGHTMAP_SIZES",
+           "heightmap_mapping", "heightmap_values", "heightmap_formats", "heightmap_file_suffixes", "HEIGHTMAP_FORMATS", "UNITY_HEIGHTMAP_SIZES",
            "UNREAL_HEIGHTMAP_SIZES", "MAX_VALUE"]
 
 #: Heightmap sides Unity terrain accepts: 2**k + 1 from 33 to 4097.
@@ -46,13 +46,26 @@ class HeightmapOptions(OptionSpec):
                                               "(Unreal's recommended sizes), one of "
                                               + ", ".join(map(str, HEIGHTMAP_SIZES)),
                                  metavar="PX")
-    heightmap_format: str = option("png16", "png: heightmap files, a comma list of png16 (NAME.height.png), "
-                                   "r16 (NAME.height.r16 raw + NAME.height.json), exr (NAME.height.exr metres)",
-                                   metavar="FMT[,FMT]")
+    heightmap_format: str = option("png16", "png: heightmap files, png16 (NAME.height.png), r16 (NAME.height.r16 "
+                                   "raw + NAME.height.json), exr (NAME.height.exr metres); several as a comma list",
+                                   metavar="FMT", repeatable=True)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         object.__setattr__(self, "heightmap_format", ",".join(heightmap_formats(self.heightmap_format)))
+
+    def file_suffixes(self, options, declared: tuple[str, ...]) -> tuple[str, ...]:
+        """The r16 / exr files (and their ``.height.json``) beside a format's ``.height.png``."""
+        if ".height.png" not in declared:
+            return ()
+        return heightmap_file_suffixes(heightmap_formats(self.heightmap_format))
+
+
+def heightmap_file_suffixes(formats: tuple[str, ...]) -> tuple[str, ...]:
+    """What follows NAME in the heightmap files of ``formats`` (png16, r16, exr) beyond
+    ``.height.png``: ``.height.r16``, ``.height.exr`` and their sidecar ``.height.json``."""
+    out = [f".height.{kind}" for kind in formats if kind != "png16"]
+    return tuple(out + [".height.json"]) if out else ()
 
 
 def heightmap_formats(text: str) -> tuple[str, ...]:

@@ -16,7 +16,8 @@ Around the canvas border a skirt wall runs from the surface down to the base, a 
 
 Vertices are never shared between cells (each cell's top and each wall has its own copies), so
 per-vertex colour, cell id and flat normals are exact; :func:`weld` merges coincident positions
-to show the solid is watertight. Everything is built with whole-array numpy operations over CSR
+to show the solid is watertight. (:mod:`exporters.sharedmesh` builds the terraced solid with the
+vertices of each cell shared, for files that leave the flat normals to their reader.) Everything is built with whole-array numpy operations over CSR
 polygon lists, no per-cell Python loop.
 
 Frame: ``X = (x - size / 2) * meters_per_unit``, ``Y`` = height in metres,
@@ -449,6 +450,28 @@ def _corner_levels(island, height: np.ndarray, base: float):
 
 def _terraced_walls(island, height: np.ndarray, base: float) -> _Part:
     """Walls on every edge between cells of different height, and skirts on the canvas border."""
+    corner_levels = _corner_levels(island, height, base)
+    ec, owner, chains = _wall_chains(island, height, base, corner_levels)
+    levels = corner_levels[1]
+    del corner_levels
+    return _walls(island, ec, owner, chains, levels)
+
+
+def _wall_chains(island, height: np.ndarray, base: float, corner_levels):
+    """The terraced walls: every edge between cells of different height, and the canvas border.
+
+    Parameters
+    ----------
+    corner_levels : what :func:`_corner_levels` returns for these heights
+
+    Returns
+    -------
+    ec : (w, 2) int64, the corners of each wall's edge
+    owner : (w,) int64, the higher cell (on the border, the border cell: the base is lowest)
+    chains : ``[(start0, stop0), (start1, stop1)]``, each (w,) int64: the levels (indices into
+        ``corner_levels``'s ``levels``, bottom to top) on the wall's side at corner ``ec[:, 0]`` and
+        at ``ec[:, 1]``; every chain ends at the owner's own height at that corner
+    """
     a, b = island.edge_cells[:, 0], island.edge_cells[:, 1]
     on_border = b < 0
     hb = np.where(on_border, base, height[np.maximum(b, 0)])
@@ -459,7 +482,7 @@ def _terraced_walls(island, height: np.ndarray, base: float) -> _Part:
     owner = np.where(ha > hb, a, b)  # the higher cell; on the border always a (base is lowest)
     del ha, hb
 
-    keys, levels, n_ranks, cell_rank, base_rank = _corner_levels(island, height, base)
+    keys, _, n_ranks, cell_rank, base_rank = corner_levels
     rank_a = cell_rank[a]
     rank_b = np.where(b < 0, base_rank, cell_rank[np.maximum(b, 0)])
     rank_lo, rank_hi = np.minimum(rank_a, rank_b), np.maximum(rank_a, rank_b)
@@ -472,15 +495,65 @@ def _terraced_walls(island, height: np.ndarray, base: float) -> _Part:
         stop = np.searchsorted(keys, at + rank_hi)
         stop += 1
         chains.append((start, stop))
-    del keys, rank_lo, rank_hi, at
-    return _walls(island, ec, owner, chains, levels)
+    return ec, owner, chains
 
 
 def _walls(island, ec: np.ndarray, owner: np.ndarray, chains, levels: np.ndarray) -> _Part:
-    """Vertical walls, one per edge ``ec[w] = (c0, c1)``, owned by cell ``owner[w]``.
+    """Vertical walls, one per edge ``ec[w] = (c0, c1)``, owned by cell ``owner[w]``, with their
+    own vertices (:func:`_wall_triangles`), outward normals and UVs inset towards the owner's site."""
+    walls = _wall_triangles(island, ec, owner, chains)
+    vwall = walls.vertex_wall
+    y = levels[walls.level]
+    walls.level = None  # dropped as soon as used: 112 MB each at a million cells
+    xy = island.corners[walls.corner]
+    walls.corner = None
+    owner_v = owner[vwall]
+    uv_xy = island.sites[owner_v]
+    uv_xy -= xy
+    uv_xy *= WALL_UV_INSET
+    uv_xy += xy
+    return _Part(
+        xy=xy,
+        y=y,
+        faces=walls.faces,
+        face_normals=(walls.outward, walls.face_wall),
+        vertex_normals=(walls.outward, vwall),
+        cell_of_vertex=owner_v,
+        cell_of_face=owner[walls.face_wall],
+        kind=WALL,
+        uv_xy=uv_xy,
+    )
 
-    Each wall's side at corner ``c0`` carries the heights ``levels[start0:stop0]`` (ascending,
-    bottom to top), its side at ``c1`` the heights ``levels[start1:stop1]``. The wall is the convex
+
+@dataclass(eq=False)
+class _WallTriangles:
+    """The vertices and triangles of the walls, before any geometry is attached (fields may be
+    set to None once used, to free them early).
+
+    Attributes
+    ----------
+    vertex_wall : (v,) int64, the wall of every wall vertex (vertices wall by wall)
+    level : (v,) int64, its level (index into the corner levels: a corner and a height)
+    corner : (v,) int64, its Voronoi corner
+    faces : (f, 3) int64, triangles over the wall vertices, facing out of the owner's prism
+    face_wall : (f,) int64, the wall of every triangle
+    outward : (w, 3) float64, every wall's unit outward normal in the output frame
+    """
+
+    vertex_wall: np.ndarray
+    level: np.ndarray
+    corner: np.ndarray
+    faces: np.ndarray
+    face_wall: np.ndarray
+    outward: np.ndarray
+
+
+def _wall_triangles(island, ec: np.ndarray, owner: np.ndarray, chains) -> _WallTriangles:
+    """The vertices and triangles of vertical walls, one per edge ``ec[w] = (c0, c1)``, owned by
+    cell ``owner[w]``.
+
+    Each wall's side at corner ``c0`` carries the levels ``start0 .. stop0 - 1`` (ascending,
+    bottom to top), its side at ``c1`` the levels ``start1 .. stop1 - 1``. The wall is the convex
     polygon of both sides; it is triangulated without slivers of zero area as two fans: every
     segment of side 0 to the bottom vertex of side 1, every segment of side 1 to the top of side 0
     (the diagonal bottom-1 / top-0 splits the rectangle into those two triangles).
@@ -505,8 +578,6 @@ def _walls(island, ec: np.ndarray, owner: np.ndarray, chains, levels: np.ndarray
     n0_v = n0[vwall]
     side0 = j < n0_v
     level = np.where(side0, s0[vwall] + j, s1[vwall] + (j - n0_v))
-    y = levels[level]
-    del level
     corner = np.where(side0, ec[vwall, 0], ec[vwall, 1])
     # Lower vertex of each segment: side 0 below its top, side 1 below its top (the wall's last).
     seg0 = np.flatnonzero(side0 & (j < n0_v - 1))
@@ -543,26 +614,7 @@ def _walls(island, ec: np.ndarray, owner: np.ndarray, chains, levels: np.ndarray
         out[:, 2] = np.where(backwards, seg, tip)
         del tip, backwards
     face_wall = np.concatenate([wall_of_seg0, wall_of_seg1])
-    del seg0, seg1, wall_of_seg0, wall_of_seg1
-
-    xy = island.corners[corner]
-    del corner
-    owner_v = owner[vwall]
-    uv_xy = island.sites[owner_v]
-    uv_xy -= xy
-    uv_xy *= WALL_UV_INSET
-    uv_xy += xy
-    return _Part(
-        xy=xy,
-        y=y,
-        faces=faces,
-        face_normals=(outward, face_wall),
-        vertex_normals=(outward, vwall),
-        cell_of_vertex=owner_v,
-        cell_of_face=owner[face_wall],
-        kind=WALL,
-        uv_xy=uv_xy,
-    )
+    return _WallTriangles(vwall, level, corner, faces, face_wall, outward)
 
 
 def _smooth_top_and_skirt(island, height: np.ndarray, base: float) -> tuple[_Part, _Part]:
@@ -670,6 +722,16 @@ def _compact_normals(values: list, rows: list[slice], total: int):
     return _Gathered(np.concatenate(tables), index)
 
 
+def _color_table(cell_colors: np.ndarray) -> np.ndarray:
+    """(n + 1, 4) float32 sRGBA: every cell's colour, then the bottom cap's (``BASE_COLOR``) in
+    the last row, so ``table[cell]`` colours a vertex and ``table[-1]`` one of no cell."""
+    base_rgb = np.array(hex_to_rgb(BASE_COLOR)) / 255.0
+    table = np.ones((len(cell_colors) + 1, 4), dtype=np.float32)
+    table[:-1, :3] = np.asarray(cell_colors, dtype=np.float64).reshape(-1, 3)
+    table[-1, :3] = base_rgb
+    return table
+
+
 def _assemble(island, mpu: float, parts: list[_Part], cell_colors: np.ndarray) -> IslandMesh:
     """Concatenate the parts, move them into the output frame and attach colours and UVs.
 
@@ -712,11 +774,7 @@ def _assemble(island, mpu: float, parts: list[_Part], cell_colors: np.ndarray) -
     for p, r in zip(parts, rows):
         cell_of_vertex[r] = p.cell_of_vertex
         p.cell_of_vertex = None
-    # Per-cell RGBA colours (and the base's, in the last row) cast to float32 once, gathered by cell.
-    base_rgb = np.array(hex_to_rgb(BASE_COLOR)) / 255.0
-    table = np.ones((len(cell_colors) + 1, 4), dtype=np.float32)
-    table[:-1, :3] = np.asarray(cell_colors, dtype=np.float64).reshape(-1, 3)
-    table[-1, :3] = base_rgb
+    table = _color_table(cell_colors)
     if len(cell_colors) and nv < 2**31:
         index = cell_of_vertex.astype(np.int32)
         index[index < 0] = len(table) - 1

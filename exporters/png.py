@@ -58,10 +58,10 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     folder = Path(folder)
     check_tiles(options)  # sizes the tiles do not divide: refused before this format writes anything
     tiles = getattr(options, "tiles", 1)
-    check_tile_names(name, tiles)
     base = provenance.text_chunks(island)
 
     kinds = heightmap_formats(options.heightmap_format)
+    check_tile_names(name, tiles, kinds)
     tiled: dict[str, object] = {}  # what the tiles are cut from, when tiles > 1
 
     def height_files() -> list[tuple[Path, bytes | None]]:
@@ -74,6 +74,7 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
             exr = folder / f"{name}.height.exr"
             heightfiles.write_exr(exr, grid, mapping, base)
             out.append((exr, None))
+            out.extend(heightfiles.exr_tiles(folder, name, grid, mapping, base, tiles))
         values = heightmap_values(grid, mapping)
         if tiles > 1 and "png16" in kinds:
             tiled["height"] = (values, mapping)
@@ -85,6 +86,8 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
             meta = heightfiles.sidecar(mapping, name, kinds, island.canvas_size,
                                        getattr(options, "meters_per_unit", 1.0), provenance.record(island))
             out.append((folder / f"{name}.height.json", heightfiles.sidecar_bytes(meta)))
+        out.extend(heightfiles.raw_tiles(folder, name, kinds, values, mapping, island.canvas_size,
+                                         getattr(options, "meters_per_unit", 1.0), provenance.record(island), tiles))
         return out
 
     # The heightmap shares nothing with the texture and masks, and its interpolation, like zlib

@@ -24,7 +24,7 @@ import numpy as np
 from islandkit.options import ExportOptionError, OptionSpec, option
 
 __all__ = ["TileOptions", "MAX_TILES", "tile_suffix", "tile_name", "tile_indices", "texture_ranges",
-           "heightmap_ranges", "check_tiles", "check_tile_names", "tile_file_suffixes", "face_tiles", "TileMesh", "tile_meshes"]
+           "heightmap_ranges", "check_tiles", "check_tile_names", "tile_file_suffixes", "TILED_FILES", "face_tiles", "TileMesh", "tile_meshes"]
 
 MAX_TILES = 16
 
@@ -35,6 +35,24 @@ class TileOptions(OptionSpec):
 
     tiles: int = option(1, "split png files and the glTF/USD terrain into K x K tiles (1: no tiles)",
                         low=1, high=MAX_TILES, metavar="K")
+
+    def file_suffixes(self, options, declared: tuple[str, ...]) -> tuple[str, ...]:
+        """The tile files of a format that writes the png format's images (the longest tile's:
+        ``_x{K-1}_y{K-1}`` is the widest index), heightmap files of every ``heightmap_format``."""
+        if self.tiles == 1:
+            return ()
+        kinds = [s for s in declared if s in TILED_FILES]
+        if ".height.png" in kinds:
+            from .heightmap import HeightmapOptions, heightmap_file_suffixes, heightmap_formats
+
+            kinds += heightmap_file_suffixes(heightmap_formats(options.spec(HeightmapOptions).heightmap_format))
+        last = tile_suffix(self.tiles - 1, self.tiles - 1)
+        return tuple(last + kind for kind in kinds)
+
+
+#: The files the png format cuts into tiles (``NAME_x{i}_y{j}`` + each; the heightmap's r16 / exr
+#: files too, with their sidecar, when ``heightmap_format`` asks for them).
+TILED_FILES = (".png", ".height.png", ".masks0.png", ".masks1.png", ".water.png")
 
 
 def tile_suffix(i: int, j: int) -> str:
@@ -93,22 +111,26 @@ def check_tiles(options) -> None:
             f"with tiles {k} heightmap_size may be " + (", ".join(map(str, sizes)) or "none"))
 
 
-def tile_file_suffixes(k: int) -> tuple[str, ...]:
-    """What follows NAME in the png format's tile files (the water file only on islands with water)."""
-    kinds = (".png", ".height.png", ".masks0.png", ".masks1.png", ".water.png")
+def tile_file_suffixes(k: int, heightmap_formats: tuple[str, ...] = ("png16",)) -> tuple[str, ...]:
+    """What follows NAME in the png format's tile files (the water file only on islands with water;
+    the heightmap's r16 / exr files and sidecar for those ``heightmap_formats``)."""
+    from .heightmap import heightmap_file_suffixes
+
+    kinds = TILED_FILES + heightmap_file_suffixes(tuple(heightmap_formats))
     return tuple(tile_suffix(i, j) + kind for i, j in tile_indices(k) for kind in kinds)
 
 
-def check_tile_names(name: str, k: int) -> None:
+def check_tile_names(name: str, k: int, heightmap_formats: tuple[str, ...] = ("png16",)) -> None:
     """Raise :class:`ExportOptionError` when a tile file of ``name`` would pass the 255-byte file-name
-    limit (the tile files are not among the png format's declared suffixes, which the name check
-    before any work reads, because they depend on the option)."""
+    limit (the tile files are not among the png format's declared suffixes because they depend on
+    the options; the command line checks them before any work through
+    :meth:`TileOptions.file_suffixes`, this is the writer's own check)."""
     from islandkit.publish import check_name
 
     if k == 1:
         return
     try:
-        check_name(name, tile_file_suffixes(k))
+        check_name(name, tile_file_suffixes(k, heightmap_formats))
     except ValueError as exc:
         raise ExportOptionError(f"tiles = {k}: {exc}") from None
 
@@ -123,9 +145,17 @@ def face_tiles(vertices: np.ndarray, faces: np.ndarray, canvas: float, meters_pe
     """
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces)
-    centroid = vertices[faces].mean(axis=1)
-    x = centroid[:, 0] / meters_per_unit + canvas / 2.0
-    y = (-centroid[:, 1] if z_up else centroid[:, 2]) / meters_per_unit + canvas / 2.0
+
+    def centroid(axis: int) -> np.ndarray:
+        # The mean of the three corners along one axis, summed in their order as numpy's
+        # mean(axis=1) sums them (the same bits), without an (f, 3, 3) copy of the triangles.
+        c = vertices[faces[:, 0], axis] + vertices[faces[:, 1], axis]
+        c += vertices[faces[:, 2], axis]
+        c /= 3.0
+        return c
+
+    x = centroid(0) / meters_per_unit + canvas / 2.0
+    y = (-centroid(1) if z_up else centroid(2)) / meters_per_unit + canvas / 2.0
     i = np.clip(np.floor(x * (k / canvas)), 0, k - 1).astype(np.int64)
     j = np.clip(np.floor(y * (k / canvas)), 0, k - 1).astype(np.int64)
     return j * k + i
@@ -133,17 +163,23 @@ def face_tiles(vertices: np.ndarray, faces: np.ndarray, canvas: float, meters_pe
 
 @dataclass(frozen=True, eq=False)
 class TileMesh:
-    """The faces of one tile of an :class:`IslandMesh`, with their vertices (renumbered) and the
-    vertex attributes glTF writes; ``faces_of_terrain`` are the faces' indices in the whole mesh."""
+    """The faces of one tile of an :class:`IslandMesh` (or a
+    :class:`~exporters.sharedmesh.SharedMesh`), with their vertices (renumbered, in the mesh's
+    order) and the vertex attributes glTF writes; ``faces_of_terrain`` are the faces' indices in
+    the whole mesh (in its order), ``vertices_of_terrain`` the vertices'. ``vertex_normals`` is
+    None for a mesh without normals, ``vertex_colors`` for a mesh coloured by cell (one with a
+    ``color_table``, the shared one: a vertex's colour is ``color_table[cell_of_vertex]``, and the
+    tile keeps that table)."""
 
     vertices: np.ndarray
     faces: np.ndarray
-    vertex_normals: np.ndarray
-    vertex_colors: np.ndarray
+    vertex_normals: np.ndarray | None
+    vertex_colors: np.ndarray | None
     uv: np.ndarray
     cell_of_vertex: np.ndarray
     faces_of_terrain: np.ndarray
     vertices_of_terrain: np.ndarray
+    color_table: np.ndarray | None = None
 
 
 def tile_meshes(island, terrain, options, *, z_up: bool = False):
@@ -151,17 +187,38 @@ def tile_meshes(island, terrain, options, *, z_up: bool = False):
     faces assigned by centroid (:func:`exporters.tiles.face_tiles`)."""
     k = options.tiles
     faces = np.asarray(terrain.faces)
+    n_faces, n_vertices = len(faces), len(terrain.vertices)
     which = face_tiles(terrain.vertices, faces, float(island.canvas_size), options.meters_per_unit, k, z_up=z_up)
-    order = np.argsort(which, kind="stable")
+    # The faces tile by tile, in their order within a tile (a stable argsort of ``which``), as one
+    # sort of the unique keys ``tile * f + face``, decoded: far faster than argsort on millions.
+    order = which * n_faces
+    order += np.arange(n_faces)
+    order.sort()
+    order %= max(n_faces, 1)
     starts = np.searchsorted(which[order], np.arange(k * k + 1))
-    vertices, normals, colours = terrain.vertices, terrain.vertex_normals, terrain.vertex_colors
+    del which
+    table = getattr(terrain, "color_table", None)
+    vertices, normals = terrain.vertices, terrain.vertex_normals
+    colours = terrain.vertex_colors if table is None else None
     uv, cells = terrain.uv, terrain.cell_of_vertex
+    used_mask = np.zeros(n_vertices, dtype=bool)
+    renumber = np.empty(n_vertices, dtype=np.int64)
     out = []
     for i, j in tile_indices(k):
         chosen = order[starts[j * k + i]:starts[j * k + i + 1]]
         if not len(chosen):
             continue
-        used, local = np.unique(faces[chosen], return_inverse=True)
-        out.append((i, j, TileMesh(vertices[used], local.reshape(-1, 3), normals[used], colours[used], uv[used],
-                                   cells[used], chosen, used)))
+        # The tile's vertices in the mesh's order and its faces renumbered onto them (what
+        # np.unique(..., return_inverse=True) gives, by marking instead of sorting).
+        tile_faces = faces[chosen]
+        used_mask[tile_faces] = True
+        lo, hi = int(tile_faces.min()), int(tile_faces.max()) + 1  # scan only the span the tile uses
+        used = np.flatnonzero(used_mask[lo:hi])
+        used += lo
+        used_mask[used] = False
+        renumber[used] = np.arange(len(used))
+        local = renumber[tile_faces]
+        out.append((i, j, TileMesh(vertices[used], local, None if normals is None else normals[used],
+                                   None if colours is None else colours[used], uv[used], cells[used], chosen, used,
+                                   table)))
     return out

@@ -117,8 +117,11 @@ def _add_export_args(p: argparse.ArgumentParser) -> list:
 TARGETS = {
     "godot": {"up_axis": "Y", "heightmap_format": "png16,r16", "heightmap_size": 1025, "collision": True,
               "vertex_colors": False, "gltf_quantize": False},
+    # Unity: no quantization. glTFast reads KHR_mesh_quantization, but is reported (its issue #340)
+    # to compute smooth normals for a primitive without any, which would round the quantized
+    # terraces; the plain file carries its flat normals.
     "unity": {"up_axis": "Y", "heightmap_format": "r16", "heightmap_size": 1025, "collision": True,
-              "vertex_colors": False, "gltf_quantize": True},
+              "vertex_colors": False, "gltf_quantize": False},
     "unreal": {"up_axis": "Z", "heightmap_format": "r16", "heightmap_size": 1009, "collision": True,
                "vertex_colors": False, "gltf_quantize": False},
     "blender": {"up_axis": "Z", "heightmap_format": "exr", "heightmap_size": 1025, "collision": False,
@@ -153,9 +156,39 @@ def _add_format_options(p: argparse.ArgumentParser) -> list:
             continue
         default = f"{info.default:g}" if isinstance(info.default, float) else info.default
         allowed = f"{info.allowed}; " if info.type is not str or info.choices is None else ""
+        if info.repeatable:  # a comma list: each use of the flag adds to it
+            g.add_argument(info.flag, dest=info.name, action="append", type=str, metavar=info.metavar or "VALUE",
+                           default=None, help=f"{info.help} (repeatable; {allowed}default {default})")
+            continue
         g.add_argument(info.flag, dest=info.name, type=info.type, metavar=info.metavar or "VALUE", default=None,
                        help=f"{info.help} ({allowed}default {default})")
     return infos
+
+
+def _given_options(args: argparse.Namespace) -> dict:
+    """The format options given on the command line, by name (a repeated flag's values joined with commas)."""
+    given = {}
+    for info in args.export_options:
+        value = getattr(args, info.name)
+        if value is None:
+            continue
+        given[info.name] = ",".join(value) if info.repeatable else value
+    return given
+
+
+def _check_file_names(name: str, names: list[str], options) -> None:
+    """Refuse (one line, exit 2) a ``--name`` too long for a file these formats write with these
+    options: the declared suffixes (``formats.check_target``) and those the options add, such as
+    ``NAME_x15_y15.height.json`` with ``--tiles 16 --heightmap-format r16``."""
+    from .formats import get_format
+    from .options import ExportOptionError
+    from .publish import check_name
+
+    suffixes = tuple(s for fmt in names for s in options.file_suffixes(get_format(fmt)))
+    try:
+        check_name(name, suffixes)
+    except ValueError as exc:
+        raise ExportOptionError(str(exc)) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -245,19 +278,18 @@ def _run(args: argparse.Namespace) -> int:
         from .batch import cli_run
         from .options import ExportOptions
 
-        given = {i.name: getattr(args, i.name) for i in args.export_options if getattr(args, i.name) is not None}
-        return cli_run(args, config, ExportOptions(**given))
+        return cli_run(args, config, ExportOptions(**_given_options(args)))
     if args.command == "export":
         from . import formats
         from .options import ExportOptions
 
-        given = {i.name: getattr(args, i.name) for i in args.export_options if getattr(args, i.name) is not None}
-        given = _target_defaults(args.target, given, {i.name for i in args.export_options}, args.quiet)
+        given = _target_defaults(args.target, _given_options(args), {i.name for i in args.export_options}, args.quiet)
         options = ExportOptions(**given)
         names = formats.resolve_formats(args.formats)
         name = args.name if args.name is not None else f"island_{config.seed}"
         formats.check_target(args.out, name, names)
         formats.check_options(names, options)
+        _check_file_names(name, names, options)
     progress = StderrProgress(quiet=args.quiet)
     try:
         island = generate(config, progress=progress)

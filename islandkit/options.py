@@ -28,7 +28,7 @@ class ExportOptionError(ValueError):
 
 def option(default: Any, help: str, *, low: float | None = None, high: float | None = None,
            low_open: bool = False, choices: Iterable[Any] | None = None, allowed_text: str | None = None,
-           flag: str | None = None, metavar: str | None = None) -> Any:
+           flag: str | None = None, metavar: str | None = None, repeatable: bool = False) -> Any:
     """A field of an :class:`OptionSpec`.
 
     Parameters
@@ -41,10 +41,14 @@ def option(default: Any, help: str, *, low: float | None = None, high: float | N
     flag : the CLI flag (default ``--`` plus the name with dashes); a boolean that defaults to
         true gets ``--no-...`` and turns it off
     metavar : the CLI placeholder for its value
+    repeatable : a string option whose value is a comma list: on the command line its flag may be
+        given several times, the values joined with commas (``--f a --f b`` is ``a,b``)
     """
+    if repeatable and not isinstance(default, str):
+        raise TypeError("only a string option (a comma list) can be repeatable")
     meta = {"help": help, "low": low, "high": high, "low_open": low_open,
             "choices": tuple(choices) if choices is not None else None, "allowed_text": allowed_text,
-            "flag": flag, "metavar": metavar}
+            "flag": flag, "metavar": metavar, "repeatable": repeatable}
     return field(default=default, metadata={"islandkit": meta})
 
 
@@ -61,6 +65,7 @@ class OptionInfo:
     choices: tuple | None
     allowed: str
     spec: type
+    repeatable: bool = False
 
 
 @dataclass(frozen=True)
@@ -84,8 +89,14 @@ class OptionSpec:
             kind = type(f.default)
             flag = meta["flag"] or ("--no-" if kind is bool and f.default else "--") + f.name.replace("_", "-")
             result.append(OptionInfo(f.name, kind, f.default, meta["help"], flag, meta["metavar"],
-                                     meta["choices"], _allowed_text(kind, meta), cls))
+                                     meta["choices"], _allowed_text(kind, meta), cls, meta.get("repeatable", False)))
         return tuple(result)
+
+    def file_suffixes(self, options: "ExportOptions", declared: tuple[str, ...]) -> tuple[str, ...]:
+        """What follows NAME in the files a format declaring ``declared`` writes beyond those,
+        because of this group's values (``options``: the whole export's, for groups that combine):
+        the 255-byte file-name check before any work counts them too. None by default."""
+        return ()
 
 
 def _allowed_text(kind: type, meta: dict) -> str:
@@ -176,6 +187,14 @@ class ExportOptions:
             return self._specs[cls]
         except KeyError:
             raise KeyError(f"option group {cls.__name__} is not declared by any registered format") from None
+
+    def file_suffixes(self, fmt) -> tuple[str, ...]:
+        """Every suffix of the files ``fmt`` (a :class:`~islandkit.formats.Format`) writes with these
+        options: its declared ones and those its option groups add (:meth:`OptionSpec.file_suffixes`,
+        such as tile and heightmap files), for the file-name check before any work."""
+        extra = [s for cls in fmt.options if cls in self._specs
+                 for s in self._specs[cls].file_suffixes(self, tuple(fmt.suffixes))]
+        return tuple(dict.fromkeys([*fmt.suffixes, *extra]))
 
     def replace(self, **values: Any) -> "ExportOptions":
         current = {k: getattr(spec, k) for k, spec in self._by_name.items()}

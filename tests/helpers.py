@@ -37,6 +37,9 @@ __all__ = [
     "gltf_validator_report",
     "read_glb",
     "read_accessor",
+    "read_primitives",
+    "read_quantized_node",
+    "assert_within_half_step",
     # JSON Schema
     "regions_validator",
     "geojson_validator",
@@ -132,15 +135,72 @@ def read_glb(path: Path) -> tuple[dict, bytes]:
     return json.loads(data[20 : 20 + json_len]), data[28 + json_len :]
 
 
-def read_accessor(doc: dict, blob: bytes, index: int) -> np.ndarray:
-    """Accessor ``index`` of a GLB (FLOAT or UNSIGNED_INT, tightly packed) as an (count,) or
-    (count, width) array."""
+_COMPONENT_DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
+
+
+def read_accessor(doc: dict, blob: bytes, index: int, *, decode: bool = False) -> np.ndarray:
+    """Accessor ``index`` of a GLB as an (count,) or (count, width) array of its stored values
+    (any component type, the accessor's ``byteOffset`` and the bufferView's ``byteStride``
+    honoured). With ``decode``, a ``normalized`` accessor is turned into floats by glTF's
+    equations (``max(c / 32767, -1)`` for shorts, ``c / 65535`` for unsigned shorts, ...)."""
     acc = doc["accessors"][index]
     view = doc["bufferViews"][acc["bufferView"]]
-    dtype = {5126: np.float32, 5125: np.uint32}[acc["componentType"]]
+    dtype = np.dtype(_COMPONENT_DTYPES[acc["componentType"]])
     width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[acc["type"]]
-    flat = np.frombuffer(blob, dtype=dtype, count=acc["count"] * width, offset=view["byteOffset"])
-    return flat.reshape(acc["count"], width) if width > 1 else flat
+    stride = view.get("byteStride", dtype.itemsize * width)
+    offset = view["byteOffset"] + acc.get("byteOffset", 0)
+    count = acc["count"]
+    assert count == 0 or offset + stride * (count - 1) + dtype.itemsize * width <= view["byteOffset"] + view["byteLength"]
+    out = np.ndarray((count, width), dtype=dtype, buffer=blob, offset=offset, strides=(stride, dtype.itemsize)).copy()
+    if decode and acc.get("normalized"):
+        top = float(np.iinfo(dtype).max)
+        out = out / top if np.iinfo(dtype).min == 0 else np.maximum(out / top, -1.0)
+    return out if width > 1 else out[:, 0]
+
+
+def read_primitives(doc: dict, blob: bytes, mesh: int, *, decode: bool = True) -> dict:
+    """All primitives of glTF mesh ``mesh`` put together as one mesh: ``{semantic: (v, ...)
+    array}`` of every attribute (decoded, see :func:`read_accessor`), ``"faces"`` (f, 3) int64
+    into them, and ``"pieces"``, each primitive's (vertex count, index component type)."""
+    out: dict = {}
+    faces, pieces, offset = [], [], 0
+    for prim in doc["meshes"][mesh]["primitives"]:
+        count = None
+        for semantic, index in prim["attributes"].items():
+            values = read_accessor(doc, blob, index, decode=decode)
+            out.setdefault(semantic, []).append(values)
+            count = len(values)
+        f = read_accessor(doc, blob, prim["indices"]).astype(np.int64).reshape(-1, 3)
+        faces.append(f + offset)
+        pieces.append((count, doc["accessors"][prim["indices"]]["componentType"]))
+        offset += count
+    result = {k: np.concatenate(v) for k, v in out.items()}
+    result["faces"] = np.concatenate(faces)
+    result["pieces"] = pieces
+    return result
+
+
+def read_quantized_node(doc: dict, blob: bytes, node: dict) -> dict:
+    """The KHR_mesh_quantization mesh of ``node``, all primitives together (:func:`read_primitives`),
+    with ``"metres"``: POSITION decoded by the node's translation and scale. Asserts on the way
+    that positions are normalised int16 padded to 8 bytes and that each primitive's POSITION
+    ``min``/``max`` are its stored integers' (what the validator compares)."""
+    for prim in doc["meshes"][node["mesh"]]["primitives"]:
+        acc = doc["accessors"][prim["attributes"]["POSITION"]]
+        assert acc["componentType"] == 5122 and acc["normalized"]
+        assert doc["bufferViews"][acc["bufferView"]]["byteStride"] == 8
+        raw = read_accessor(doc, blob, prim["attributes"]["POSITION"])
+        assert acc["min"] == raw.min(axis=0).tolist() and acc["max"] == raw.max(axis=0).tolist()
+    mesh = read_primitives(doc, blob, node["mesh"])
+    mesh["metres"] = np.asarray(node["translation"]) + np.asarray(node["scale"]) * mesh["POSITION"]
+    return mesh
+
+
+def assert_within_half_step(decoded: np.ndarray, expected: np.ndarray, node: dict) -> None:
+    """Decoded int16 positions are within half a quantization step (scale / 32767 / 2) of ``expected``."""
+    half = np.asarray(node["scale"])
+    assert decoded.shape == expected.shape
+    assert (np.abs(decoded - expected).max(axis=0) <= half / 32767.0 * 0.5 + 1e-9).all()
 
 
 # -- JSON Schema validators ----------------------------------------------------------------------------

@@ -14,7 +14,7 @@ from islandkit.cli import main
 from islandkit.options import ExportOptionError
 from islandkit.formats import ExportOptions
 
-from helpers import REPO, gltf_validator_report, read_glb
+from helpers import REPO, assert_within_half_step, gltf_validator_report, read_accessor, read_glb, read_quantized_node
 
 HM = dict(texture_size=32, heightmap_size=65)
 
@@ -123,6 +123,30 @@ def test_cli_writes_the_chosen_heightmap_files(tmp_path, capsys):
     assert {"c.height.r16", "c.height.json", "c.height.png"} <= {p.rsplit("/", 1)[-1] for p in printed}
 
 
+def test_heightmap_format_is_repeatable(tmp_path, capsys):
+    """--heightmap-format may be given once per format (or as a comma list, or both)."""
+    assert main(["export", "-f", "png", "--cells", "200", "--lloyd", "1", "--texture-size", "32",
+                 "--heightmap-size", "33", "--heightmap-format", "r16", "--heightmap-format", "exr",
+                 "--out", str(tmp_path / "a"), "--name", "r", "-q"]) == 0
+    written = {p.rsplit("/", 1)[-1] for p in capsys.readouterr().out.split()}
+    assert {"r.height.r16", "r.height.exr", "r.height.json"} <= written and "r.height.png" not in written
+    assert json.loads((tmp_path / "a" / "r.height.json").read_text())["files"] == {
+        "r16": "r.height.r16", "exr": "r.height.exr"}
+    assert main(["export", "-f", "png", "--cells", "200", "--lloyd", "1", "--texture-size", "32",
+                 "--heightmap-size", "33", "--heightmap-format", "png16,r16", "--heightmap-format", "exr",
+                 "--out", str(tmp_path / "b"), "--name", "r", "-q"]) == 0
+    written = {p.rsplit("/", 1)[-1] for p in capsys.readouterr().out.split()}
+    assert {"r.height.png", "r.height.r16", "r.height.exr", "r.height.json"} <= written
+
+
+def test_a_bad_repeated_heightmap_format_is_refused_before_any_work(tmp_path, capsys):
+    code = main(["export", "-f", "png", "--cells", "200000", "--heightmap-format", "r16", "--heightmap-format",
+                 "tiff", "--out", str(tmp_path / "o"), "-q"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "'r16,tiff'" in err and "png16, r16, exr" in err
+    assert not (tmp_path / "o").exists()
+
+
 # -- 2. collision mesh -----------------------------------------------------------------------------
 
 COLLIDE = dict(texture_size=32, collision=True)
@@ -224,21 +248,11 @@ def test_godot_makes_a_static_body_with_a_collision_shape(small_island, tmp_path
 # -- 3. compact glTF (KHR_mesh_quantization) -------------------------------------------------------
 
 
-def _decoded_positions(doc, blob, node):
-    prim = doc["meshes"][node["mesh"]]["primitives"][0]
-    acc = doc["accessors"][prim["attributes"]["POSITION"]]
-    view = doc["bufferViews"][acc["bufferView"]]
-    assert acc["componentType"] == 5122 and acc["normalized"] and view["byteStride"] == 8
-    raw = np.frombuffer(blob, dtype=np.int16, count=acc["count"] * 4, offset=view["byteOffset"]).reshape(-1, 4)
-    assert (raw[:, 3] == 0).all()
-    assert acc["min"] == raw[:, :3].min(axis=0).tolist() and acc["max"] == raw[:, :3].max(axis=0).tolist()
-    q = np.maximum(raw[:, :3] / 32767.0, -1.0)
-    return np.asarray(node["translation"]) + np.asarray(node["scale"]) * q
-
-
-@pytest.mark.parametrize("extra", [{}, {"sea": True, "mesh_style": "smooth", "collision": True}])
+@pytest.mark.parametrize("extra", [{}, {"sea": True, "mesh_style": "smooth", "collision": True}],
+                         ids=["terraced", "smooth_sea_collision"])
 def test_quantized_gltf_is_valid_and_decodes_to_the_mesh(small_island, tmp_path, extra):
     from exporters.mesh import build_mesh
+    from exporters.sharedmesh import build_shared_mesh
 
     path = exporters.export(small_island, "gltf", tmp_path, "q", texture_size=32, gltf_quantize=True, **extra)[0]
     report = gltf_validator_report(path)["issues"]
@@ -246,24 +260,75 @@ def test_quantized_gltf_is_valid_and_decodes_to_the_mesh(small_island, tmp_path,
     doc, blob = read_glb(path)
     assert doc["extensionsUsed"] == doc["extensionsRequired"] == ["KHR_mesh_quantization"]
     island = doc["nodes"][0]
-    mesh = build_mesh(small_island, ExportOptions(**extra))
-    decoded = _decoded_positions(doc, blob, island)
-    half = np.asarray(island["scale"])
-    assert np.abs(decoded - mesh.vertices).max(axis=0).tolist() <= (half / 32767.0 * 0.5 + 1e-9).tolist()
+    terraced = not extra
+    # Terraced: the shared-vertex mesh (exporters.sharedmesh), whose triangles are the terraced
+    # mesh's (tests/test_sharedmesh.py); smooth: the mesh as it is.
+    mesh = (build_shared_mesh if terraced else build_mesh)(small_island, ExportOptions(**extra))
+    got = read_quantized_node(doc, blob, island)
+    assert_within_half_step(got["metres"], mesh.vertices, island)
+    assert np.array_equal(got["faces"], mesh.faces)
+    assert [kind for _, kind in got["pieces"]] == [5123]  # under 65535 vertices: 16-bit indices
+    assert np.array_equal(got["_CELL_ID"], mesh.cell_of_vertex)
+    np.testing.assert_allclose(got["COLOR_0"], mesh.vertex_colors_linear, atol=0.5 / 65535 + 1e-7)
+    np.testing.assert_allclose(got["TEXCOORD_0"], mesh.uv, atol=0.5 / 65535 + 1e-12)
     attrs = {k: doc["accessors"][v] for k, v in doc["meshes"][0]["primitives"][0]["attributes"].items()}
-    assert (attrs["NORMAL"]["componentType"], attrs["NORMAL"]["normalized"]) == (5120, True)
-    assert doc["bufferViews"][attrs["NORMAL"]["bufferView"]]["byteStride"] == 4
+    if terraced:
+        # No NORMAL: glTF readers MUST compute flat normals then (Meshes, Overview), exactly the
+        # terraced mesh's, and without it tops and walls can share their vertices.
+        assert "NORMAL" not in attrs
+    else:
+        assert (attrs["NORMAL"]["componentType"], attrs["NORMAL"]["normalized"]) == (5120, True)
+        assert doc["bufferViews"][attrs["NORMAL"]["bufferView"]]["byteStride"] == 4
     assert (attrs["TEXCOORD_0"]["componentType"], attrs["TEXCOORD_0"]["normalized"]) == (5123, True)
     assert (attrs["COLOR_0"]["componentType"], attrs["COLOR_0"]["normalized"]) == (5123, True)
     assert attrs["_CELL_ID"]["componentType"] == 5126
 
 
-def test_quantized_gltf_is_smaller_and_deterministic(small_island, tmp_path):
+def test_quantized_gltf_meets_the_size_target_and_is_deterministic(small_island, tmp_path):
+    """The issue's target, at the test island's scale: with tiles and collision at most 40 % of the
+    plain file (README: 32.7 % at 1,000,000 cells)."""
     plain = exporters.export(small_island, "gltf", tmp_path / "p", "x", texture_size=32)[0].stat().st_size
     a = exporters.export(small_island, "gltf", tmp_path / "a", "x", texture_size=32, gltf_quantize=True)[0]
     b = exporters.export(small_island, "gltf", tmp_path / "b", "x", texture_size=32, gltf_quantize=True)[0]
     assert a.read_bytes() == b.read_bytes()
-    assert a.stat().st_size < 0.65 * plain  # vertex data 28 bytes instead of 52; indices stay uint32
+    assert a.stat().st_size < 0.35 * plain  # 24 bytes a shared vertex (12 a cell) against 52 (20 a cell)
+    tiled = exporters.export(small_island, "gltf", tmp_path / "t", "x", texture_size=32, gltf_quantize=True, tiles=4,
+                             collision=True)[0]
+    assert tiled.stat().st_size <= 0.40 * plain
+
+
+@pytest.fixture(scope="module")
+def medium_island():
+    """20,000 cells: a quantized terrain of about 240,000 shared vertices, more than 16-bit indices reach."""
+    import islandkit
+
+    return islandkit.generate(islandkit.IslandConfig().with_preset("large").replace(cells=20000, seed=3))
+
+
+def test_a_big_quantized_mesh_is_cut_into_16_bit_primitives_of_whole_cells(medium_island, tmp_path):
+    from exporters.gltf import INDEX16_VERTICES
+    from exporters.sharedmesh import build_shared_mesh
+
+    path = exporters.export(medium_island, "gltf", tmp_path, "m", texture_size=64, gltf_quantize=True)[0]
+    report = gltf_validator_report(path)["issues"]
+    assert (report["numErrors"], report["numWarnings"], report["numInfos"], report["numHints"]) == (0, 0, 0, 0), report
+    doc, blob = read_glb(path)
+    mesh = build_shared_mesh(medium_island, ExportOptions())
+    assert len(mesh.vertices) > 3 * INDEX16_VERTICES
+    prims = doc["meshes"][0]["primitives"]
+    assert len(prims) == len(mesh.vertices) // INDEX16_VERTICES + 1  # pieces of whole cells, nearly full
+    cells_seen = set()
+    for prim in prims:
+        index = read_accessor(doc, blob, prim["indices"])
+        count = doc["accessors"][prim["attributes"]["POSITION"]]["count"]
+        assert doc["accessors"][prim["indices"]]["componentType"] == 5123
+        assert count <= INDEX16_VERTICES and index.max() == count - 1 and len(np.unique(index)) == count
+        cells = set(np.unique(read_accessor(doc, blob, prim["attributes"]["_CELL_ID"])).tolist())
+        assert not cells & cells_seen  # no cell split between primitives: no vertex written twice
+        cells_seen |= cells
+    got = read_quantized_node(doc, blob, doc["nodes"][0])
+    assert np.array_equal(got["faces"], mesh.faces)
+    assert_within_half_step(got["metres"], mesh.vertices, doc["nodes"][0])
 
 
 def test_quantized_separate_gltf_is_valid(small_island, tmp_path):
@@ -275,16 +340,32 @@ def test_quantized_separate_gltf_is_valid(small_island, tmp_path):
 
 @pytest.mark.importer
 def test_blender_imports_the_quantized_gltf_at_the_right_size(small_island, tmp_path):
+    """Blender 3.4 reads KHR_mesh_quantization: the same box, the same triangles, textured, with
+    the shared vertices kept (one Blender vertex each) and, with no NORMAL in the file, every face
+    shaded flat, as glTF asks of readers; tiled, the tiles are the island's triangles."""
+    from exporters.sharedmesh import build_shared_mesh
     from helpers import blender_summary
 
     plain = exporters.export(small_island, "gltf", tmp_path / "p", "x", texture_size=32)[0]
     quant = exporters.export(small_island, "gltf", tmp_path / "q", "x", texture_size=32, gltf_quantize=True)[0]
-    a, b = blender_summary(plain), blender_summary(quant)
-    np.testing.assert_allclose(b["bbox"]["dimensions"], a["bbox"]["dimensions"], rtol=1e-3)
-    np.testing.assert_allclose(b["bbox"]["min"], a["bbox"]["min"], atol=1e-3 * 1500)
+    tiled = exporters.export(small_island, "gltf", tmp_path / "t", "x", texture_size=32, gltf_quantize=True,
+                             tiles=2, collision=True)[0]
+    a, b, t = blender_summary(plain), blender_summary(quant), blender_summary(tiled)
+    for summary in (b, t):
+        np.testing.assert_allclose(summary["bbox"]["dimensions"], a["bbox"]["dimensions"], rtol=1e-3)
+        np.testing.assert_allclose(summary["bbox"]["min"], a["bbox"]["min"], atol=1e-3 * 1500)
     assert [m["object"] for m in b["meshes"]] == [m["object"] for m in a["meshes"]]
     island = next(m for m in b["meshes"] if m["object"] == "Island")
+    plain_island = next(m for m in a["meshes"] if m["object"] == "Island")
     assert island["uv_layers"] and island["color_attributes"]
+    assert island["faces"] == plain_island["faces"]
+    assert island["vertices"] == len(build_shared_mesh(small_island, ExportOptions()).vertices) < plain_island["vertices"]
+    assert island["smooth_faces"] == 0
+    (material,) = [m for m in b["materials"] if m["name"] in island["materials"]]
+    assert material["base_color_image"] is not None
+    tiles = [m for m in t["meshes"] if m["object"].startswith("Tile_")]
+    assert len(tiles) == 4 and sum(m["faces"] for m in tiles) == plain_island["faces"]
+    assert all(m["smooth_faces"] == 0 and m["uv_layers"] for m in tiles)
 
 
 # -- 4. --target profiles --------------------------------------------------------------------------
@@ -298,12 +379,14 @@ def _cli_export(tmp_path, *extra):
 def test_target_unity_sets_its_defaults_and_says_so(tmp_path, capsys):
     assert _cli_export(tmp_path, "--target", "unity", "--heightmap-size", "65") == 0
     err = capsys.readouterr().err
-    assert "--target unity:" in err and "heightmap_format=r16" in err and "gltf_quantize=True" in err
+    assert "--target unity:" in err and "heightmap_format=r16" in err and "collision=True" in err
     assert "heightmap_size" not in err.split("--target unity:")[1].splitlines()[0]  # given explicitly
     assert (tmp_path / "t.height.r16").stat().st_size == 65 * 65 * 2
     assert not (tmp_path / "t.height.png").exists()
     doc, _ = read_glb(tmp_path / "t.glb")
-    assert doc["extensionsRequired"] == ["KHR_mesh_quantization"]
+    # Plain, normal-carrying glTF: glTFast may smooth a primitive without normals (README, Unity).
+    assert "extensionsRequired" not in doc
+    assert "NORMAL" in doc["meshes"][0]["primitives"][0]["attributes"]
     assert "COLOR_0" not in doc["meshes"][0]["primitives"][0]["attributes"]
     assert any(n["name"] == "Island-colonly" for n in doc["nodes"])
 

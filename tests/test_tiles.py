@@ -11,7 +11,7 @@ from islandkit.cli import main
 from islandkit.formats import ExportOptions
 from islandkit.options import ExportOptionError
 
-from helpers import gltf_validator_report, read_accessor, read_glb
+from helpers import assert_within_half_step, gltf_validator_report, read_accessor, read_glb, read_quantized_node
 
 PNG = dict(texture_size=64, heightmap_size=65)
 
@@ -120,40 +120,56 @@ def test_gltf_tiles_validate(small_island, tmp_path, extra):
     assert doc["scenes"][0]["nodes"][0] == 0
 
 
-def test_gltf_tiles_cover_every_face_once_and_bounds(small_island, tmp_path):
+@pytest.mark.parametrize("quantize", [False, True], ids=["float", "quantized"])
+def test_gltf_tiles_cover_every_face_once_and_bounds(small_island, tmp_path, quantize):
+    """Every face in exactly one tile, each tile its own bounds, and the tiles welded back the
+    untiled mesh. Quantized, the terrain is the shared-vertex mesh (exporters.sharedmesh), whose
+    triangles are the terraced mesh's, each tile its own quantization box."""
     import exporters
     from exporters.mesh import build_mesh, weld
+    from exporters.sharedmesh import build_shared_mesh
+    from exporters.tiles import tile_meshes
 
-    opts = ExportOptions(**GLTF, tiles=4)
-    path, = exporters.export(small_island, "gltf", tmp_path, "isl", **GLTF, tiles=4)
+    opts = ExportOptions(**GLTF, tiles=4, gltf_quantize=quantize)
+    path, = exporters.export(small_island, "gltf", tmp_path, "isl", **GLTF, tiles=4, gltf_quantize=quantize)
     doc, blob = read_glb(path)
+    terrain = (build_shared_mesh if quantize else build_mesh)(small_island, opts)
+    parts = tile_meshes(small_island, terrain, opts)
+    nodes = _tile_nodes(doc)
+    assert [n["name"] for n in nodes] == [f"Tile_x{i}_y{j}" for i, j, _ in parts]
     all_v, all_f, offset = [], [], 0
-    for node in _tile_nodes(doc):
-        prim = doc["meshes"][node["mesh"]]["primitives"][0]
-        acc = doc["accessors"][prim["attributes"]["POSITION"]]
-        v = read_accessor(doc, blob, prim["attributes"]["POSITION"]).astype(np.float64)
-        f = read_accessor(doc, blob, prim["indices"]).astype(np.int64).reshape(-1, 3)
-        assert acc["min"] == [float(x) for x in v.min(axis=0)] and acc["max"] == [float(x) for x in v.max(axis=0)]
+    for node, (_, _, part) in zip(nodes, parts):
+        if quantize:
+            got = read_quantized_node(doc, blob, node)
+            v, f = got["metres"], got["faces"]
+            assert_within_half_step(v, part.vertices, node)  # the tile's own box: its own bounds
+            assert np.array_equal(f, part.faces)
+            assert np.array_equal(got["_CELL_ID"], part.cell_of_vertex)
+            assert "NORMAL" not in got
+        else:
+            prim, = doc["meshes"][node["mesh"]]["primitives"]
+            acc = doc["accessors"][prim["attributes"]["POSITION"]]
+            v = read_accessor(doc, blob, prim["attributes"]["POSITION"]).astype(np.float64)
+            f = read_accessor(doc, blob, prim["indices"]).astype(np.int64).reshape(-1, 3)
+            assert acc["min"] == [float(x) for x in v.min(axis=0)] and acc["max"] == [float(x) for x in v.max(axis=0)]
         assert len(np.unique(f)) == len(v)  # no vertex a tile does not use
         all_v.append(v)
         all_f.append(f + offset)
         offset += len(v)
-    terrain = build_mesh(small_island, opts)
     tiled_v, tiled_f = np.concatenate(all_v), np.concatenate(all_f)
     assert len(tiled_f) == len(terrain.faces)
     whole_v = terrain.vertices.astype(np.float32).astype(np.float64)
-    assert _face_set(tiled_v, tiled_f) == _face_set(whole_v, terrain.faces)
-    # welded: the same vertex set and the same faces as positions
-    a = weld(terrain)
-    from exporters.tiles import tile_meshes
-
-    parts = tile_meshes(small_island, terrain, opts)
+    if not quantize:
+        assert _face_set(tiled_v, tiled_f) == _face_set(whole_v, terrain.faces)
+    # welded: the same vertex set and the same faces as positions, and the same solid as the
+    # untiled terraced mesh (exactly: tile vertices are copies of the mesh's)
     faces = np.concatenate([p.faces_of_terrain for _, _, p in parts])
     assert np.array_equal(np.sort(faces), np.arange(len(terrain.faces)))
     v = np.concatenate([p.vertices for _, _, p in parts])
     off = np.cumsum([0] + [len(p.vertices) for _, _, p in parts])[:-1]
     f = np.concatenate([p.faces + o for (_, _, p), o in zip(parts, off)])
     unique, inverse = np.unique(v, axis=0, return_inverse=True)
+    a = weld(build_mesh(small_island, opts))
     assert np.array_equal(unique, a.vertices)
     assert _face_set(unique, inverse.reshape(-1)[f]) == _face_set(a.vertices, a.faces)
 
@@ -239,3 +255,120 @@ def test_tiles_the_texture_cannot_take_are_refused_before_the_island_is_generate
     # glTF alone has no such constraint: three tiles are fine there.
     assert main(["export", "-f", "gltf", "--tiles", "3", "--cells", "300", "--lloyd", "1", "--texture-size", "64",
                  "--out", str(tmp_path / "g"), "-q"]) == 0
+
+
+# -- r16 / EXR heightmap tiles --------------------------------------------------------------------------
+
+
+def _assembled(tiles, k):
+    """Tiles sharing their border row and column put back together (the shared ones once)."""
+    rows = [np.concatenate([tiles[i, j][:, : (None if i == k - 1 else -1)] for i in range(k)], axis=1)
+            for j in range(k)]
+    return np.concatenate([r[: (None if j == k - 1 else -1)] for j, r in enumerate(rows)], axis=0)
+
+
+def _assert_seams_shared(tiles, k):
+    for i, j in tile_indices(k):
+        if i + 1 < k:
+            assert np.array_equal(tiles[i, j][:, -1], tiles[i + 1, j][:, 0])
+        if j + 1 < k:
+            assert np.array_equal(tiles[i, j][-1, :], tiles[i, j + 1][0, :])
+
+
+@pytest.mark.parametrize("k", [2, 4])
+def test_r16_tiles_share_seams_and_carry_their_own_sidecar(small_island, tmp_path, k):
+    import json
+
+    from exporters import heightfiles
+    from exporters.heightmap import heightmap_mapping, heightmap_metres, heightmap_values
+
+    options = ExportOptions(**PNG, tiles=k, heightmap_format="r16")
+    mapping = heightmap_mapping(small_island, options)
+    values = heightmap_values(heightmap_metres(small_island, 65, options), mapping)
+    files = dict(heightfiles.raw_tiles(tmp_path, "isl", ("r16",), values, mapping, small_island.canvas_size, 1.0,
+                                       {"seed": 7}, k))
+    side = 64 // k + 1
+    assert sorted(p.name for p in files) == sorted(f"isl_x{i}_y{j}.height.{e}" for i, j in tile_indices(k)
+                                                  for e in ("r16", "json"))
+    tiles = {}
+    for i, j in tile_indices(k):
+        raw = files[tmp_path / f"isl_x{i}_y{j}.height.r16"]
+        assert len(raw) == side * side * 2
+        tiles[i, j] = np.frombuffer(raw, dtype="<u2").reshape(side, side)
+        meta = json.loads(files[tmp_path / f"isl_x{i}_y{j}.height.json"])
+        assert meta["size"] == side and meta["files"] == {"r16": f"isl_x{i}_y{j}.height.r16"}
+        assert meta["unity"]["width"] == side and meta["unreal"]["resolution"] == [side, side]
+        assert meta["mapping"]["metres_per_value"] == mapping["metres_per_value"]
+        assert meta["ground_size_m"] == pytest.approx(float(small_island.canvas_size) / k)
+        t = 64 // k
+        assert meta["tile"]["rows"] == [j * t, (j + 1) * t] and meta["tile"]["columns"] == [i * t, (i + 1) * t]
+        assert meta["tile"]["origin_m"] == pytest.approx([i * small_island.canvas_size / k, j * small_island.canvas_size / k])
+    _assert_seams_shared(tiles, k)
+    assert np.array_equal(_assembled(tiles, k), values)
+    assert heightfiles.raw_tiles(tmp_path, "isl", ("r16",), values, mapping, 1.0, 1.0, {}, 1) == []
+
+
+def test_exr_tiles_share_seams_and_hold_the_metres(small_island, tmp_path):
+    OpenEXR = pytest.importorskip("OpenEXR")
+    from exporters import heightfiles
+    from exporters.heightmap import heightmap_mapping, heightmap_metres
+
+    k = 4
+    options = ExportOptions(**PNG, tiles=k, heightmap_format="exr")
+    metres = heightmap_metres(small_island, 65, options)
+    written = heightfiles.exr_tiles(tmp_path, "isl", metres, heightmap_mapping(small_island, options), {}, k)
+    assert [p.name for p, _ in written] == [f"isl_x{i}_y{j}.height.exr" for i, j in tile_indices(k)]
+    tiles = {}
+    for i, j in tile_indices(k):
+        with OpenEXR.File(str(tmp_path / f"isl_x{i}_y{j}.height.exr")) as exr:
+            header = dict(exr.header())
+            tiles[i, j] = exr.channels()["Y"].pixels.copy()
+        assert tiles[i, j].dtype == np.float32 and tiles[i, j].shape == (17, 17)
+        assert header["islandkit:tile"] == f"x={i} y={j} of {k} x {k}"
+    _assert_seams_shared(tiles, k)
+    assert np.array_equal(_assembled(tiles, k), metres.astype(np.float32))
+
+
+def test_png_format_writes_r16_and_exr_tiles(small_island, tmp_path):
+    pytest.importorskip("OpenEXR")
+    paths = png_write(small_island, tmp_path, "isl", ExportOptions(**PNG, tiles=2, heightmap_format="r16,exr"))
+    names = {p.name for p in paths}
+    for i, j in tile_indices(2):
+        assert {f"isl_x{i}_y{j}.height.r16", f"isl_x{i}_y{j}.height.exr", f"isl_x{i}_y{j}.height.json"} <= names
+    whole = np.frombuffer((tmp_path / "isl.height.r16").read_bytes(), dtype="<u2").reshape(65, 65)
+    tiles = {(i, j): np.frombuffer((tmp_path / f"isl_x{i}_y{j}.height.r16").read_bytes(), dtype="<u2").reshape(33, 33)
+             for i, j in tile_indices(2)}
+    assert np.array_equal(_assembled(tiles, 2), whole)
+
+
+# -- names: the tile files count in the 255-byte check before any work ------------------------------------
+
+
+def test_tile_and_heightmap_suffixes_count_in_the_name_check():
+    from exporters import get_format
+
+    png, gltf = get_format("png"), get_format("gltf")
+    longest = lambda options, fmt: max(len(s) for s in options.file_suffixes(fmt))  # noqa: E731
+    assert longest(ExportOptions(), png) == len(".masks0.png")
+    assert longest(ExportOptions(heightmap_format="r16"), png) == len(".height.json")
+    assert longest(ExportOptions(tiles=16), png) == len("_x15_y15.masks0.png")
+    assert longest(ExportOptions(tiles=16, heightmap_format="png16,exr"), png) == len("_x15_y15.height.json")
+    assert longest(ExportOptions(tiles=3), png) == len("_x2_y2.masks0.png")
+    assert longest(ExportOptions(tiles=16), gltf) == len(".basecolor.png")  # tiles are nodes there, not files
+
+
+@pytest.mark.parametrize("extra, length", [(["--tiles", "16"], 240), (["--tiles", "16", "--heightmap-format", "r16"], 236)])
+def test_a_name_too_long_for_the_tile_files_is_refused_before_generating(tmp_path, capsys, extra, length):
+    import time
+
+    name = "n" * length  # fits NAME.masks0.png (and NAME.height.json), not NAME_x15_y15.masks0.png (.height.json)
+    assert length + len(".height.json") <= 255
+    start = time.monotonic()
+    code = main(["export", "-f", "png", "--cells", "200000", *extra, "--name", name, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "255" in err, err
+    assert time.monotonic() - start < 5, "refused only after generating"
+    assert not (tmp_path / "o").exists()
+    # the same name without tiles is fine
+    assert main(["export", "-f", "png", "--cells", "100", "--lloyd", "1", "--texture-size", "32",
+                 "--heightmap-size", "33", *extra[2:], "--name", name, "--out", str(tmp_path / "p"), "-q"]) == 0

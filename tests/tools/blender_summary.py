@@ -8,7 +8,8 @@ Runs inside a Blender executable or inside the PyPI ``bpy`` module::
 ``.glb``/``.gltf`` go through ``bpy.ops.import_scene.gltf``, ``.usd``/``.usda``/``.usdc``/``.usdz``
 through ``bpy.ops.wm.usd_import``, ``.obj``/``.stl``/``.ply`` through Blender's own mesh importers.
 OUT.json gets: Blender version, operator result (or the error),
-objects (name, type), per mesh its vertex/face counts, colour attributes and UV layers, the world
+objects (name, type), per mesh its vertex/face counts, how many faces are shaded smooth, colour
+attributes and UV layers, the world
 bounding box of all meshes with its dimensions, materials (with the image feeding Base Color, if
 any) and images (with their size). Blender is Z-up and metric. Exit status 0 when the operator
 finished and made at least one mesh with faces, else 1 (OUT.json is written either way).
@@ -89,6 +90,8 @@ def mesh_summary(ob):
         "object": ob.name,
         "vertices": len(me.vertices),
         "faces": len(me.polygons),
+        # flat shading: polygons Blender shades smooth (with the normals a file gives, or its own)
+        "smooth_faces": sum(1 for p in me.polygons if p.use_smooth),
         "color_attributes": [c.name for c in colors],
         "uv_layers": [uv.name for uv in me.uv_layers],
         "materials": [s.material.name for s in ob.material_slots if s.material],

@@ -263,7 +263,8 @@ def name_function(template: str) -> Callable[[int], str]:
     return lambda seed: template.format(seed=seed)
 
 
-def _check_names(out: Path, seeds: Seeds, name_of: Callable[[int], str], formats: list[str]) -> None:
+def _check_names(out: Path, seeds: Seeds, name_of: Callable[[int], str], formats: list[str],
+                 options: ExportOptions) -> None:
     """check_target for the generated names before any work.
 
     Up to :data:`_CHECK_EVERY_NAME_UP_TO` seeds every name is checked. Beyond that, the names of
@@ -277,11 +278,11 @@ def _check_names(out: Path, seeds: Seeds, name_of: Callable[[int], str], formats
     try:
         if len(seeds) <= _CHECK_EVERY_NAME_UP_TO:
             for seed in seeds:
-                check_target(out, name_of(seed), formats)
+                check_target(out, name_of(seed), formats, options)
         else:
             for lo, hi in seeds.intervals:
-                check_target(out, name_of(lo), formats)
-                check_target(out, name_of(hi), formats)
+                check_target(out, name_of(lo), formats, options)
+                check_target(out, name_of(hi), formats, options)
     except ExportOptionError as exc:
         raise BatchUsageError(f"--name-template / --out: {exc}") from None
 
@@ -968,7 +969,7 @@ def run(
     name_of = name_function(name_template)
     rules = parse_keep(keep)
     out = Path(out)
-    _check_names(out, seed_set, name_of, names)
+    _check_names(out, seed_set, name_of, names, options)
     try:
         formats_module.check_options(names, options)
     except ExportOptionError as exc:

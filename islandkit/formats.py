@@ -226,11 +226,14 @@ def check_options(formats: Iterable[str], options: ExportOptions) -> None:
             fmt.check(options)
 
 
-def check_target(out_dir: str | Path, name: str, formats: Iterable[str] = ()) -> None:
+def check_target(out_dir: str | Path, name: str, formats: Iterable[str] = (),
+                 options: ExportOptions | None = None) -> None:
     """Raise :class:`ExportOptionError` unless ``name`` is a plain file stem whose files (for
-    ``formats``: every file name they write must fit 255 bytes) can be written, and ``out_dir`` is
-    a folder or does not exist yet. Called before any work, so a bad target costs nothing."""
-    suffixes = tuple(s for fmt in formats for s in get_format(fmt).suffixes)
+    ``formats``: every file name they write must fit 255 bytes, with the suffixes ``options`` add
+    such as tiles' ``_x15_y15.masks0.png``) can be written, and ``out_dir`` is a folder or does not
+    exist yet. Called before any work, so a bad target costs nothing."""
+    suffixes = tuple(s for fmt in formats
+                     for s in (options.file_suffixes(get_format(fmt)) if options is not None else get_format(fmt).suffixes))
     try:
         check_name(name, suffixes)
         check_out_dir(Path(out_dir))
@@ -270,7 +273,7 @@ def export_many(
     options = options or ExportOptions()
     name = f"island_{island.seed}" if name is None else name
     out_dir = Path(out_dir)
-    check_target(out_dir, name, names)
+    check_target(out_dir, name, names, options)
     check_options(names, options)
     chosen = [get_format(fmt) for fmt in names]
     for fmt in chosen:

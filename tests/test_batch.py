@@ -383,6 +383,8 @@ BAD = [
     (["--seeds", "1-3", "--name-template", "{seed.real}"], "not allowed"),
     (["--seeds", "1-3", "--name-template", "{seed}{other}"], "not allowed"),
     (["--seeds", "1-3", "--name-template", "x" * 245 + "{seed}"], "255"),
+    # Fits the untiled files, not NAME_x15_y15.masks0.png: refused before any island, as export does.
+    (["--seeds", "1-3", "--tiles", "16", "--name-template", "x" * 236 + "{seed}"], "255"),
     (["--seeds", "1-3", "--workers", "0"], "--workers"),
     (["--seeds", "1-3", "--retries", "-1"], "--retries"),
     (["--seeds", "1-3", "--format", "nope"], "unknown format"),

@@ -17,9 +17,10 @@ from PIL import Image
 
 import exporters
 import islandkit
+from islandkit.cli import main as cli_main
 from exporters.mesh import build_mesh, weld
 
-from helpers import gltf_validator_report, regions_validator, usd_validate
+from helpers import gltf_validator_report, read_glb, regions_validator, usd_validate
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -128,3 +129,67 @@ def test_every_format_is_byte_identical_across_processes(seed, style, tmp_path):
     assert len(first) == 17
     other = _digests([*args[:1], str(seed + 100), *args[2:]], tmp_path / "c")
     assert all(other[k] != first[k] for k in first if k.endswith((".json", ".glb", ".usdc", ".png")))
+
+
+engine_options = st.fixed_dictionaries(
+    {
+        "texture_size": st.sampled_from([16, 32, 64]),
+        "heightmap_size": st.sampled_from([33, 65]),
+        "tiles": st.sampled_from([1, 2, 4]),  # divide every texture size and heightmap size - 1 above
+        "gltf_quantize": st.booleans(),
+        "collision": st.booleans(),
+        "heightmap_format": st.sampled_from(["png16", "r16", "exr", "png16,r16", "r16,exr", "png16,r16,exr"]),
+        "mesh_style": st.sampled_from(["terraced", "smooth"]),
+        "sea": st.booleans(),
+        "up_axis": st.sampled_from(["Y", "Z"]),
+        "vertex_colors": st.booleans(),
+        "show_freshwater": st.booleans(),
+    }
+)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(settings=island_settings, options=engine_options)
+def test_engine_options_together_with_the_old_ones_give_valid_files(settings, options, tmp_path_factory):
+    island = islandkit.generate(**settings)
+    out = tmp_path_factory.mktemp("engine")
+    written = exporters.export_many(island, ["png", "gltf", "usd"], out, "e", exporters.ExportOptions(**options))
+    names = {p.name for p in written}
+    issues = gltf_validator_report(out / "e.glb")["issues"]
+    assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues
+    for layer in ("e.usda", "e/payload.usda", "e/geo.usdc", "e/mtl.usda"):
+        errors, _ = usd_validate(out / layer)
+        assert errors == []
+    kinds = options["heightmap_format"].split(",")
+    k, size = options["tiles"], options["heightmap_size"]
+    for kind, suffix in (("png16", "height.png"), ("r16", "height.r16"), ("exr", "height.exr")):
+        assert (f"e.{suffix}" in names) == (kind in kinds)
+        tiled = {n for n in names if n.startswith("e_x") and n.endswith(suffix)}
+        assert len(tiled) == (k * k if kind in kinds and k > 1 else 0)
+    if "r16" in kinds:
+        whole = np.fromfile(out / "e.height.r16", dtype="<u2").reshape(size, size)
+        if k > 1:  # tiles share their border rows and columns, and put together make the whole map
+            step = (size - 1) // k
+            for i in range(k):
+                for j in range(k):
+                    tile = np.fromfile(out / f"e_x{i}_y{j}.height.r16", dtype="<u2").reshape(step + 1, step + 1)
+                    assert np.array_equal(tile, whole[j * step : (j + 1) * step + 1, i * step : (i + 1) * step + 1])
+    doc, _ = read_glb(out / "e.glb")
+    assert ("KHR_mesh_quantization" in doc.get("extensionsRequired", [])) == options["gltf_quantize"]
+    assert any(n.get("name") == "Island-colonly" for n in doc["nodes"]) == options["collision"]
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(tiles=st.integers(-3, 40), texture=st.sampled_from([48, 64, 100]), height=st.sampled_from([33, 65, 129]))
+def test_tile_counts_the_sizes_do_not_take_are_refused_before_any_work(tiles, texture, height, tmp_path_factory,
+                                                                        capsys):
+    ok = 1 <= tiles <= 16 and texture % tiles == 0 and (height - 1) % tiles == 0
+    out = tmp_path_factory.mktemp("badtiles") / "out"
+    code = cli_main(["export", "-f", "png", "--cells", "60", "--lloyd", "0", "--texture-size", str(texture),
+                               "--heightmap-size", str(height), "--tiles", str(tiles), "--out", str(out), "-q"])
+    err = capsys.readouterr().err
+    if ok:
+        assert code == 0, err
+    else:
+        assert code == 2 and err.count("\n") == 1 and "tiles" in err, err
+        assert not out.exists()

@@ -176,21 +176,6 @@ def _given_options(args: argparse.Namespace) -> dict:
     return given
 
 
-def _check_file_names(name: str, names: list[str], options) -> None:
-    """Refuse (one line, exit 2) a ``--name`` too long for a file these formats write with these
-    options: the declared suffixes (``formats.check_target``) and those the options add, such as
-    ``NAME_x15_y15.height.json`` with ``--tiles 16 --heightmap-format r16``."""
-    from .formats import get_format
-    from .options import ExportOptionError
-    from .publish import check_name
-
-    suffixes = tuple(s for fmt in names for s in options.file_suffixes(get_format(fmt)))
-    try:
-        check_name(name, suffixes)
-    except ValueError as exc:
-        raise ExportOptionError(str(exc)) from None
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="islandkit", description="Procedural Voronoi islands for game assets.")
     parser.add_argument("--version", action="version", version=f"islandkit {__version__}")
@@ -287,9 +272,8 @@ def _run(args: argparse.Namespace) -> int:
         options = ExportOptions(**given)
         names = formats.resolve_formats(args.formats)
         name = args.name if args.name is not None else f"island_{config.seed}"
-        formats.check_target(args.out, name, names)
+        formats.check_target(args.out, name, names, options)  # with the suffixes the options add (tiles, r16)
         formats.check_options(names, options)
-        _check_file_names(name, names, options)
     progress = StderrProgress(quiet=args.quiet)
     try:
         island = generate(config, progress=progress)

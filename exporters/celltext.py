@@ -391,19 +391,11 @@ def category_rules(specs) -> list[dict]:
 
 def config_schema(groups) -> dict:
     """JSON Schema of ``IslandConfig.to_dict()`` for the config groups ``{name: settings class}``:
-    types from the fields' defaults, ``enum`` where a field's metadata lists ``choices``."""
-    from dataclasses import MISSING, fields
-
-    types = {bool: "boolean", int: "integer", float: "number", str: "string"}
+    each setting's type, range or choices and help from its declaration
+    (:meth:`islandkit.settings.SettingInfo.json_schema`)."""
     properties: dict = {"seed": {"$ref": "#/$defs/seed"}}
     for group, cls in groups.items():
-        members = {}
-        for f in fields(cls):
-            default = f.default if f.default is not MISSING else f.default_factory()  # type: ignore[misc]
-            sub = {"type": types[type(default)]}
-            if "choices" in f.metadata:
-                sub["enum"] = list(f.metadata["choices"])
-            members[f.name] = sub
+        members = {info.name: info.json_schema() for info in cls.infos()}
         properties[group] = {"type": "object", "additionalProperties": False, "required": list(members),
                              "properties": members}
     return {"type": "object", "additionalProperties": False, "required": list(properties),

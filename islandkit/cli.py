@@ -38,34 +38,47 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _add_config_args(p: argparse.ArgumentParser) -> None:
+    """The island flags: config file, preset, seed, ``--set``, then one flag per declared setting
+    (:func:`islandkit.config.setting_infos`), grouped as the TOML tables are."""
+    from .config import config_groups
+
     defaults = IslandConfig()
-    sites = defaults.sites
     g = p.add_argument_group("island settings (override the config file)")
     g.add_argument("--config", type=Path, metavar="FILE.toml", help="TOML config file (see samples/*.toml)")
     g.add_argument("--preset", choices=sorted([*PRESETS, *PRESET_ALIASES]), metavar="PRESET",
-                   help="reference: the seed report's pipeline (the defaults); large: jittered hexagonal sites "
-                        f"and {PRESETS['large']['lloyd_iterations']} Lloyd steps, for maps of 100,000+ cells "
+                   help=f"starting settings: {', '.join(PRESETS)}; "
+                        "reference: the seed report's pipeline (the defaults); large: jittered hexagonal sites "
+                        f"and {PRESETS['large']['lloyd_iterations']} Lloyd steps, for maps of 100,000+ cells; "
+                        "natural: relief, erosion and the climate stages "
                         f"({', '.join(f'{old!r} is the old name of {new!r}' for old, new in PRESET_ALIASES.items())})")
     g.add_argument("--seed", type=int, metavar="N", help=f"random seed (default {defaults.seed})")
-    g.add_argument("--cells", type=int, metavar="N", help=f"number of Voronoi cells (default {sites.cells})")
-    g.add_argument("--lloyd", type=int, metavar="N",
-                   help=f"Lloyd relaxation iterations (default {sites.lloyd_iterations})")
-    g.add_argument("--sampling", choices=list(_samplers()),
-                   help=f"site sampling: uniform, poisson (Poisson-disk) or hex (jittered hexagonal) "
-                        f"(default {sites.sampling})")
-    g.add_argument("--canvas-size", type=float, metavar="UNITS", help=f"canvas side (default {defaults.canvas.size:g})")
-    g.add_argument("--threshold", type=float, metavar="T",
-                   help=f"land threshold (default {defaults.land.threshold:g}; higher = less land)")
-    g.add_argument("--no-hydrology", dest="hydrology", action="store_false", default=None,
-                   help="no rivers, lakes or watersheds (the seed report's island as it was)")
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="any config field by name, e.g. --set noise_scale=250 --set fraction=0.3 (repeatable)")
+                   help="any setting by name, e.g. --set noise_scale=250 --set fraction=0.3 (repeatable)")
+    for group, cls in config_groups().items():
+        table = p.add_argument_group(f"[{group}] settings")
+        for info in cls.infos():
+            _add_setting_flag(table, info)
 
 
-def _samplers() -> tuple[str, ...]:
-    from .sampling import SAMPLERS
+def _add_setting_flag(g, info) -> None:
+    """One island setting's flag: ``--name VALUE``, or ``--name/--no-name`` for a boolean."""
+    flags = [info.flag, *info.aliases]
+    default = f"{info.default:g}" if isinstance(info.default, float) else info.default
+    unit = f" {info.unit}" if info.unit and info.unit != "canvas units" else ""
+    text = f"{info.help} ({info.allowed}{unit}; default {default}; [{info.key.split('.')[0]}] {info.name})"
+    text = text.replace("%", "%%")  # argparse formats help with %
+    if info.type is bool:
+        g.add_argument(*flags, dest=_SETTING_DEST + info.name, action=argparse.BooleanOptionalAction, default=None,
+                       help=text)
+        return
+    kind = info.type if info.choices is None or info.type is not str else str
+    metavar = info.metavar or {int: "N", float: "X"}.get(info.type, "NAME")
+    g.add_argument(*flags, dest=_SETTING_DEST + info.name, type=kind, metavar=metavar, default=None,
+                   help=text)
 
-    return tuple(SAMPLERS)
+
+# argparse destinations of the island settings' flags: apart from the export options' names.
+_SETTING_DEST = "setting__"
 
 
 def _config_from_args(args: argparse.Namespace) -> IslandConfig:
@@ -83,12 +96,11 @@ def _config_from_args(args: argparse.Namespace) -> IslandConfig:
         if not sep or not key.strip():
             raise UsageError(f"--set {item!r}: expected KEY=VALUE, e.g. --set noise_scale=250")
         overrides[key.strip()] = _parse_value(raw.strip())
-    for option, field in (("seed", "seed"), ("cells", "cells"), ("lloyd", "lloyd_iterations"),
-                          ("sampling", "sampling"), ("canvas_size", "size"), ("threshold", "threshold"),
-                          ("hydrology", "enabled")):
-        value = getattr(args, option)
-        if value is not None:
-            overrides[field] = value
+    if args.seed is not None:
+        overrides["seed"] = args.seed
+    for key, value in vars(args).items():
+        if key.startswith(_SETTING_DEST) and value is not None:
+            overrides[key[len(_SETTING_DEST):]] = value
     return config.replace(**overrides) if overrides else config
 
 

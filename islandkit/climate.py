@@ -69,7 +69,7 @@ from scipy.spatial import cKDTree
 
 from .attributes import Attribute
 from .biomes import ALL_BIOMES, BIOME_IDS
-from .config import ConfigError, check_bool, check_float, check_int
+from .settings import ConfigError, Settings, setting
 from .stage import Stage
 
 __all__ = ["ClimateConfig", "rainfall", "wind_rain", "temperature", "smooth_noise", "water_proximity",
@@ -81,63 +81,50 @@ __all__ = ["ClimateConfig", "rainfall", "wind_rain", "temperature", "smooth_nois
 
 
 @dataclass(frozen=True)
-class ClimateConfig:
+class ClimateConfig(Settings):
     """Settings of the climate stages (``[climate]``); ``simulate = false`` switches all of them off."""
 
-    simulate: bool = False
-    wind_direction: float = 0.0
-    ocean_rainfall: float = 1500.0
-    rain_distance: float = 1.0
-    evaporation_distance: float = 0.05
-    orographic_lift: float = 0.8
-    rain_threshold: float = 0.3
-    rain_smoothing: int = 2
-    sea_level_temperature: float = 15.0
-    latitude: float = 40.0
-    latitude_span: float = 10.0
-    latitude_gradient: float = 0.6
-    lapse_rate: float = 6.5
-    metres_per_elevation: float = 150.0
-    maritime_moderation: float = 0.5
-    maritime_distance: float = 0.05
-    diffuse_moisture: bool = False
-    moisture_sweeps: int = 12
-    whittaker: bool = False
-    beach_elevation: float = 0.04
-    marsh_elevation: float = 0.12
-    marsh_moisture: float = 0.85
-    lake_evaporation: float = 0.3
+    group = "climate"
+    error = ConfigError
 
-    def __post_init__(self) -> None:
-        for f in ("simulate", "diffuse_moisture", "whittaker"):
-            check_bool(f"climate.{f}", getattr(self, f))
-        check_float("climate.wind_direction", self.wind_direction, 0.0, 360.0)
-        check_float("climate.ocean_rainfall", self.ocean_rainfall, 0.0, 20000.0)
-        check_float("climate.rain_distance", self.rain_distance, 0.0, 100.0, lo_open=True)
-        check_float("climate.evaporation_distance", self.evaporation_distance, 0.0, 100.0, lo_open=True)
-        check_float("climate.orographic_lift", self.orographic_lift, 0.0, 1.0)
-        check_float("climate.rain_threshold", self.rain_threshold, 0.0, 0.99)
-        check_int("climate.rain_smoothing", self.rain_smoothing, 0, 100)
-        check_float("climate.sea_level_temperature", self.sea_level_temperature, -60.0, 60.0)
-        check_float("climate.latitude", self.latitude, -90.0, 90.0)
-        check_float("climate.latitude_span", self.latitude_span, 0.0, 180.0)
-        check_float("climate.latitude_gradient", self.latitude_gradient, 0.0, 5.0)
-        check_float("climate.lapse_rate", self.lapse_rate, 0.0, 20.0)
-        check_float("climate.metres_per_elevation", self.metres_per_elevation, 0.0, 1e5, lo_open=True)
-        check_float("climate.maritime_moderation", self.maritime_moderation, 0.0, 1.0)
-        check_float("climate.maritime_distance", self.maritime_distance, 0.0, 100.0, lo_open=True)
-        check_int("climate.moisture_sweeps", self.moisture_sweeps, 0, 1000)
-        check_float("climate.beach_elevation", self.beach_elevation, 0.0, 1.0)
-        check_float("climate.marsh_elevation", self.marsh_elevation, 0.0, 1.0)
-        check_float("climate.marsh_moisture", self.marsh_moisture, 0.0, 1.0)
-        check_float("climate.lake_evaporation", self.lake_evaporation, 0.0, 1.0)
+    simulate: bool = setting(False, "run the climate stages: wind, rain and rain shadows, temperature")
+    wind_direction: float = setting(0.0, "direction the prevailing wind blows towards (0 = +x, 90 = +y)",
+                                    low=0.0, high=360.0, unit="deg")
+    ocean_rainfall: float = setting(1500.0, "rainfall of saturated air over the open sea", low=0.0, high=20000.0,
+                                    unit="mm/yr")
+    rain_distance: float = setting(1.0, "e-folding distance of background rain, in canvas sizes", low=1e-3,
+                                   high=100.0)
+    evaporation_distance: float = setting(0.05, "distance over which sea air recovers its humidity, in canvas "
+                                          "sizes", low=1e-3, high=100.0)
+    orographic_lift: float = setting(0.8, "how much less water air holds at elevation 1", low=0.0, high=1.0)
+    rain_threshold: float = setting(0.3, "humidity below which air does not rain", low=0.0, high=0.99)
+    rain_smoothing: int = setting(2, "neighbour-averaging sweeps over the rainfall", low=0, high=100)
+    sea_level_temperature: float = setting(15.0, "sea-level temperature at the canvas centre", low=-60.0,
+                                           high=60.0, unit="degC")
+    latitude: float = setting(40.0, "latitude of the canvas centre", low=-90.0, high=90.0, unit="deg")
+    latitude_span: float = setting(10.0, "degrees of latitude the canvas spans, north to south", low=0.0,
+                                   high=180.0, unit="deg")
+    latitude_gradient: float = setting(0.6, "sea-level cooling per degree away from the equator", low=0.0,
+                                       high=5.0, unit="degC/deg")
+    lapse_rate: float = setting(6.5, "cooling with height", low=0.0, high=20.0, unit="degC/km")
+    metres_per_elevation: float = setting(150.0, "metres of height at elevation 1 (the exporters' height_scale)",
+                                          low=0.0, high=1e5, low_open=True, unit="m")
+    maritime_moderation: float = setting(0.5, "how far the sea pulls coastal temperature back to its own",
+                                         low=0.0, high=1.0)
+    maritime_distance: float = setting(0.05, "e-folding distance of the sea's moderation, in canvas sizes",
+                                       low=1e-3, high=100.0)
+    diffuse_moisture: bool = setting(False, "moisture from rain and water proximity, diffused over the land")
+    moisture_sweeps: int = setting(12, "diffusion sweeps of the moisture", low=0, high=1000)
+    whittaker: bool = setting(False, "Whittaker biomes from temperature and precipitation")
+    beach_elevation: float = setting(0.04, "coastal land below this elevation is beach", low=0.0, high=1.0)
+    marsh_elevation: float = setting(0.12, "saturated land below this elevation is marsh", low=0.0, high=1.0)
+    marsh_moisture: float = setting(0.85, "moisture above which low land is marsh", low=0.0, high=1.0)
+    lake_evaporation: float = setting(0.3, "evaporation over depressions relative to the open sea", low=0.0,
+                                      high=1.0)
+
+    def check(self) -> None:
         if (self.diffuse_moisture or self.whittaker) and not self.simulate:
             raise ConfigError("climate.diffuse_moisture and climate.whittaker need climate.simulate = true")
-        for f in ("wind_direction", "ocean_rainfall", "rain_distance", "evaporation_distance", "orographic_lift",
-                  "rain_threshold", "sea_level_temperature", "latitude", "latitude_span", "latitude_gradient", "lapse_rate",
-                  "metres_per_elevation", "maritime_moderation", "maritime_distance", "beach_elevation",
-                  "marsh_elevation", "marsh_moisture", "lake_evaporation"):
-            object.__setattr__(self, f, float(getattr(self, f)))
 
 
 # -- model constants ---------------------------------------------------------------------------------

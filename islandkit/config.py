@@ -12,12 +12,15 @@ where ``falloff + 0.5 * perlin > 0.3``, freshwater from the 0.5 +- 0.1 elevation
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
+
+from .limits import MAX_CELLS, MAX_SEED, MAX_TOML_BYTES, MIN_CELLS, PEAK_BYTES_PER_CELL
+from .settings import ConfigError, Settings, setting
+from . import stages as _stages
 
 __all__ = [
     "ConfigError",
@@ -25,28 +28,12 @@ __all__ = [
     "IslandConfig",
     "config_groups",
     "field_groups",
-    "check_int",
-    "check_float",
-    "check_choice",
-    "check_bool",
+    "setting_infos",
     "MIN_CELLS",
     "MAX_CELLS",
     "PRESETS",
     "PRESET_ALIASES",
 ]
-
-#: Fewer cells than this cannot hold a coast, an interior and a sea around it.
-MIN_CELLS = 16
-#: More than this does not fit the memory budget of one process (see PEAK_BYTES_PER_CELL).
-MAX_CELLS = 5_000_000
-#: Peak memory of generating and exporting every format, per cell (benchmarks/bench_export.py
-#: measured about 3 kB at 1,000,000 cells); used to refuse impossible requests up front.
-PEAK_BYTES_PER_CELL = 3_000
-#: Largest seed accepted: 2**53 - 1, the largest integer every JSON reader keeps exactly (JavaScript
-#: numbers are doubles), so the seed a file records is the seed that made it, in any consumer.
-MAX_SEED = 2**53 - 1
-#: Upper bound of the file size read by :meth:`IslandConfig.from_toml`; configs are a few hundred bytes.
-MAX_TOML_BYTES = 1_000_000
 
 SAMPLING_METHODS = ("uniform", "poisson", "hex")
 
@@ -66,75 +53,75 @@ PRESETS: dict[str, dict[str, Any]] = {
 PRESET_ALIASES = {"seed": "reference"}
 
 
-class ConfigError(ValueError):
-    """A config value, key or file that is not allowed; the message names it and says what is."""
-
-
-def check_int(name: str, value: Any, lo: int, hi: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"{name} = {value!r}: must be an integer from {lo} to {hi}")
-    if not lo <= value <= hi:
-        raise ConfigError(f"{name} = {value}: must be an integer from {lo} to {hi}")
-
-
-def check_float(name: str, value: Any, lo: float, hi: float, *, lo_open: bool = False) -> None:
-    bracket = "(" if lo_open else "["
-    allowed = f"a finite number in {bracket}{lo:g}, {hi:g}]"
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{name} = {value!r}: must be {allowed}")
-    if not math.isfinite(value):
-        raise ConfigError(f"{name} = {value}: must be {allowed}")
-    if value > hi or value < lo or (lo_open and value == lo):
-        raise ConfigError(f"{name} = {value:g}: must be {allowed}")
-
-
-def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise ConfigError(f"{name} = {value!r}: must be one of {', '.join(choices)}")
-
-
-def check_bool(name: str, value: Any) -> None:
-    if not isinstance(value, bool):
-        raise ConfigError(f"{name} = {value!r}: must be true or false")
-
-
 @dataclass(frozen=True)
-class CanvasConfig:
+class CanvasConfig(Settings):
     """The square canvas the sites live in: x right, y down, ``size`` canvas units a side."""
 
-    size: float = 1500.0
+    group = "canvas"
+    error = ConfigError
 
-    def __post_init__(self) -> None:
-        check_float("canvas.size", self.size, 0.0, 1e7, lo_open=True)
-        object.__setattr__(self, "size", float(self.size))
+    size: float = setting(1500.0, "canvas side (1 canvas unit is meters_per_unit metres in 3D files)", low=0.0,
+                          high=1e7, low_open=True, flag="--canvas-size", unit="canvas units")
 
 
-def config_groups() -> dict[str, type]:
-    """Every config group, ``name -> settings class``: ``canvas``, then each stage's, in pipeline order.
-
-    Read from the stage declarations (``pipeline.STAGES``) on every call (a few microseconds), so
-    a new stage's settings become a group of :class:`IslandConfig` and a TOML table without an edit
-    here.
-    """
-    from .pipeline import STAGES  # the stages import this module for its checks
-
+def _stage_groups(stage_list) -> dict[str, type]:
     groups: dict[str, type] = {"canvas": CanvasConfig}
-    for stage in STAGES:
+    for stage in stage_list:
         if stage.group is None:
             continue
+        if getattr(stage.settings, "group", None) != stage.group:
+            raise TypeError(f"stage {stage.name!r}: its settings class {stage.settings.__name__} must declare "
+                            f"group = {stage.group!r}")
         if groups.setdefault(stage.group, stage.settings) is not stage.settings:
             raise TypeError(f"config group {stage.group!r} is declared with two settings classes")
     return groups
 
 
-def field_groups() -> dict[str, str]:
-    """Plain field name -> its group; field names are unique across groups, so a name says its group."""
+def _owners(groups: Mapping[str, type]) -> dict[str, str]:
     owner: dict[str, str] = {}
-    for group, cls in config_groups().items():
+    for group, cls in groups.items():
         for f in fields(cls):
             if owner.setdefault(f.name, group) != group:
                 raise TypeError(f"config field {f.name!r} is in two groups: field names must be unique")
     return owner
+
+
+class _Registry:
+    """The groups and field owners of one stage list, built once per list (the list is a tuple,
+    replaced whole when a test or a plug-in extends the pipeline)."""
+
+    stage_list: tuple = ()
+    groups: Mapping[str, type] = MappingProxyType({})
+    owners: Mapping[str, str] = MappingProxyType({})
+
+    @classmethod
+    def current(cls) -> "type[_Registry]":
+        if _stages.STAGES is not cls.stage_list:
+            groups = _stage_groups(_stages.STAGES)
+            cls.owners = MappingProxyType(_owners(groups))
+            cls.groups = MappingProxyType(groups)
+            cls.stage_list = _stages.STAGES
+        return cls
+
+
+# Checked at import: every group declares its name, and field names are unique across groups.
+_Registry.current()
+
+
+def config_groups() -> Mapping[str, type]:
+    """Every config group, ``name -> settings class``: ``canvas``, then each stage's, in pipeline order
+    (read from the stage declarations, :data:`islandkit.stages.STAGES`)."""
+    return _Registry.current().groups
+
+
+def field_groups() -> Mapping[str, str]:
+    """Plain field name -> its group; field names are unique across groups, so a name says its group."""
+    return _Registry.current().owners
+
+
+def setting_infos() -> tuple:
+    """Every island setting's :class:`~islandkit.settings.SettingInfo`, group by group."""
+    return tuple(info for cls in config_groups().values() for info in cls.infos())
 
 
 class IslandConfig:
@@ -151,7 +138,8 @@ class IslandConfig:
         unknown = [g for g in groups if g not in known]
         if unknown:
             raise ConfigError(f"unknown config group {unknown[0]!r}; allowed: {', '.join(known)}")
-        check_int("seed", seed, 0, MAX_SEED)
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+            raise ConfigError(f"seed = {seed!r}: must be an integer from 0 to {MAX_SEED}")
         values = {}
         for group, cls in known.items():
             value = groups.get(group)

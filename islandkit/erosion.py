@@ -45,7 +45,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from .config import check_float, check_int
+from .settings import ConfigError, Settings, setting
 from .hydrology import route
 from .stage import Stage
 from .terrain import ELEVATION
@@ -54,21 +54,18 @@ __all__ = ["ErosionConfig", "FLOW_EXPONENT", "erode", "erosion_passes", "STAGE"]
 
 
 @dataclass(frozen=True)
-class ErosionConfig:
+class ErosionConfig(Settings):
     """Settings of the erosion stage (``[erosion]``); ``erosion_passes = 0`` switches it off."""
 
-    erosion_passes: int = 0
-    stream_power: float = 0.5
-    talus: float = 0.08
-    uplift: float = 0.0
+    group = "erosion"
+    error = ConfigError
 
-    def __post_init__(self) -> None:
-        check_int("erosion.erosion_passes", self.erosion_passes, 0, 1000)
-        check_float("erosion.stream_power", self.stream_power, 0.0, 100.0)
-        check_float("erosion.talus", self.talus, 0.0, 10.0, lo_open=True)
-        check_float("erosion.uplift", self.uplift, 0.0, 0.1)
-        for f in ("stream_power", "talus", "uplift"):
-            object.__setattr__(self, f, float(getattr(self, f)))
+    erosion_passes: int = setting(0, "passes of stream-power incision and talus collapse (0: off)", low=0, high=1000)
+    stream_power: float = setting(0.5, "incision rate: canvas sizes a knickpoint moves upstream per pass per "
+                                  "unit flow share", low=0.0, high=100.0)
+    talus: float = setting(0.08, "steepest slope left standing, elevation units per 1 % of the canvas",
+                           low=0.0, high=10.0, low_open=True)
+    uplift: float = setting(0.0, "uplift of the land's interior per pass, elevation units", low=0.0, high=0.1)
 
 
 #: Exponent ``m`` of the flow share in the stream-power law. 1 makes incision proportional to

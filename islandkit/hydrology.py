@@ -35,7 +35,7 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
 from .attributes import Attribute
-from .config import ConfigError, check_float as _check_float, check_int as _check_int
+from .settings import ConfigError, Settings, setting
 from .stage import Stage
 
 __all__ = [
@@ -64,50 +64,30 @@ _SIGN_MASK = np.int64(0x7FFFFFFFFFFFFFFF)
 
 
 @dataclass(frozen=True)
-class HydrologyConfig:
-    """Settings of the hydrology stage, validated on construction.
+class HydrologyConfig(Settings):
+    """Settings of the hydrology stage (``[hydrology]``), validated on construction.
 
-    Attributes
-    ----------
-    enabled : bool
-        False makes :func:`drain` return an empty drainage (no flow, no rivers, no lakes).
-    river_threshold : float in (0, 1]
-        A land cell is a river where its flow is at least this fraction of the total land input.
-    min_lake_cells : int >= 1
-        Filled depressions with fewer cells are not lakes (they still drain through their surface).
-    spring_flow : float >= 0
-        Extra input of each freshwater land cell, as a multiple of the mean land cell's
-        rainfall x area.
-    meander_smoothing : float in [0, 1]
-        0 draws rivers through cell sites; 1 pulls every inner point to the mean of the shared edge
-        midpoints it crosses, which removes the site-to-site zig-zag.
-    carve_depth : float in [0, 1]
-        How far (elevation units) the widest river lowers its cells in ``Drainage.carved``; other
-        river cells are lowered in proportion to their width.
-    width_scale : float > 0
-        Width in metres of a river carrying the input of one mean land cell; width grows as
-        ``width_scale * sqrt(flow / mean cell input)``.
+    ``enabled = false`` makes :func:`drain` return an empty drainage (no flow, no rivers, no
+    lakes). A river's width grows as ``width_scale * sqrt(flow / mean cell input)``.
     """
 
-    enabled: bool = True
-    river_threshold: float = 0.01
-    min_lake_cells: int = 3
-    spring_flow: float = 1.0
-    meander_smoothing: float = 0.5
-    carve_depth: float = 0.05
-    width_scale: float = 2.0
+    group = "hydrology"
+    error = ConfigError
 
-    def __post_init__(self) -> None:
-        if not isinstance(self.enabled, bool):
-            raise ConfigError(f"hydrology.enabled = {self.enabled!r}: must be true or false")
-        _check_float("hydrology.river_threshold", self.river_threshold, 0.0, 1.0, lo_open=True)
-        _check_int("hydrology.min_lake_cells", self.min_lake_cells, 1, 1_000_000_000)
-        _check_float("hydrology.spring_flow", self.spring_flow, 0.0, 1e6)
-        _check_float("hydrology.meander_smoothing", self.meander_smoothing, 0.0, 1.0)
-        _check_float("hydrology.carve_depth", self.carve_depth, 0.0, 1.0)
-        _check_float("hydrology.width_scale", self.width_scale, 0.0, 1e6, lo_open=True)
-        for f in ("river_threshold", "spring_flow", "meander_smoothing", "carve_depth", "width_scale"):
-            object.__setattr__(self, f, float(getattr(self, f)))
+    enabled: bool = setting(True, "rivers, lakes and watersheds (--no-hydrology: the seed report's island as it was)",
+                            flag="--hydrology")
+    river_threshold: float = setting(0.01, "a land cell is a river where its flow is at least this share of the "
+                                     "land's total input", low=0.0, high=1.0, low_open=True)
+    min_lake_cells: int = setting(3, "filled depressions with fewer cells are not lakes (they still drain through "
+                                  "their surface)", low=1, high=1_000_000_000)
+    spring_flow: float = setting(1.0, "extra input of each freshwater land cell, in mean land cells' rain x area",
+                                 low=0.0, high=1e6)
+    meander_smoothing: float = setting(0.5, "0 draws rivers through cell sites; 1 pulls each inner point to the mean "
+                                       "of the edge midpoints it crosses", low=0.0, high=1.0)
+    carve_depth: float = setting(0.05, "how far (elevation units) the widest river lowers its cells in the "
+                                 "carved surface", low=0.0, high=1.0)
+    width_scale: float = setting(2.0, "width of a river carrying the input of one mean land cell", low=0.0,
+                                 high=1e6, low_open=True, unit="m")
 
 
 # -- results ---------------------------------------------------------------------------------------

@@ -1,9 +1,10 @@
-"""Export option specs: small frozen groups of options declared by the formats, validated once, turned into CLI flags.
+"""Export option groups: the formats' settings (:mod:`islandkit.settings`), and the bag of every group one export uses.
 
 A format declares the option groups it reads (its own, such as ``GltfOptions``, and shared ones
 such as the texture's or the heights', which several formats read). Each group is a frozen
-dataclass deriving from :class:`OptionSpec` whose fields are made with :func:`option`: the
-default, the help text, the allowed values. From those declarations
+dataclass deriving from :class:`OptionSpec`, the export side of :class:`islandkit.settings.Settings`,
+whose fields are made with :func:`option` (:func:`islandkit.settings.setting`): the default, the
+help text, the allowed values. From those declarations
 
 - the group validates itself on construction (one line naming the option and what is allowed),
 - the command line builds its flags, defaults, ranges and help (``islandkit export --help``),
@@ -14,129 +15,24 @@ and :class:`ExportOptions` is the bag of every group's values one export uses.
 """
 from __future__ import annotations
 
-import dataclasses
-import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass
 from typing import Any, Iterable
+
+from .settings import ExportOptionError, SettingInfo, Settings, setting
 
 __all__ = ["OptionSpec", "option", "OptionInfo", "ExportOptions", "ExportOptionError"]
 
-
-class ExportOptionError(ValueError):
-    """An export option that is not allowed; the message names it and says what is."""
-
-
-def option(default: Any, help: str, *, low: float | None = None, high: float | None = None,
-           low_open: bool = False, choices: Iterable[Any] | None = None, allowed_text: str | None = None,
-           flag: str | None = None, metavar: str | None = None, repeatable: bool = False) -> Any:
-    """A field of an :class:`OptionSpec`.
-
-    Parameters
-    ----------
-    default : its value when not given; its type (bool, int, float, str) is the option's type
-    help : what it does, one phrase (the CLI appends the default)
-    low, high : the allowed range (``high`` inclusive; ``low`` inclusive unless ``low_open``)
-    choices : the allowed values (strings, or integers such as the heightmap sizes)
-    allowed_text : how the message describes ``choices`` (default: the list)
-    flag : the CLI flag (default ``--`` plus the name with dashes); a boolean that defaults to
-        true gets ``--no-...`` and turns it off
-    metavar : the CLI placeholder for its value
-    repeatable : a string option whose value is a comma list: on the command line its flag may be
-        given several times, the values joined with commas (``--f a --f b`` is ``a,b``)
-    """
-    if repeatable and not isinstance(default, str):
-        raise TypeError("only a string option (a comma list) can be repeatable")
-    meta = {"help": help, "low": low, "high": high, "low_open": low_open,
-            "choices": tuple(choices) if choices is not None else None, "allowed_text": allowed_text,
-            "flag": flag, "metavar": metavar, "repeatable": repeatable}
-    return field(default=default, metadata={"islandkit": meta})
+#: An export option is a setting; the old names stay for plug-ins that import them.
+option = setting
+OptionInfo = SettingInfo
 
 
 @dataclass(frozen=True)
-class OptionInfo:
-    """One option as the CLI and ``islandkit formats`` show it."""
+class OptionSpec(Settings):
+    """Base of the export option groups: a :class:`~islandkit.settings.Settings` group that raises
+    :class:`ExportOptionError` and has no config group (its flags and names are bare)."""
 
-    name: str
-    type: type
-    default: Any
-    help: str
-    flag: str
-    metavar: str | None
-    choices: tuple | None
-    allowed: str
-    spec: type
-    repeatable: bool = False
-
-
-@dataclass(frozen=True)
-class OptionSpec:
-    """Base of the option groups: validates every field against its :func:`option` declaration."""
-
-    def __post_init__(self) -> None:
-        for info in self.infos():
-            value = getattr(self, info.name)
-            checked = _check(info, value)
-            if checked is not value:
-                object.__setattr__(self, info.name, checked)
-
-    @classmethod
-    def infos(cls) -> tuple[OptionInfo, ...]:
-        result = []
-        for f in fields(cls):
-            meta = f.metadata.get("islandkit")
-            if meta is None:
-                continue
-            kind = type(f.default)
-            flag = meta["flag"] or ("--no-" if kind is bool and f.default else "--") + f.name.replace("_", "-")
-            result.append(OptionInfo(f.name, kind, f.default, meta["help"], flag, meta["metavar"],
-                                     meta["choices"], _allowed_text(kind, meta), cls, meta.get("repeatable", False)))
-        return tuple(result)
-
-    def file_suffixes(self, options: "ExportOptions", declared: tuple[str, ...]) -> tuple[str, ...]:
-        """What follows NAME in the files a format declaring ``declared`` writes beyond those,
-        because of this group's values (``options``: the whole export's, for groups that combine):
-        the 255-byte file-name check before any work counts them too. None by default."""
-        return ()
-
-
-def _allowed_text(kind: type, meta: dict) -> str:
-    if meta["choices"] is not None:
-        return meta["allowed_text"] or "one of " + ", ".join(map(str, meta["choices"]))
-    if kind is bool:
-        return "true or false"
-    if kind is int:
-        return f"an integer from {meta['low']} to {meta['high']}"
-    if kind is float:
-        low = f"> {meta['low']:g}" if meta["low_open"] else f">= {meta['low']:g}"
-        return f"a finite number {low} and <= {meta['high']:g}"
-    return "a string"
-
-
-def _check(info: OptionInfo, value: Any) -> Any:
-    meta = info.spec.__dataclass_fields__[info.name].metadata["islandkit"]
-    bad = ExportOptionError(f"{info.name} = {value!r}: must be {info.allowed}")
-    if info.type is bool:
-        if not isinstance(value, bool):
-            raise bad
-        return value
-    if info.type in (int, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise bad
-        if info.type is int and not isinstance(value, int):
-            raise bad
-        if info.choices is not None:
-            if value not in info.choices:
-                raise bad
-            return value
-        if not math.isfinite(value) or value > meta["high"] or value < meta["low"] or (
-                meta["low_open"] and value == meta["low"]):
-            raise bad
-        return float(value) if info.type is float and not isinstance(value, float) else value
-    if info.choices is not None and value not in info.choices:
-        raise bad
-    if not isinstance(value, str):
-        raise bad
-    return value
+    error = ExportOptionError
 
 
 class ExportOptions:

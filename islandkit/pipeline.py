@@ -1,7 +1,7 @@
 """generate(config) -> Island: the declared stages run in order, each with its own named random stream.
 
 A stage is a module with a pure function and a :class:`islandkit.stage.Stage` declaration;
-:data:`STAGES` lists them. Adding a stage is one module and one entry here: its config group
+:data:`islandkit.stages.STAGES` lists them. Adding a stage is one module and one entry there: its config group
 joins :class:`islandkit.IslandConfig` and TOML, its attributes join ``Island.cell_data`` and
 every format that writes all attributes.
 """
@@ -10,35 +10,19 @@ from __future__ import annotations
 import time
 from typing import Any, Callable
 
-from . import biomes, cells, climate, erosion, hydrology, lloyd, relief, sampling, terrain, water
 from .attributes import AttributeTable
 from .blas import single_blas_thread
 from .config import IslandConfig
 from .island import Island
 from .stage import Stage, stage_rng
+from . import stages
 
 __all__ = ["generate", "STAGES", "STAGE_NAMES", "ProgressCallback", "declared_attributes", "optional_attributes"]
 
-#: The stages, in the order they run.
-STAGES: tuple[Stage, ...] = (
-    sampling.STAGE,
-    lloyd.STAGE,
-    cells.STAGE,
-    terrain.LAND_STAGE,
-    terrain.ELEVATION_STAGE,
-    relief.STAGE,
-    climate.RAIN_STAGE,
-    erosion.STAGE,
-    climate.TEMPERATURE_STAGE,
-    water.FRESHWATER_STAGE,
-    water.MOISTURE_STAGE,
-    biomes.STAGE,
-    hydrology.STAGE,
-    climate.MOISTURE_STAGE,
-    climate.BIOME_STAGE,
-)
 #: Stage names in order, as reported to progress callbacks and in ``Island.stage_seconds``.
-STAGE_NAMES = tuple(s.name for s in STAGES)
+STAGE_NAMES = tuple(s.name for s in stages.STAGES)
+#: The stage list (:data:`islandkit.stages.STAGES`), under its old name.
+STAGES = stages.STAGES
 
 #: ``progress(stage, done, total)``: ``done`` of ``total`` units of ``stage`` are finished.
 ProgressCallback = Callable[[str, int, int], None]
@@ -85,9 +69,9 @@ def _run_stages(config: IslandConfig, progress: ProgressCallback | None) -> Isla
     products: dict[str, Any] = {}
     seconds: dict[str, float] = {}
     # A transient value (``_name``) goes once the last stage reading it has run.
-    last_read = {name: k for k, stage in enumerate(STAGES) for name in (*stage.reads, *stage.optional_reads)
+    last_read = {name: k for k, stage in enumerate(stages.STAGES) for name in (*stage.reads, *stage.optional_reads)
                  if name.startswith("_")}
-    for k, stage in enumerate(STAGES):
+    for k, stage in enumerate(stages.STAGES):
         args = [values[name] for name in stage.reads]
         args += [values.get(name) for name in stage.optional_reads]  # None: no stage made it
         for name in [n for n, last in last_read.items() if last == k]:
@@ -135,8 +119,8 @@ def optional_attributes(element: str = "cell") -> frozenset[str]:
     """Names of the attributes of stages that can be switched off (absent from some islands); an
     attribute a stage that always runs makes too (``moisture``, ``biome``, refined by the climate
     stages) is never absent."""
-    always = {spec.name for stage in STAGES if not stage.optional for spec in stage.attributes}
-    return frozenset(spec.name for stage in STAGES if stage.optional for spec in stage.attributes
+    always = {spec.name for stage in stages.STAGES if not stage.optional for spec in stage.attributes}
+    return frozenset(spec.name for stage in stages.STAGES if stage.optional for spec in stage.attributes
                      if spec.element == element and spec.name not in always)
 
 
@@ -144,7 +128,7 @@ def declared_attributes(element: str = "cell", *, record_order: bool = False) ->
     """The :class:`~islandkit.attributes.Attribute` declarations of every stage for ``element``,
     in pipeline order (or, with ``record_order``, in the order text formats write them)."""
     table = AttributeTable(element, 0)
-    for stage in STAGES:
+    for stage in stages.STAGES:
         for spec in stage.attributes:
             if spec.element == element:
                 table.add(spec, [])

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import noise
 import numpy as np
 
-from .config import check_bool, check_float, check_int
+from .settings import ConfigError, Settings, setting
 from .stage import Stage
 from .terrain import ELEVATION, noise_offsets
 
@@ -26,21 +26,17 @@ __all__ = ["ReliefConfig", "relief", "STAGE"]
 
 
 @dataclass(frozen=True)
-class ReliefConfig:
+class ReliefConfig(Settings):
     """How strongly, and at what scale, noise reshapes the land."""
 
-    weight: float = 0.0
-    relief_scale: float = 100.0
-    relief_octaves: int = 4
-    ridged: bool = False
+    group = "relief"
+    error = ConfigError
 
-    def __post_init__(self) -> None:
-        check_float("relief.weight", self.weight, 0.0, 0.95)
-        check_float("relief.relief_scale", self.relief_scale, 0.0, 1e7, lo_open=True)
-        check_int("relief.relief_octaves", self.relief_octaves, 1, 16)
-        check_bool("relief.ridged", self.ridged)
-        for f in ("weight", "relief_scale"):
-            object.__setattr__(self, f, float(getattr(self, f)))
+    weight: float = setting(0.0, "how strongly Perlin noise reshapes the land's height (0: off)", low=0.0, high=0.95)
+    relief_scale: float = setting(100.0, "Perlin wavelength of the relief noise", low=1e-3, high=1e7,
+                                  unit="canvas units")
+    relief_octaves: int = setting(4, "Perlin octaves of the relief noise", low=1, high=16)
+    ridged: bool = setting(False, "ridged noise (1 - 2|perlin|): sharp crests like mountain chains")
 
 
 def relief(sites: np.ndarray, is_land: np.ndarray, elevation: np.ndarray, settings: ReliefConfig,

@@ -1,11 +1,12 @@
 """Site sampling: uniform points, Poisson-disk blue noise, and a jittered hexagonal lattice for big maps."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from .config import MAX_CELLS, MIN_CELLS, PEAK_BYTES_PER_CELL, ConfigError, check_choice, check_int
+from .limits import MAX_CELLS, MIN_CELLS, PEAK_BYTES_PER_CELL
+from .settings import ConfigError, Settings, setting
 from .stage import Stage
 
 __all__ = ["sample_uniform", "sample_poisson_disk", "sample_jittered_hex", "spatially_ordered", "keep_inside",
@@ -157,12 +158,16 @@ SAMPLERS = {"uniform": sample_uniform, "poisson": sample_poisson_disk, "hex": sa
 
 
 @dataclass(frozen=True)
-class SitesConfig:
+class SitesConfig(Settings):
     """How many Voronoi sites, how they are sampled, and how many Lloyd iterations relax them."""
 
-    cells: int = 5000
-    sampling: str = field(default="uniform", metadata={"choices": tuple(SAMPLERS)})
-    lloyd_iterations: int = 50
+    group = "sites"
+    error = ConfigError
+
+    cells: int = setting(5000, "number of Voronoi cells", low=MIN_CELLS, high=MAX_CELLS)
+    sampling: str = setting("uniform", "site sampling: uniform, poisson (Poisson-disk) or hex (jittered hexagonal)",
+                            choices=tuple(SAMPLERS))
+    lloyd_iterations: int = setting(50, "Lloyd relaxation iterations", low=0, high=1000, aliases=("--lloyd",))
 
     def __post_init__(self) -> None:
         if isinstance(self.cells, int) and not isinstance(self.cells, bool) and self.cells > MAX_CELLS:
@@ -171,9 +176,7 @@ class SitesConfig:
                 f"sites.cells = {self.cells}: must be an integer from {MIN_CELLS} to {MAX_CELLS}; "
                 f"that many cells would need about {need:,.0f} GB of memory"
             )
-        check_int("sites.cells", self.cells, MIN_CELLS, MAX_CELLS)
-        check_choice("sites.sampling", self.sampling, tuple(SAMPLERS))
-        check_int("sites.lloyd_iterations", self.lloyd_iterations, 0, 1000)
+        super().__post_init__()
 
 
 def sample_sites(canvas_size: float, settings: SitesConfig, rng: np.random.Generator) -> np.ndarray:

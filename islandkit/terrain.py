@@ -8,7 +8,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .attributes import Attribute
-from .config import check_float, check_int
+from .settings import ConfigError, Settings, setting
 from .stage import Stage
 from .threads import island_threads
 
@@ -16,31 +16,25 @@ __all__ = ["LandConfig", "noise_offsets", "land_mask", "land", "elevation", "coa
            "LAND_STAGE", "ELEVATION_STAGE"]
 
 @dataclass(frozen=True)
-class LandConfig:
+class LandConfig(Settings):
     """Land mask: ``1 - d**falloff + noise_amplitude * perlin(x / noise_scale) > threshold``.
 
     ``d`` is the distance from the canvas centre divided by half the canvas size (1 at the middle of
     each edge), ``perlin`` is ``noise.pnoise2`` summed over ``octaves``.
     """
 
-    noise_scale: float = 300.0
-    octaves: int = 4
-    persistence: float = 0.5
-    lacunarity: float = 2.0
-    noise_amplitude: float = 0.5
-    threshold: float = 0.3
-    falloff: float = 1.0
+    group = "land"
+    error = ConfigError
 
-    def __post_init__(self) -> None:
-        check_float("land.noise_scale", self.noise_scale, 0.0, 1e7, lo_open=True)
-        check_int("land.octaves", self.octaves, 1, 16)
-        check_float("land.persistence", self.persistence, 0.0, 1.0)
-        check_float("land.lacunarity", self.lacunarity, 1.0, 8.0)
-        check_float("land.noise_amplitude", self.noise_amplitude, 0.0, 10.0)
-        check_float("land.threshold", self.threshold, -10.0, 10.0)
-        check_float("land.falloff", self.falloff, 0.0, 10.0, lo_open=True)
-        for f in ("noise_scale", "persistence", "lacunarity", "noise_amplitude", "threshold", "falloff"):
-            object.__setattr__(self, f, float(getattr(self, f)))
+    noise_scale: float = setting(300.0, "Perlin wavelength of the coastline noise", low=1e-3, high=1e7,
+                                 unit="canvas units")
+    octaves: int = setting(4, "Perlin octaves of the coastline noise", low=1, high=16)
+    persistence: float = setting(0.5, "amplitude kept from one Perlin octave to the next", low=0.0, high=1.0)
+    lacunarity: float = setting(2.0, "frequency step from one Perlin octave to the next", low=1.0, high=8.0)
+    noise_amplitude: float = setting(0.5, "weight of the Perlin noise against the radial falloff", low=0.0, high=10.0)
+    threshold: float = setting(0.3, "land where falloff plus noise exceeds this (higher: less land)",
+                               low=-10.0, high=10.0)
+    falloff: float = setting(1.0, "exponent of the radial falloff (1: a cone)", low=0.0, high=10.0, low_open=True)
 
 
 # pnoise2 repeats every 1024 noise units by default; offsets are drawn inside one period.

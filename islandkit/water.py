@@ -7,28 +7,23 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .attributes import Attribute
-from .config import check_float
+from .settings import ConfigError, Settings, setting
 from .stage import Stage
 
 __all__ = ["WaterConfig", "freshwater", "moisture", "IS_FRESHWATER", "MOISTURE", "FRESHWATER_STAGE",
            "MOISTURE_STAGE"]
 
 @dataclass(frozen=True)
-class WaterConfig:
+class WaterConfig(Settings):
     """Freshwater: a random ``fraction`` of the land cells whose elevation is within
     ``tolerance`` of ``target_elevation`` (strictly)."""
 
-    target_elevation: float = 0.5
-    tolerance: float = 0.1
-    fraction: float = 0.2
+    group = "water"
+    error = ConfigError
 
-    def __post_init__(self) -> None:
-        check_float("water.target_elevation", self.target_elevation, 0.0, 1.0)
-        check_float("water.tolerance", self.tolerance, 0.0, 1.0)
-        check_float("water.fraction", self.fraction, 0.0, 1.0)
-        for f in ("target_elevation", "tolerance", "fraction"):
-            object.__setattr__(self, f, float(getattr(self, f)))
-
+    target_elevation: float = setting(0.5, "centre of the elevation band freshwater sources lie in", low=0.0, high=1.0)
+    tolerance: float = setting(0.1, "half width of that elevation band", low=0.0, high=1.0)
+    fraction: float = setting(0.2, "share of the band's land cells that become freshwater", low=0.0, high=1.0)
 
 
 def freshwater(elevation: np.ndarray, is_land: np.ndarray, water: WaterConfig, rng: np.random.Generator) -> np.ndarray:

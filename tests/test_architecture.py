@@ -17,7 +17,8 @@ import exporters
 import islandkit
 from islandkit import pipeline
 from islandkit.attributes import Attribute, markdown_table
-from islandkit.config import check_float
+from islandkit import stages
+from islandkit.settings import ConfigError, Settings, setting
 from islandkit.stage import Stage
 
 REPO = Path(__file__).resolve().parents[1]
@@ -156,11 +157,11 @@ def test_a_plugin_whose_module_does_not_import_says_so_and_the_rest_work(plugin_
 
 
 @dataclass(frozen=True)
-class GlowConfig:
-    strength: float = 1.0
+class GlowConfig(Settings):
+    group = "glow"
+    error = ConfigError
 
-    def __post_init__(self) -> None:
-        check_float("glow.strength", self.strength, 0.0, 10.0)
+    strength: float = setting(1.0, "how brightly the land glows", low=0.0, high=10.0, unit="lm")
 
 
 def glow(sites: np.ndarray, size: float, is_land: np.ndarray, settings: GlowConfig, rng) -> np.ndarray:
@@ -176,13 +177,19 @@ GLOW_STAGE = Stage("glow", glow, reads=("sites", "canvas_size", "is_land"), writ
 
 @pytest.fixture
 def with_glow(monkeypatch):
-    monkeypatch.setattr(pipeline, "STAGES", (*pipeline.STAGES, GLOW_STAGE))
+    monkeypatch.setattr(stages, "STAGES", (*stages.STAGES, GLOW_STAGE))
 
 
 def test_a_new_stage_needs_no_edit_anywhere_else(with_glow, tmp_path):
     config = islandkit.IslandConfig.from_dict({"seed": 3, "sites": {"cells": 300, "lloyd_iterations": 3},
                                                 "glow": {"strength": 2.0}})
     assert config.glow.strength == 2.0 and config.replace(strength=3.0).glow.strength == 3.0
+    with pytest.raises(ConfigError, match=r"glow.strength = 11: must be a finite number in \[0, 10\]"):
+        config.replace(strength=11)
+    from islandkit.cli import _config_from_args, build_parser
+
+    args = build_parser().parse_args(["export", "-f", "json", "--strength", "4.5", "--cells", "300"])
+    assert _config_from_args(args).glow.strength == 4.5  # its flag, named after the setting
     island = islandkit.generate(config)
     assert island.glow.shape == (300,) and island.cell_data.spec("glow").unit == "lm"
     assert "glow" in island.stage_seconds

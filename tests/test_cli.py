@@ -46,7 +46,7 @@ def test_generate_reads_a_config_file_and_flags_override_it(tmp_path, capsys):
         (["generate", "--set", "colour=red"], "unknown setting 'colour'"),
         (["generate", "--set", "novalue"], "expected KEY=VALUE"),
         (["generate", "--config", "/nonexistent/island.toml"], "cannot read config file"),
-        (["generate", "--sampling", "grid"], "invalid choice"),
+        (["generate", "--sampling", "grid"], "sites.sampling = 'grid': must be one of uniform, poisson, hex"),
         (["frobnicate"], "invalid choice"),
     ],
 )

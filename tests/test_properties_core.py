@@ -7,25 +7,33 @@ from hypothesis import strategies as st
 
 import islandkit
 
-configs = st.fixed_dictionaries(
-    {
-        "seed": st.integers(0, islandkit.config.MAX_SEED),
-        "cells": st.integers(islandkit.config.MIN_CELLS, 1500),
-        "lloyd": st.integers(0, 60),
-        "sampling": st.sampled_from(["uniform", "poisson"]),
-        "size": st.floats(1.0, 1e6),
-        "noise_scale": st.floats(1.0, 5000.0),
-        "octaves": st.integers(1, 8),
-        "persistence": st.floats(0.0, 1.0),
-        "lacunarity": st.floats(1.0, 4.0),
-        "noise_amplitude": st.floats(0.0, 3.0),
-        "threshold": st.floats(-2.0, 2.0),  # from "all land" to "no land"
-        "falloff": st.floats(0.1, 5.0),
-        "target_elevation": st.floats(0.0, 1.0),
-        "tolerance": st.floats(0.0, 1.0),
-        "fraction": st.floats(0.0, 1.0),
-    }
-)
+from islandkit.config import MAX_SEED, MIN_CELLS, setting_infos
+
+#: Ranges narrowed from the declared ones only to bound the work of one example (cells, steps and
+#: sweeps cost time, not correctness); every other setting is drawn from its declared range.
+BOUNDED = {
+    "cells": st.integers(MIN_CELLS, 1500),
+    "lloyd_iterations": st.integers(0, 60),
+    "size": st.floats(1.0, 1e6),
+    "erosion_passes": st.integers(0, 3),
+    "moisture_sweeps": st.integers(0, 20),
+    "rain_smoothing": st.integers(0, 5),
+    "octaves": st.integers(1, 8),
+    "relief_octaves": st.integers(1, 8),
+}
+
+
+def every_setting() -> dict:
+    """A strategy per island setting, from its declaration (``SettingInfo.strategy``)."""
+    drawn = {info.name: BOUNDED.get(info.name) or info.strategy() for info in setting_infos()}
+    return {"seed": st.integers(0, MAX_SEED), **drawn}
+
+
+configs = st.fixed_dictionaries(every_setting())
+
+
+def test_the_property_tests_draw_every_declared_setting():
+    assert set(every_setting()) == {"seed", *(info.name for info in setting_infos())}
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -33,7 +41,9 @@ configs = st.fixed_dictionaries(
 def test_island_invariants_hold_for_any_allowed_config(overrides):
     size = overrides["size"]
     # Keep the work per example bounded: many cells with many Lloyd steps cost seconds.
-    overrides["lloyd"] = min(overrides["lloyd"], 60_000 // overrides["cells"])
+    overrides["lloyd_iterations"] = min(overrides["lloyd_iterations"], 60_000 // overrides["cells"])
+    if not overrides["simulate"]:  # the climate group's one rule between its settings
+        overrides["diffuse_moisture"] = overrides["whittaker"] = False
     isl = islandkit.generate(**overrides)
     n = isl.n_cells
     assert n == overrides["cells"]

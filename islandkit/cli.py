@@ -182,9 +182,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, help_text in (("generate", "generate an island and print a summary"),
                             ("export", "generate an island and write it in one or more formats"),
-                            ("batch", "generate and export many seeds into one folder, with a manifest")):
+                            ("batch", "generate and export many seeds into one folder, with a manifest"),
+                            ("metrics", "generate an island and print geomorphic measures beside real-world ranges")):
         p = sub.add_parser(name, help=help_text, description=help_text)
         _add_config_args(p)
+        if name == "metrics":  # -- islandkit metrics (islandkit/metrics.py) --
+            p.add_argument("--json", action="store_true", help="print a JSON object (undefined measures null)")
+            p.add_argument("--height-scale", type=float, default=150.0, metavar="M",
+                           help="metres per elevation unit when the island has no height in metres (default 150)")
         if name == "export":
             p.set_defaults(export_options=_add_export_args(p))
         if name == "batch":  # -- islandkit batch (islandkit/batch.py) --
@@ -259,6 +264,8 @@ def _run(args: argparse.Namespace) -> int:
     from .progress import StderrProgress
 
     config = _config_from_args(args)
+    if args.command == "metrics" and not 0 < args.height_scale < float("inf"):
+        raise UsageError(f"--height-scale {args.height_scale:g}: must be a number above 0")
     if args.command == "batch":  # -- islandkit batch (islandkit/batch.py) --
         from .batch import cli_run
         from .options import ExportOptions
@@ -279,6 +286,12 @@ def _run(args: argparse.Namespace) -> int:
         island = generate(config, progress=progress)
         if args.command == "generate":
             print(_summary(island, dict(island.stage_seconds)))
+            return EXIT_OK
+        if args.command == "metrics":  # -- islandkit metrics (islandkit/metrics.py) --
+            from . import metrics
+
+            values = metrics.island_metrics(island, height_scale=args.height_scale)
+            print(metrics.to_json(values) if args.json else metrics.format_table(values))
             return EXIT_OK
         start = time.perf_counter()
         paths = formats.export_many(island, names, args.out, name, options, progress=progress)

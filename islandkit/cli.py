@@ -265,7 +265,7 @@ def _run(args: argparse.Namespace) -> int:
 
     config = _config_from_args(args)
     if args.command == "metrics" and not 0 < args.height_scale < float("inf"):
-        raise UsageError(f"--height-scale {args.height_scale:g}: must be a number above 0")
+        raise UsageError(f"--height-scale {args.height_scale:g}: must be a finite number above 0")
     if args.command == "batch":  # -- islandkit batch (islandkit/batch.py) --
         from .batch import cli_run
         from .options import ExportOptions

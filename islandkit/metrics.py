@@ -797,7 +797,7 @@ def island_metrics(island, *, height_scale: float = 150.0, meters_per_unit: floa
     rivers = island.products.get("rivers", ())
     out["sinuosity"] = sinuosity([r.points for r in rivers if r.joins == -1])
 
-    full_depth, terminal = flow_forest(np.where(land, down, -1))
+    _, terminal = flow_forest(np.where(land, down, -1))
     reaches_sea = ~land[terminal]
     out["largest_basin_share"] = largest_basin_share(np.where(land & reaches_sea, terminal, -1), area, land)
     if "river" in data:

@@ -199,6 +199,36 @@ def test_prominence_only_counts_masked_cells_and_a_separate_island_keeps_its_hei
                                                             h[land & (sites[:, 0] > 40)].max()]))
 
 
+def _prominence_oracle(h, mask, off, nbr):
+    """Prominence by definition: height minus the highest level at which the cell's component of
+    {mask, height >= level} reaches a higher cell (sea level 0 if it never does)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = h.size
+    row = np.repeat(np.arange(n), np.diff(off))
+    out = np.full(n, np.nan)
+    for p in np.flatnonzero(mask):
+        out[p] = h[p]
+        for level in np.sort(h[mask & (h <= h[p])])[::-1]:
+            keep = mask & (h >= level)
+            e = keep[row] & keep[nbr]
+            labels = connected_components(coo_matrix((np.ones(e.sum()), (row[e], nbr[e])), shape=(n, n)))[1]
+            if (keep & (labels == labels[p]) & (h > h[p])).any():
+                out[p] = h[p] - level
+                break
+    return out
+
+
+def test_prominence_matches_its_definition_on_random_terrain():
+    rng = np.random.default_rng(4)
+    sites, off, nbr = grid(9, 8, diagonals=False)
+    h = rng.uniform(1, 100, sites.shape[0])
+    mask = rng.uniform(size=h.size) < 0.85
+    assert np.allclose(m.topographic_prominence(h, mask, off, nbr), _prominence_oracle(h, mask, off, nbr),
+                       equal_nan=True)
+
+
 def test_largest_basin_share_uses_land_area_only():
     basin = np.array([0, 0, 0, 1, 1, -1, -1])
     area = np.array([1.0, 1.0, 2.0, 3.0, 3.0, 10.0, 10.0])

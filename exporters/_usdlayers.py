@@ -253,25 +253,24 @@ def terrain_geometry(island, options) -> TerrainGeometry:
     """The USD terrain of ``options`` (:class:`TerrainGeometry`), built once per export and
     shared by the usd and usdz formats (VtArrays are copy-on-write: a second layer holding them
     costs no memory)."""
-    from islandkit.formats import memoized
+    from islandkit.formats import shared
 
     from .heights import HeightOptions, UnitsOptions
     from .mesh import MeshOptions
     from .texture import PaletteOptions
     from .tiles import TileOptions
 
-    specs = tuple(options.spec(cls) for cls in (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions, TileOptions))
-    return memoized(island, (PRODUCT, options.up_axis, *specs), lambda: _build_geometry(island, options))
+    return shared(island, PRODUCT, _build_geometry, options,
+                  (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions, TileOptions), options.up_axis)
 
 
 #: Per-face primvar value of faces that belong to no cell (the bottom cap), by kind.
 _NO_CELL = {"bool": False, "int": -1, "float": 0.0}
 
 
-def _build_geometry(island, options) -> TerrainGeometry:
+def _build_geometry(island, options, up_axis: str) -> TerrainGeometry:
     from islandkit.formats import release
 
-    up_axis = options.up_axis
     points = lambda rows: _stage_points(rows, up_axis)  # noqa: E731
     terrain = build_mesh(island, options)
     n = island.n_cells

@@ -71,15 +71,15 @@ def build_collision(island, options, render_triangles: int | None = None) -> Col
     built the shared-vertex mesh, with the same triangles, passes its count and saves building
     the other).
     """
-    from islandkit.formats import memoized
+    from islandkit.formats import shared
 
     budget = options.collision_triangles
     if not budget:
         if render_triangles is None:
             render_triangles = len(build_mesh(island, options).faces)
         budget = max(1, render_triangles // 8)
-    specs = tuple(options.spec(cls) for cls in (CollisionOptions, MeshOptions, HeightOptions, UnitsOptions))
-    return memoized(island, ("collision mesh", *specs, budget), lambda: _build(island, options, budget))
+    return shared(island, "collision mesh", _build, options, (CollisionOptions, MeshOptions, HeightOptions, UnitsOptions),
+                  budget)
 
 
 def _build(island, options, budget: int) -> CollisionMesh:

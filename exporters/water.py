@@ -16,11 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from islandkit.formats import memoized
+from islandkit.formats import shared
 from islandkit.options import OptionSpec, option
 
 from .heights import UnitsOptions
-from .texture import TextureOptions, texture_cells
+from .raster import TextureOptions, texture_cells
 
 __all__ = ["WaterOptions", "RiverPath", "river_paths", "water_coverage", "paint_water", "RIVER_COLOR", "LAKE_COLOR",
            "SUPERSAMPLE"]
@@ -91,11 +91,11 @@ def water_coverage(island, options) -> tuple[np.ndarray, np.ndarray]:
     rivers : (size, size) uint8, 0..255, how much of each pixel a river covers
     lakes : (size, size) bool, pixels whose cell is a lake cell
     """
+    return shared(island, "water", _coverage, options, (TextureOptions, UnitsOptions))
+
+
+def _coverage(island, options) -> tuple[np.ndarray, np.ndarray]:
     texture, units = options.spec(TextureOptions), options.spec(UnitsOptions)
-    return memoized(island, ("water", texture, units), lambda: _coverage(island, texture, units))
-
-
-def _coverage(island, texture: TextureOptions, units: UnitsOptions) -> tuple[np.ndarray, np.ndarray]:
     size = texture.texture_size
     cells = texture_cells(island, texture)
     lake = island.cell_data["lake"] if "lake" in island.cell_data else None

@@ -9,6 +9,7 @@ from ._version import __version__
 from .attributes import Attribute, AttributeTable
 from .biomes import BIOMES
 from .config import CanvasConfig, ConfigError, IslandConfig
+from . import formats as _formats  # the registry: ExportOptions() defaults to its formats' groups
 from .island import Island
 from .pipeline import STAGE_NAMES, STAGES, generate
 from .sampling import SitesConfig

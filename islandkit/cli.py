@@ -18,7 +18,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .config import PRESET_ALIASES, PRESETS, ConfigError, IslandConfig
 
 __all__ = ["main"]
@@ -221,6 +221,9 @@ def build_parser() -> argparse.ArgumentParser:
                    description="list the formats: files written, options read, packages needed")
     sub.add_parser("attributes", help="list the cell attributes the stages make (a Markdown table)",
                    description="list the cell attributes the stages make (a Markdown table)")
+    sub.add_parser("stages", help="list the pipeline stages in order: name: reads -> writes [settings group]",
+                   description="list the pipeline stages in order: name: reads -> writes [settings group]; "
+                               "~name is a value an earlier stage wrote and this one refines, name? an optional read")
     return parser
 
 
@@ -265,6 +268,12 @@ def _summary(island, seconds: dict[str, float]) -> str:
 def _run(args: argparse.Namespace) -> int:
     if args.command == "formats":
         print(_formats_listing())
+        return EXIT_OK
+    if args.command == "stages":
+        from .stage import describe
+        from .stages import STAGES
+
+        print("\n".join(describe(stage) for stage in STAGES))
         return EXIT_OK
     if args.command == "attributes":
         from .attributes import markdown_table

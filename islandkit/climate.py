@@ -491,10 +491,10 @@ TEMPERATURE_STAGE = Stage("temperature", temperature, reads=("sites", "canvas_si
                           optional=True)
 MOISTURE_STAGE = Stage("climate_moisture", diffused_moisture,
                        reads=("sites", "canvas_size", "is_land", "neighbor_offsets", "neighbor_cells"),
-                       optional_reads=("rainfall", "river", "lake"), writes=(MOISTURE,), group="climate",
+                       optional_reads=("rainfall", "river", "lake"), writes=(MOISTURE,), updates=("moisture",), group="climate",
                        settings=ClimateConfig, optional=True)
 BIOME_STAGE = Stage("whittaker", biomes,
                     reads=("sites", "canvas_size", "is_land", "elevation", "moisture", "neighbor_offsets",
                            "neighbor_cells"),
-                    optional_reads=("temperature", "rainfall", "river", "lake"), writes=(BIOME,), group="climate", settings=ClimateConfig,
+                    optional_reads=("temperature", "rainfall", "river", "lake"), writes=(BIOME,), updates=("biome",), group="climate", settings=ClimateConfig,
                     optional=True)

@@ -204,5 +204,5 @@ class _TalusGraph:
 
 
 STAGE = Stage("erosion", erode, reads=("sites", "canvas_size", "area", "is_land", "elevation", "cells"),
-              optional_reads=("rainfall",), writes=(ELEVATION,), group="erosion", settings=ErosionConfig,
+              optional_reads=("rainfall",), writes=(ELEVATION,), updates=("elevation",), group="erosion", settings=ErosionConfig,
               optional=True)

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any, Callable, Hashable, Iterable, Iterator, TypeVar
 
 from .blas import single_blas_thread
-from .options import ExportOptionError, ExportOptions, OptionSpec
+from .options import ExportOptionError, ExportOptions, OptionSpec, set_default_specs
 from .progress import reporting
 from .publish import ExportError, check_name, check_out_dir, publish, staging_dir
 
@@ -191,6 +191,10 @@ def loadable_formats() -> list[Format]:
         except ExportError as exc:
             print(f"islandkit: warning: {exc}", file=sys.stderr)
     return result
+
+
+# ExportOptions() without groups takes every registered format's: the registry is here, above it.
+set_default_specs(lambda: all_option_specs())
 
 
 def all_option_specs() -> tuple[type, ...]:
@@ -370,6 +374,31 @@ def memoized(island: Any, key: Hashable, compute: Callable[[], T], *, only_decla
         # Keep the island itself in the entry so its id cannot be reused while the scope lives.
         scope[full_key] = (island, compute(), only_declared)
     return scope[full_key][1]
+
+
+def shared(island: Any, product: str, compute: Callable[..., T], options: ExportOptions, groups: tuple[type, ...],
+           *extra: Hashable) -> T:
+    """``compute(island, view, *extra)`` memoized under exactly what it is given.
+
+    ``view`` holds only the option ``groups`` of ``options`` (:meth:`ExportOptions.only`): the
+    compute function cannot read an option its key leaves out (that raises), so the key is never
+    a hand-written tuple that forgets one. ``extra`` are further hashable arguments (a triangle
+    budget).
+    """
+    view = options.only(groups)
+    key = (product, *(view.spec(g) for g in groups), *extra)
+    return memoized(island, key, lambda: compute(island, view, *extra))
+
+
+def export_options(formats: Iterable[str] | None = None, **values: Any) -> ExportOptions:
+    """The options of an export of ``formats`` (default every loadable format): every option
+    group they read, each validated, ``values`` by option name."""
+    if formats is None:
+        return ExportOptions(specs=all_option_specs(), **values)
+    specs: dict[type, None] = {}
+    for name in resolve_formats(formats):
+        specs.update(dict.fromkeys(get_format(name).options))
+    return ExportOptions(specs=tuple(specs), **values)
 
 
 def lookup(island: Any, key: Hashable, default: Any = None) -> Any:

@@ -469,5 +469,5 @@ def _relax_stage(sites: np.ndarray, canvas_size: float, settings: SitesConfig, *
 #: The stage hands its last repaired triangulation to the cell stage (``_triangulation``, a value
 #: for later stages only, not kept in the island), which makes the final cells from it instead of
 #: triangulating afresh (:meth:`FlipMesh.covering_triangulation`).
-STAGE = Stage("lloyd", _relax_stage, reads=("sites", "canvas_size"), writes=("sites", "_triangulation"),
+STAGE = Stage("lloyd", _relax_stage, reads=("sites", "canvas_size"), writes=("sites", "_triangulation"), updates=("sites",),
               group="sites", settings=SitesConfig, progress=True)

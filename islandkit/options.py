@@ -20,7 +20,7 @@ from typing import Any, Iterable
 
 from .settings import ExportOptionError, SettingInfo, Settings, setting
 
-__all__ = ["OptionSpec", "option", "OptionInfo", "ExportOptions", "ExportOptionError"]
+__all__ = ["OptionSpec", "option", "OptionInfo", "ExportOptions", "ExportOptionError", "set_default_specs"]
 
 #: An export option is a setting; the old names stay for plug-ins that import them.
 option = setting
@@ -33,6 +33,23 @@ class OptionSpec(Settings):
     :class:`ExportOptionError` and has no config group (its flags and names are bare)."""
 
     error = ExportOptionError
+
+
+_default_specs_provider = None
+
+
+def set_default_specs(provider) -> None:
+    """Say where ``ExportOptions()`` without ``specs`` finds its groups: :mod:`islandkit.formats`
+    passes its registry (every loadable format's groups) when it is imported, so this module, below
+    the registry, never imports it."""
+    global _default_specs_provider
+    _default_specs_provider = provider
+
+
+def _default_specs() -> tuple[type, ...]:
+    if _default_specs_provider is None:  # islandkit/__init__ imports the registry, so never in practice
+        raise RuntimeError("ExportOptions() needs the format registry: import islandkit.formats first")
+    return _default_specs_provider()
 
 
 class ExportOptions:
@@ -52,9 +69,7 @@ class ExportOptions:
 
     def __init__(self, *, specs: Iterable[type] | None = None, **values: Any) -> None:
         if specs is None:
-            from .formats import all_option_specs
-
-            specs = all_option_specs()
+            specs = _default_specs()
         specs = tuple(dict.fromkeys(specs))
         owner = {info.name: spec for spec in specs for info in spec.infos()}
         unknown = [k for k in values if k not in owner]
@@ -91,6 +106,15 @@ class ExportOptions:
         extra = [s for cls in fmt.options if cls in self._specs
                  for s in self._specs[cls].file_suffixes(self, tuple(fmt.suffixes))]
         return tuple(dict.fromkeys([*fmt.suffixes, *extra]))
+
+    def only(self, groups) -> "ExportOptions":
+        """These options restricted to the option ``groups`` (their values unchanged): what a shared
+        product's compute function is given, so it reads nothing its memo key leaves out."""
+        view = object.__new__(ExportOptions)
+        specs = {cls: self.spec(cls) for cls in groups}
+        object.__setattr__(view, "_specs", specs)
+        object.__setattr__(view, "_by_name", {info.name: specs[cls] for cls in specs for info in cls.infos()})
+        return view
 
     def replace(self, **values: Any) -> "ExportOptions":
         current = {k: getattr(spec, k) for k, spec in self._by_name.items()}

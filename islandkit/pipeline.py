@@ -14,7 +14,7 @@ from .attributes import AttributeTable
 from .blas import single_blas_thread
 from .config import IslandConfig
 from .island import Island
-from .stage import Stage, stage_rng
+from .stage import TOPOLOGY_VALUES, Stage, stage_rng
 from . import stages
 
 __all__ = ["generate", "STAGES", "STAGE_NAMES", "ProgressCallback", "declared_attributes", "optional_attributes"]
@@ -29,9 +29,7 @@ ProgressCallback = Callable[[str, int, int], None]
 
 # Plain-name outputs that are geometry; any other plain name is a product (Island.products).
 _GEOMETRY = ("sites", "cells")
-# What the cell topology offers to the stages after it, by name.
-_TOPOLOGY_VALUES = ("sites", "area", "corners", "polygon_offsets", "polygon_corners", "neighbor_offsets",
-                    "neighbor_cells", "edge_corners", "edge_cells", "is_border")
+
 
 
 def generate(config: IslandConfig | None = None, *, progress: ProgressCallback | None = None, **overrides: Any) -> Island:
@@ -99,7 +97,7 @@ def _run_stages(config: IslandConfig, progress: ProgressCallback | None) -> Isla
             name = spec if isinstance(spec, str) else spec.name
             values[name] = value
             if name == "cells":
-                values.update({k: getattr(value, k) for k in _TOPOLOGY_VALUES})
+                values.update({k: getattr(value, k) for k in TOPOLOGY_VALUES})
             elif name.startswith("_"):
                 pass  # a value for later stages only (the Lloyd stage's triangulation), not kept
             elif not isinstance(spec, str):

@@ -67,5 +67,5 @@ def relief(sites: np.ndarray, is_land: np.ndarray, elevation: np.ndarray, settin
 
 
 # Its stream is derived from its name: adding it reshuffled no other stage.
-STAGE = Stage("relief", relief, reads=("sites", "is_land", "elevation"), writes=(ELEVATION,),
+STAGE = Stage("relief", relief, reads=("sites", "is_land", "elevation"), writes=(ELEVATION,), updates=("elevation",),
               group="relief", settings=ReliefConfig, random=True, optional=True)

@@ -17,7 +17,12 @@ import numpy as np
 
 from .attributes import Attribute
 
-__all__ = ["Stage", "stream_key", "stage_rng"]
+__all__ = ["Stage", "stream_key", "stage_rng", "check_stage_list", "describe", "TOPOLOGY_VALUES"]
+
+#: What the ``cells`` value (the :class:`islandkit.cells.CellTopology`) offers to the stages after
+#: it, by name.
+TOPOLOGY_VALUES = ("sites", "area", "corners", "polygon_offsets", "polygon_corners", "neighbor_offsets",
+                   "neighbor_cells", "edge_corners", "edge_cells", "is_border")
 
 
 @dataclass(frozen=True)
@@ -43,6 +48,10 @@ class Stage:
     random : whether it takes a random stream (``numpy.random.Generator``) as its last argument
     stream : the stream's spawn key; None derives it from the name (:func:`stream_key`)
     progress : whether it takes ``progress=callable(done, total)`` and reports its own steps
+    updates : the names among ``writes`` that an earlier stage wrote and this one refines (the
+        relief stage updates ``elevation``); any other write must be a new name. Checked when the
+        stage list is imported (:func:`check_stage_list`), so the list says which ``elevation`` a
+        stage reads: the last one written before it.
     optional : whether it may return None (switched off by its settings): its attributes are then
         absent, and schemas list them as optional
     """
@@ -54,6 +63,7 @@ class Stage:
     writes: tuple[Attribute | str, ...] = ()
     group: str | None = None
     settings: type | None = None
+    updates: tuple[str, ...] = ()
     random: bool = False
     stream: int | None = None
     progress: bool = False
@@ -85,3 +95,40 @@ def stream_key(stage: Stage) -> int:
 def stage_rng(seed: int, stage: Stage) -> np.random.Generator:
     """The random stream of ``stage`` for ``seed``: child ``stream_key(stage)`` of the seed's sequence."""
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(stream_key(stage),)))
+
+
+def check_stage_list(stages: tuple[Stage, ...]) -> None:
+    """Raise TypeError unless every read of every stage is written by an earlier stage (or is the
+    ``canvas_size``), every optional read by an earlier stage that may be switched off, and every
+    name a stage writes again is declared in its ``updates`` (and only such names)."""
+    written: dict[str, str] = {"canvas_size": "the config"}
+    for stage in stages:
+        missing = [name for name in stage.reads if name not in written]
+        if missing:
+            raise TypeError(f"stage {stage.name!r} reads {missing[0]!r}, which no earlier stage writes")
+        for name in stage.optional_reads:
+            if name not in written and not any(name in s.output_names for s in stages):
+                raise TypeError(f"stage {stage.name!r} optionally reads {name!r}, which no stage writes")
+        for name in stage.output_names:
+            if name in written and name not in stage.updates:
+                raise TypeError(f"stage {stage.name!r} writes {name!r} again (first by {written[name]!r}) "
+                                f"without declaring it in updates")
+        for name in stage.updates:
+            if name not in written:
+                raise TypeError(f"stage {stage.name!r} updates {name!r}, which no earlier stage writes")
+            if name not in stage.output_names:
+                raise TypeError(f"stage {stage.name!r} updates {name!r} but does not write it")
+        for name in stage.output_names:
+            written.setdefault(name, stage.name)
+            if name == "cells":
+                for value in TOPOLOGY_VALUES:
+                    written.setdefault(value, stage.name)
+
+
+def describe(stage: Stage) -> str:
+    """``name: reads -> writes [group]``, as ``islandkit stages`` prints it; an updated name is
+    marked ``~name``, an optional read ``name?``, a value for later stages only ``_name``."""
+    reads = [*stage.reads, *(f"{n}?" for n in stage.optional_reads)]
+    writes = [f"~{n}" if n in stage.updates else n for n in stage.output_names]
+    group = f" [{stage.group}]" if stage.group else ""
+    return f"{stage.name}: {', '.join(reads) or '-'} -> {', '.join(writes)}{group}"

@@ -7,7 +7,7 @@ the schemas and every format that writes all attributes follow from the declarat
 from __future__ import annotations
 
 from . import biomes, cells, climate, erosion, hydrology, lloyd, relief, sampling, terrain, water
-from .stage import Stage
+from .stage import Stage, check_stage_list
 
 __all__ = ["STAGES"]
 
@@ -29,3 +29,6 @@ STAGES: tuple[Stage, ...] = (
     climate.MOISTURE_STAGE,
     climate.BIOME_STAGE,
 )
+
+# Every read is written earlier and every rewrite declared: checked once, at import.
+check_stage_list(STAGES)

@@ -11,6 +11,8 @@ one is called, and the calling test is skipped, saying what is missing, when it 
 """
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 import os
 import shutil
@@ -405,3 +407,51 @@ def godot_summary(path: Path) -> dict:
         pytest.fail(f"Godot could not import {path.name}: {summary['error']} ({summary.get('import_status')})\n"
                     + "\n".join(summary.get("import_errors", []) + summary.get("log", [])))
     return summary
+
+
+# -- sample content, apart from the config record ------------------------------------------------------
+
+
+def _png_content(data: bytes) -> tuple:
+    """A PNG's pixels, mode and size, and its text chunks without ``islandkit:config``."""
+    from PIL import Image
+
+    image = Image.open(io.BytesIO(data))
+    image.load()
+    text = {k: v for k, v in getattr(image, "text", {}).items() if k != "islandkit:config"}
+    return image.mode, image.size, hashlib.sha256(image.tobytes()).hexdigest(), sorted(text.items())
+
+
+def _without_config(value):
+    """A JSON value with every ``config`` record (the recorded island settings) left out."""
+    if isinstance(value, dict):
+        return {k: _without_config(v) for k, v in value.items() if k != "config"}
+    if isinstance(value, list):
+        return [_without_config(v) for v in value]
+    return value
+
+
+def file_content(path: Path):
+    """What a written file says, apart from the record of the settings that made it: a new settings
+    group (which every file records) then changes no sample whose island did not change.
+
+    PNG: pixels and text chunks; JSON: the document; GLB: the JSON chunk (buffer layout left out, as
+    an embedded PNG's record changes its length) and every bufferView's bytes (an embedded PNG as
+    its content); anything else: its bytes."""
+    path = Path(path)
+    data = path.read_bytes()
+    if data[:8] == b"\x89PNG\r\n\x1a\n":
+        return _png_content(data)
+    if path.suffix == ".json":
+        return _without_config(json.loads(data))
+    if path.suffix == ".glb":
+        doc, blob = read_glb(path)
+        image_views = {image["bufferView"] for image in doc.get("images", []) if "bufferView" in image}
+        views = []
+        for k, view in enumerate(doc.get("bufferViews", [])):
+            chunk = blob[view.get("byteOffset", 0): view.get("byteOffset", 0) + view["byteLength"]]
+            views.append(_png_content(chunk) if k in image_views else hashlib.sha256(chunk).hexdigest())
+        layout = {k: v for k, v in doc.items() if k not in ("bufferViews", "buffers")}
+        return _without_config(layout), views, [
+            {k: v for k, v in view.items() if k not in ("byteOffset", "byteLength")} for view in doc.get("bufferViews", [])]
+    return hashlib.sha256(data).hexdigest()

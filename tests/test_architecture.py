@@ -236,13 +236,32 @@ def test_a_new_random_stage_reshuffles_no_other_stage(glow_free, with_glow):
 def test_shipped_schemas_are_the_generated_ones(module):
     mod = getattr(__import__(f"exporters.{module}"), module)
     shipped = json.loads(mod.SCHEMA_PATH.read_text(encoding="utf-8"))
-    assert shipped == mod.schema(), f"regenerate it: python -m exporters.{module}"
+    assert shipped == mod.schema(), "stale: run python -m islandkit.dev regenerate"
 
 
 def test_readme_attribute_table_is_the_declared_one():
     readme = (REPO / "README.md").read_text(encoding="utf-8")
     table = markdown_table(pipeline.declared_attributes("cell"))
-    assert table in readme, "paste the output of 'islandkit attributes' into the README's attribute table"
+    assert table in readme, "stale: run python -m islandkit.dev regenerate"
+
+
+def test_generated_doc_blocks_are_current():
+    from islandkit.dev import _markdown_files, regenerate_blocks
+
+    for path in _markdown_files():
+        text = path.read_text(encoding="utf-8")
+        assert regenerate_blocks(text) == text, f"{path.name} is stale: run python -m islandkit.dev regenerate"
+
+
+def test_regenerate_check_names_what_is_stale(tmp_path):
+    from islandkit.dev import regenerate_blocks
+
+    stale = "intro\n<!-- generated: stages -->\nold table\n<!-- end generated -->\nmore\n"
+    fresh = regenerate_blocks(stale)
+    assert fresh.startswith("intro\n<!-- generated: stages -->\n| stage |") and fresh.endswith("<!-- end generated -->\nmore\n")
+    assert regenerate_blocks(fresh) == fresh
+    with pytest.raises(ValueError, match="unknown generated block 'nope'"):
+        regenerate_blocks("<!-- generated: nope -->\n<!-- end generated -->")
 
 
 def test_streams_are_named_and_the_seed_stages_keep_theirs():
@@ -252,3 +271,87 @@ def test_streams_are_named_and_the_seed_stages_keep_theirs():
     assert {k: v for k, v in keys.items() if v < 3} == {"sites": 0, "land": 1, "freshwater": 2}
     assert keys["relief"] == stream_key(pipeline.STAGES[[s.name for s in pipeline.STAGES].index("relief")]) >= 1 << 32
     assert stream_key(GLOW_STAGE) >= 1 << 32 and stream_key(GLOW_STAGE) == stream_key(GLOW_STAGE)
+
+
+# -- the import graph ---------------------------------------------------------------------------------
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """Every islandkit and exporters module -> the modules of those packages it imports, at the top
+    or inside a function (a lazy import is still a dependency)."""
+    modules = {}
+    for package in ("islandkit", "exporters"):
+        for path in (REPO / package).glob("*.py"):
+            name = package if path.stem == "__init__" else f"{package}.{path.stem}"
+            modules[name] = path
+    def owner(dotted: str) -> str | None:  # the longest module prefix of "pkg.mod.name"
+        parts = dotted.split(".")
+        return next((".".join(parts[:k]) for k in range(len(parts), 0, -1) if ".".join(parts[:k]) in modules), None)
+
+    graph = {}
+    for name, path in modules.items():
+        targets = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                targets.update(owner(alias.name) for alias in node.names)
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    package = path.parent.name
+                    base = f"{package}.{base}" if base else package
+                # "from pkg import mod" imports the module; "from pkg import name" the package.
+                targets.update(owner(f"{base}.{alias.name}") if f"{base}.{alias.name}" in modules else owner(base)
+                               for alias in node.names)
+        targets.discard(None)
+        targets.discard(name)
+        graph[name] = targets
+    return graph
+
+
+def test_the_import_graph_has_no_circles():
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    graph = _module_graph()
+    names = sorted(graph)
+    index = {n: i for i, n in enumerate(names)}
+    rows = [index[a] for a in names for b in graph[a]]
+    cols = [index[b] for a in names for b in graph[a]]
+    matrix = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(names), len(names)))
+    _, label = connected_components(matrix, directed=True, connection="strong")
+    circles = [sorted(n for n in names if label[index[n]] == k) for k in set(label.tolist())]
+    assert [c for c in circles if len(c) > 1] == []
+
+
+def test_islandkit_modules_below_the_package_never_import_the_package_itself():
+    # The package's __init__ sits above every module (it imports the registry and the pipeline), so
+    # a module that imports it would be an import back up.
+    offenders = {name for name, targets in _module_graph().items()
+                 if name.startswith("islandkit.") and "islandkit" in targets}
+    assert offenders == set()
+
+
+# -- stages say what they refine ----------------------------------------------------------------------
+
+
+def test_a_stage_that_writes_an_earlier_name_must_declare_it_as_an_update():
+    from islandkit.stage import check_stage_list
+
+    first = Stage("first", lambda size: size, reads=("canvas_size",), writes=(GLOW,))
+    again = Stage("again", lambda glow: glow, reads=("glow",), writes=(GLOW,))
+    with pytest.raises(TypeError, match="stage 'again' writes 'glow' again .* without declaring it in updates"):
+        check_stage_list((first, again))
+    check_stage_list((first, Stage("again", lambda glow: glow, reads=("glow",), writes=(GLOW,), updates=("glow",))))
+    with pytest.raises(TypeError, match="stage 'early' reads 'glow', which no earlier stage writes"):
+        check_stage_list((Stage("early", lambda glow: glow, reads=("glow",), writes=("x",)), first))
+    with pytest.raises(TypeError, match="updates 'glow', which no earlier stage writes"):
+        check_stage_list((Stage("new", lambda s: s, reads=("canvas_size",), writes=(GLOW,), updates=("glow",)),))
+
+
+def test_islandkit_stages_prints_the_pipeline_with_its_updates(capsys):
+    from islandkit.cli import main
+
+    assert main(["stages"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split(":")[0] for line in lines] == list(pipeline.STAGE_NAMES)
+    assert "relief: sites, is_land, elevation -> ~elevation [relief]" in lines

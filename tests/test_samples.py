@@ -7,6 +7,7 @@ import pytest
 
 import exporters
 import islandkit
+from helpers import file_content
 
 SAMPLES = Path(__file__).resolve().parents[1] / "samples"
 
@@ -30,5 +31,22 @@ def test_seed7_sample_is_current(tmp_path):
         exporters.ExportOptions(texture_size=1024, heightmap_size=513),
     )
     for path in written:
-        assert path.read_bytes() == (SAMPLES / "seed7" / path.name).read_bytes(), (
-            f"samples/seed7/{path.name} is stale: regenerate it with the command in samples/README.md")
+        assert file_content(path) == file_content(SAMPLES / "seed7" / path.name), (
+            f"samples/seed7/{path.name} is stale: regenerate it with python -m islandkit.dev regenerate")
+
+
+def test_sample_content_ignores_the_config_record_but_not_the_island(tmp_path):
+    island = islandkit.generate(seed=7, cells=300, lloyd=2)
+    more = islandkit.generate(islandkit.IslandConfig(seed=7).replace(cells=300, lloyd=2, min_lake_cells=4))
+    other = islandkit.generate(seed=8, cells=300, lloyd=2)
+    files = {}
+    for label, isl in (("a", island), ("b", more), ("c", other)):
+        folder = tmp_path / label
+        exporters.export_many(isl, ["png", "json", "gltf"], folder, "s", exporters.ExportOptions(texture_size=64,
+                              heightmap_size=33))
+        files[label] = folder
+    for name in ("s.png", "s.regions.json", "s.glb"):
+        # b's config differs (a setting that changes nothing on this island) but its content not
+        assert (files["a"] / name).read_bytes() != (files["b"] / name).read_bytes()
+        assert file_content(files["a"] / name) == file_content(files["b"] / name)
+        assert file_content(files["a"] / name) != file_content(files["c"] / name)

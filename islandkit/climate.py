@@ -96,7 +96,12 @@ class ClimateConfig(Settings):
                                    high=100.0)
     evaporation_distance: float = setting(0.05, "distance over which sea air recovers its humidity, in canvas "
                                           "sizes", low=1e-3, high=100.0)
-    orographic_lift: float = setting(0.8, "how much less water air holds at elevation 1", low=0.0, high=1.0)
+    orographic_lift: float = setting(0.8, "how much less water air holds at elevation 1 (when "
+                                     "moisture_scale_height is 0)", low=0.0, high=1.0)
+    moisture_scale_height: float = setting(0.0, "climb over which the water air can hold falls by e, in metres of "
+                                           "height (about 2200 at 6.5 degC/km); 0: orographic_lift per "
+                                           "elevation unit and upslope rain, as before", low=0.0, high=1e5,
+                                           unit="m")
     rain_threshold: float = setting(0.3, "humidity below which air does not rain", low=0.0, high=0.99)
     rain_smoothing: int = setting(2, "neighbour-averaging sweeps over the rainfall", low=0, high=100)
     sea_level_temperature: float = setting(15.0, "sea-level temperature at the canvas centre", low=-60.0,
@@ -117,6 +122,9 @@ class ClimateConfig(Settings):
     moisture_sweeps: int = setting(12, "diffusion sweeps of the moisture", low=0, high=1000)
     whittaker: bool = setting(False, "Whittaker biomes from temperature and precipitation")
     beach_elevation: float = setting(0.04, "coastal land below this elevation is beach", low=0.0, high=1.0)
+    beach_width: float = setting(0.0, "land below beach_elevation within this distance of the coastline is beach "
+                                 "(the same width at any cell count); 0: the land cells on the coast", low=0.0,
+                                 high=1e5, unit="m")
     marsh_elevation: float = setting(0.12, "saturated land below this elevation is marsh", low=0.0, high=1.0)
     marsh_moisture: float = setting(0.85, "moisture above which low land is marsh", low=0.0, high=1.0)
     lake_evaporation: float = setting(0.3, "evaporation over depressions relative to the open sea", low=0.0,
@@ -229,7 +237,11 @@ def _sweep(sites, size, land, z, evaporation, neighbor_offsets, neighbor_cells, 
     # wind lifts it, so rain follows the terrain even where the air is far from saturated.
     z_up = np.bincount(cell, weights=weight * z[nbr], minlength=n)
     rise = np.where(has_upwind & land, np.maximum(z - z_up / np.where(has_upwind, wsum, 1.0), 0.0), 0.0)
-    lift_loss = 1.0 - np.exp(-upslope_rain * rise)
+    if settings.moisture_scale_height > 0:
+        # Heights in metres: air rains what it can no longer hold as it climbs, nothing more.
+        lift_loss = np.zeros(n)
+    else:
+        lift_loss = 1.0 - np.exp(-upslope_rain * rise)
 
     order = np.lexsort((np.arange(n), band))
     band_start = np.searchsorted(band[order], np.arange(n_bands + 1))
@@ -248,7 +260,13 @@ def _sweep(sites, size, land, z, evaporation, neighbor_offsets, neighbor_cells, 
         keep_cloud = np.exp(-step / (spillover_distance * size))
     else:
         keep_cloud = np.zeros(n)  # all of it falls where it condenses
-    capacity = 1.0 - settings.orographic_lift * z
+    if settings.moisture_scale_height > 0:
+        # Saturation humidity falls by e over moisture_scale_height metres of climb (Clausius-
+        # Clapeyron at the lapse rate: about 7 % per degree, 2.2 km at 6.5 degrees per km), so a
+        # 150 m island casts a weak rain shadow and a 2,000 m one a strong one.
+        capacity = np.exp(-z * settings.metres_per_elevation / settings.moisture_scale_height)
+    else:
+        capacity = 1.0 - settings.orographic_lift * z
     floor = settings.rain_threshold
     scale = settings.ocean_rainfall / (1.0 - floor)  # saturated air rains ocean_rainfall
     humidity = np.zeros(n)
@@ -440,6 +458,19 @@ def whittaker_biome(temperature_c, precipitation_cm) -> np.ndarray:
     return out
 
 
+def _coast_distance(sites: np.ndarray, land: np.ndarray, shore: np.ndarray) -> np.ndarray:
+    """Distance from each land site to the coastline: half the distance to the nearest sea site
+    (the Voronoi edge between two cells lies halfway between their sites); (n,) float64, inf at sea.
+    The nearest sea site is a coastal one (:func:`islandkit.terrain.coastal`), so only those are searched."""
+    from scipy.spatial import cKDTree
+
+    sea = np.flatnonzero(shore & ~land)
+    result = np.full(len(land), np.inf)
+    d, _ = cKDTree(sites[sea]).query(sites[land])
+    result[land] = 0.5 * d
+    return result
+
+
 def biomes(sites, size, is_land, elevation, moisture, neighbor_offsets, neighbor_cells, temperature, rainfall,
            river, lake, settings: ClimateConfig, *, riparian_rainfall: float = RIPARIAN_RAINFALL,
            water_distance: float = WATER_DISTANCE):
@@ -458,7 +489,12 @@ def biomes(sites, size, is_land, elevation, moisture, neighbor_offsets, neighbor
     cell, nbr = _directed_edges(neighbor_offsets, neighbor_cells)
     coastal = np.bincount(cell, weights=(~land[nbr]).astype(np.float64), minlength=land.size) > 0
     frozen = result == BIOME_IDS["glacier"]
-    beach = land & coastal & (z < settings.beach_elevation) & ~frozen
+    if settings.beach_width > 0 and land.any() and not land.all():
+        shore = _coast_distance(sites, land, coastal | (~land & (np.bincount(
+            cell, weights=land[nbr].astype(np.float64), minlength=land.size) > 0)))
+        beach = land & (shore < settings.beach_width) & (z < settings.beach_elevation) & ~frozen
+    else:
+        beach = land & coastal & (z < settings.beach_elevation) & ~frozen
     marsh = land & ~beach & ~frozen & (z < settings.marsh_elevation) & (np.asarray(moisture) >= settings.marsh_moisture)
     result = np.where(beach, BIOME_IDS["beach"], result)
     result = np.where(marsh, BIOME_IDS["marsh"], result)

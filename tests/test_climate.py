@@ -567,3 +567,34 @@ def test_godot_imports_a_natural_glb(natural, natural_glb):
     (surface,) = island["surfaces"]
     assert surface["albedo_texture"] == [256, 256]
     assert surface["vertices"] > 0
+
+
+# -- climate in metres ---------------------------------------------------------------------------------
+
+
+def _windward_leeward(island) -> float:
+    """Mean rain on the land's windward (west: the wind blows towards +x) half over its lee half."""
+    x, land = island.sites[:, 0], island.is_land
+    mid = np.median(x[land])
+    return island.rainfall[land & (x < mid)].mean() / island.rainfall[land & (x >= mid)].mean()
+
+
+def test_rain_shadow_in_metres_is_weak_on_a_low_island_and_strong_on_a_mountain():
+    def island(height):
+        config = islandkit.IslandConfig(seed=3).with_preset("natural").replace(
+            cells=3000, lloyd=5, metres_per_elevation=height, moisture_scale_height=2200.0)
+        return islandkit.generate(config)
+
+    low, high = _windward_leeward(island(150.0)), _windward_leeward(island(2000.0))
+    assert 1.0 < low < 1.6 and high > 2.0 and high > low + 0.8
+
+
+def test_beach_width_in_metres_gives_the_same_beach_share_at_any_cell_count():
+    def beach_share(cells):
+        config = islandkit.IslandConfig(seed=3).with_preset("natural").replace(cells=cells, lloyd=5, beach_width=25.0)
+        isl = islandkit.generate(config)
+        beach = isl.biome == isl.biome_names.index("beach")
+        return isl.area[beach].sum() / isl.area[isl.is_land].sum()
+
+    coarse, fine = beach_share(8000), beach_share(32000)
+    assert coarse > 0.01 and 0.8 < fine / coarse < 1.25

@@ -13,6 +13,10 @@ say) adds its fields here without an edit:
   (``lake_count`` is the number of lakes);
 - any other ``int`` or ``float`` attribute gives ``mean_<name>`` and ``max_<name>``.
 
+- the geomorphic measures of ``islandkit metrics`` (:data:`islandkit.metrics.METRICS`: Strahler
+  orders, Horton ratios, Hack, Flint, sinuosity, slope shares, ...) under their own names, None
+  where undefined (an island without rivers has no Flint's law), so a batch can be sorted by them.
+
 Floats are rounded to 6 decimals so the same island gives the same text in every process.
 :func:`summary_fields` lists the field names from the declarations alone, before any island exists
 (``islandkit batch --keep`` checks its fields against it).
@@ -64,16 +68,18 @@ def _is_id(spec) -> bool:
 
 def summary_fields() -> list[str]:
     """Every field :func:`summary` gives for an island of the current pipeline, in order."""
+    from .metrics import METRICS
     from .pipeline import declared_attributes
 
-    return _fields_of(declared_attributes("cell"))
+    fields = _fields_of(declared_attributes("cell"))
+    return list(dict.fromkeys([*fields, *(row[0] for row in METRICS)]))
 
 
 def _number(value: Any) -> float:
     return round(float(value), DECIMALS) + 0.0  # + 0.0: never -0.0
 
 
-def summary(island: Any) -> dict[str, int | float]:
+def summary(island: Any) -> dict[str, int | float | None]:
     """The flat summary of ``island`` (see the module docstring): field name -> int or float."""
     data = island.cell_data
     n = int(island.n_cells)
@@ -98,4 +104,9 @@ def summary(island: Any) -> dict[str, int | float]:
             result[f"mean_{spec.name}"] = _number(finite.mean()) if n else 0.0
             top = finite.max() if n else 0
             result[f"max_{spec.name}"] = int(top) if spec.kind == "int" else _number(top)
+    from .metrics import island_metrics
+
+    for name, value in island_metrics(island).items():
+        if name not in result:
+            result[name] = None if value is None or not np.isfinite(value) else _number(value)
     return result

@@ -49,6 +49,7 @@ __all__ = [
     "border_cells",
     "fill_depressions",
     "priority_flood_reference",
+    "discharge",
     "hydrology",
     "ATTRIBUTES",
     "STAGE",
@@ -88,6 +89,24 @@ class HydrologyConfig(Settings):
                                  "carved surface", low=0.0, high=1.0)
     width_scale: float = setting(2.0, "width of a river carrying the input of one mean land cell", low=0.0,
                                  high=1e6, low_open=True, unit="m")
+    channel_area: float = setting(0.0, "a land cell is a river where its upstream drainage area is at least this "
+                                  "(0: river_threshold decides)", low=0.0, high=1e14, unit="m2")
+    width_coefficient: float = setting(0.0, "hydraulic geometry: width = width_coefficient x discharge^"
+                                       "width_exponent, discharge in m3/s (0: width_scale decides)", low=0.0,
+                                       high=1e4, unit="m")
+    width_exponent: float = setting(0.5, "exponent b of width = a Q^b (0.5 in most rivers, Leopold & Maddock "
+                                    "1953)", low=0.0, high=1.0)
+    uniform_rainfall: float = setting(1000.0, "rain for the discharge where the island has no rainfall "
+                                      "(climate stage off)", low=0.0, high=1e5, unit="mm/yr")
+    meander_amplitude: float = setting(0.0, "river polylines in metres: corner-cut, ending on the shore or the "
+                                       "confluence, with seeded bends of this amplitude in river widths "
+                                       "(0: one point per cell)", low=0.0, high=100.0)
+    meander_wavelength: float = setting(11.0, "length of one meander bend, in river widths (real rivers 7-15)",
+                                        low=1.0, high=1000.0)
+    min_lake_area: float = setting(0.0, "filled depressions of less area are not lakes (0: min_lake_cells "
+                                   "decides)", low=0.0, high=1e14, unit="m2")
+    monotone_beds: bool = setting(False, "carved surface: small depressions filled, river beds never rising "
+                                  "downstream and meeting lakes at their level")
 
 
 # -- results ---------------------------------------------------------------------------------------
@@ -724,6 +743,7 @@ def drain(
     edge_cells: np.ndarray | None = None,
     edge_corners: np.ndarray | None = None,
     corners: np.ndarray | None = None,
+    rng: np.random.Generator | None = None,
 ) -> Drainage:
     """Fill depressions, route water downslope, accumulate flow, find watersheds, lakes and rivers.
 
@@ -741,6 +761,8 @@ def drain(
     edge_cells : (e, 2) int64, edge_corners : (e, 2) int64, corners : (m, 2) float64, optional
         The Voronoi edges; when given, river points are smoothed towards the true shared edge
         midpoints instead of the midpoints between sites.
+    rng : numpy Generator, optional
+        The meander bends' random stream (``meander_amplitude > 0``); a fixed one when not given.
 
     Returns
     -------
@@ -777,8 +799,12 @@ def drain(
     lakes: list[Lake] = []
     fl_cells = np.flatnonzero(flooded)
     if fl_cells.size:
-        size = np.bincount(label[fl_cells], minlength=ncomp)
-        big = fl_cells[size[label[fl_cells]] >= config.min_lake_cells]
+        if config.min_lake_area > 0:
+            size = np.bincount(label[fl_cells], weights=area[fl_cells], minlength=ncomp)
+            big = fl_cells[size[label[fl_cells]] >= config.min_lake_area]
+        else:
+            size = np.bincount(label[fl_cells], minlength=ncomp)
+            big = fl_cells[size[label[fl_cells]] >= config.min_lake_cells]
         # Number lakes by their lowest cell id: labels of big cells, in order of first appearance.
         _, first = np.unique(label[big], return_index=True)
         firsts = np.sort(big[first])
@@ -800,17 +826,30 @@ def drain(
                 lakes.append(Lake(id=i, cells=_frozen(cells), level=level[i], outlet=outlet[i], area=lake_area[i]))
 
     # Rivers. The Strahler network includes lake cells so orders carry through lakes.
-    network = land & (flow >= config.river_threshold * total)
+    if config.channel_area > 0:
+        network = land & (_accumulate(np.where(land, area, 0.0), down, depth, land) >= config.channel_area)
+    else:
+        network = land & (flow >= config.river_threshold * total)
     river = network & (lake < 0)
     strahler = np.where(river, _strahler(network, down, depth), 0)
-    width = np.where(river, config.width_scale * np.sqrt(flow / mean_cell), 0.0)
+    if config.width_coefficient > 0:
+        q = discharge(area, land, down, depth, rainfall, config.uniform_rainfall)
+        width = np.where(river, config.width_coefficient * np.maximum(q, 1e-12) ** config.width_exponent, 0.0)
+    else:
+        width = np.where(river, config.width_scale * np.sqrt(flow / mean_cell), 0.0)
     carved = z.copy()
+    base = filled if config.monotone_beds else z
+    if config.monotone_beds:
+        # Depressions too small for lakes are filled to their spill level, lakes stand at theirs.
+        carved = np.where(land, filled, z)
     if river.any() and config.carve_depth > 0:
         cut = config.carve_depth * width[river] / width[river].max()
         # Never carve land below sea level: take at most half of the cell's height above 0.
-        carved[river] = z[river] - np.minimum(cut, 0.5 * np.maximum(z[river], 0.0))
+        carved[river] = base[river] - np.minimum(cut, 0.5 * np.maximum(base[river], 0.0))
+    if config.monotone_beds and river.any():
+        carved = _monotone_beds(carved, river, down, depth)
     rivers = _river_objects(river, down, flow, width, strahler, lake, land, depth, sites, config, n,
-                            edge_cells, edge_corners, corners)
+                            edge_cells, edge_corners, corners, area, rng)
 
     return Drainage(
         filled=filled, filled_eps=filled_eps, downslope=down, inflow=inflow, flow=flow, watershed=watershed,
@@ -820,7 +859,7 @@ def drain(
 
 
 def _river_objects(river, down, flow, width, strahler, lake, land, depth, sites, config, n,
-                   edge_cells, edge_corners, corners) -> list[River]:
+                   edge_cells, edge_corners, corners, area=None, rng=None) -> list[River]:
     """Cut the river forest into polylines: at each confluence the biggest inflow continues."""
     rc = np.flatnonzero(river)
     if rc.size == 0:
@@ -910,12 +949,198 @@ def _river_objects(river, down, flow, width, strahler, lake, land, depth, sites,
     width_l = np.split(width[ext], cuts)
     order_l = strahler[tails].tolist()
     joins_l = joins.tolist()
+    if config.meander_amplitude > 0:
+        pts_l, flow_l, width_l = _metre_polylines(
+            cells_l, joins_l, dc.tolist(), pts, flow, width, area, sites, config, n, edge_cells, edge_corners,
+            corners, rng if rng is not None else np.random.default_rng(0))
+        length = [float(np.sqrt((np.diff(q, axis=0) ** 2).sum(axis=1)).sum()) for q in pts_l]
     return [
         River(id=i, cells=_frozen(cells_l[i]), points=_frozen(pts_l[i]), flow=_frozen(flow_l[i]),
               width=_frozen(width_l[i]), mouth="lake" if mouth_lake[i] else "sea", mouth_cell=mouth_cell[i],
               joins=joins_l[i], strahler=order_l[i], length=length[i])
         for i in range(nch)
     ]
+
+
+# -- metre-scale river geometry (meander_amplitude > 0) --------------------------------------------
+
+#: Seconds in a (Julian) year: rainfall in mm/yr over m^2 gives m^3/s.
+SECONDS_PER_YEAR = 365.25 * 86400.0
+#: Meander bends never reach further than this share of a cell's size (sqrt of its area) from the
+#: valley line, so a river stays among its own cells and their neighbours.
+MEANDER_REACH = 0.3
+#: Polyline points per meander wavelength, and at least this many per cell size.
+POINTS_PER_BEND, POINTS_PER_CELL = 8, 4
+
+
+def _accumulate(values: np.ndarray, down: np.ndarray, depth: np.ndarray, land: np.ndarray) -> np.ndarray:
+    """``values`` summed over every land cell upstream (the cell itself included), one pass per depth."""
+    acc = np.array(values, dtype=np.float64)
+    for cs in _by_depth(np.flatnonzero(land & (depth > 0)), depth):
+        np.add.at(acc, down[cs], acc[cs])
+    return acc
+
+
+def discharge(area, is_land, downslope, depth, rainfall=None, uniform_rainfall: float = 1000.0) -> np.ndarray:
+    """Mean discharge in m^3/s through each cell: rainfall (mm/yr; ``uniform_rainfall`` where None)
+    times area (m^2), summed upstream along ``downslope`` (``depth`` as in :class:`Routing`)."""
+    land = np.asarray(is_land, dtype=bool)
+    rain = (np.full(land.size, float(uniform_rainfall)) if rainfall is None
+            else np.asarray(rainfall, dtype=np.float64))
+    runoff = np.where(land, np.where(land, rain, 0.0) * 1e-3 * np.asarray(area, dtype=np.float64), 0.0)
+    return _accumulate(runoff, downslope, depth, land) / SECONDS_PER_YEAR
+
+
+def _monotone_beds(bed: np.ndarray, river: np.ndarray, down: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """River beds that never rise downstream: first each river cell is lowered to the lowest bed
+    upstream of it (sources to mouths, one pass per depth), then each is raised to its receiver's
+    surface (mouths to sources), so a river meets a lake at its level and the sea above its floor."""
+    bed = bed.copy()
+    levels = _by_depth(np.flatnonzero(river), depth)
+    for cs in levels:
+        d = down[cs]
+        ok = d >= 0
+        ok[ok] = river[d[ok]]
+        np.minimum.at(bed, d[ok], bed[cs[ok]])
+    for cs in reversed(levels):
+        d = down[cs]
+        ok = d >= 0
+        bed[cs[ok]] = np.maximum(bed[cs[ok]], bed[d[ok]])
+    return bed
+
+
+def _chaikin(p: np.ndarray, u: np.ndarray, rounds: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Chaikin corner cutting of an open polyline, end points kept; ``u`` rides along."""
+    for _ in range(rounds):
+        if len(p) < 3:
+            break
+        a, b = p[:-1], p[1:]
+        q = np.empty((2 * len(a), 2))
+        q[0::2], q[1::2] = 0.75 * a + 0.25 * b, 0.25 * a + 0.75 * b
+        ua, ub = u[:-1], u[1:]
+        v = np.empty(2 * len(ua))
+        v[0::2], v[1::2] = 0.75 * ua + 0.25 * ub, 0.25 * ua + 0.75 * ub
+        p = np.vstack([p[:1], q[1:-1], p[-1:]])
+        u = np.concatenate([u[:1], v[1:-1], u[-1:]])
+    return p, u
+
+
+def _cumulative(x: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Trapezoid integral of ``x`` over ``s`` from the first point."""
+    return np.concatenate([[0.0], np.cumsum(0.5 * (x[1:] + x[:-1]) * np.diff(s))])
+
+
+def _meander(c: np.ndarray, u: np.ndarray, width: np.ndarray, size: np.ndarray, config, r: np.ndarray):
+    """Resample the valley line ``c`` (parameter ``u``; ``width``, ``size`` (cell size, metres) at
+    each point) and bend it sideways by a seeded meander: amplitude ``meander_amplitude`` widths
+    (at most :data:`MEANDER_REACH` of a cell size), wavelength ``meander_wavelength / meander_amplitude``
+    amplitudes, both wandering by up to 30 %, fading out at the two ends (which stay put)."""
+    s = np.concatenate([[0.0], np.cumsum(np.sqrt((np.diff(c, axis=0) ** 2).sum(axis=1)))])
+    total = s[-1]
+    if total <= 0:
+        return c, u
+    amp = np.minimum(config.meander_amplitude * width, MEANDER_REACH * size)
+    amp = np.maximum(amp, 1e-3 * size)  # a near-dry channel still bends, finely
+    wave = config.meander_wavelength / config.meander_amplitude * amp
+    phase0 = _cumulative(2 * np.pi / wave, s)
+    phase = phase0 + 0.8 * np.sin(phase0 / 3.1 + r[0]) + r[1]
+    swing = amp * (1.0 + 0.3 * np.sin(phase0 / 4.3 + r[2]))
+    count = _cumulative(np.maximum(POINTS_PER_BEND / wave, POINTS_PER_CELL / size), s)
+    m = max(int(np.ceil(count[-1])), 2) + 1
+    sj = np.interp(np.linspace(0.0, count[-1], m), count, s)
+    sj[0], sj[-1] = 0.0, total
+    x = np.column_stack([np.interp(sj, s, c[:, 0]), np.interp(sj, s, c[:, 1])])
+    uj = np.interp(sj, s, u)
+    t = np.clip(np.minimum(sj, total - sj) / (0.5 * np.interp(sj, s, wave)), 0.0, 1.0)
+    off = np.interp(sj, s, swing) * t * t * (3 - 2 * t) * np.sin(np.interp(sj, s, phase))
+    tan = np.gradient(x, axis=0)
+    norm = np.sqrt((tan ** 2).sum(axis=1))
+    normal = np.column_stack([-tan[:, 1], tan[:, 0]]) / np.maximum(norm, 1e-300)[:, None]
+    p = x + off[:, None] * normal
+    p[0], p[-1] = c[0], c[-1]
+    return p, uj
+
+
+def _mouth_points(tails, mouth_cells, sites, n, edge_cells, edge_corners, corners) -> list:
+    """Where each main stem meets the sea, a lake or the canvas border: the middle of the Voronoi
+    edge between its last cell and the mouth cell (the border edge nearest its site off the map);
+    None where the edges are not known and the river leaves the map."""
+    tails = np.asarray(tails, dtype=np.int64)
+    mc = np.asarray(mouth_cells, dtype=np.int64)
+    out = [None] * tails.size
+    inside = np.flatnonzero(mc >= 0)
+    mids = _midpoints(tails[inside], mc[inside], sites, n, edge_cells, edge_corners, corners)
+    for k, i in enumerate(inside.tolist()):
+        out[i] = mids[k]
+    off = np.flatnonzero(mc < 0)
+    if off.size and edge_cells is not None:
+        ec = np.asarray(edge_cells, dtype=np.int64)
+        rows = np.flatnonzero(ec[:, 1] < 0)
+        c = np.asarray(corners, dtype=np.float64)
+        ends = np.asarray(edge_corners, dtype=np.int64)[rows]
+        mid = 0.5 * (c[ends[:, 0]] + c[ends[:, 1]])
+        for i in off.tolist():
+            mine = np.flatnonzero(ec[rows, 0] == tails[i])
+            if mine.size:
+                dist = ((mid[mine] - sites[tails[i]]) ** 2).sum(axis=1)
+                out[i] = mid[mine[int(np.argmin(dist))]]
+    return out
+
+
+def _metre_polylines(cells_l, joins_l, mouth_l, pts, flow, width, area, sites, config, n, edge_cells,
+                     edge_corners, corners, rng):
+    """Polylines in metres with bends finer than a cell: corner-cut valley lines bent by a seeded
+    meander, main stems ending on the shore (the edge to the sea or lake cell, or the canvas
+    border), tributaries exactly on a point of the river they join; a river with one point of its
+    own is the straight line from its site to that end. Per-point flow and width follow the cells."""
+    nch = len(cells_l)
+    rand = rng.random((nch, 3)) * 2 * np.pi
+    size = np.sqrt(np.asarray(area, dtype=np.float64))
+    if corners is not None and len(corners):
+        lo, hi = np.min(corners, axis=0), np.max(corners, axis=0)
+    else:
+        lo, hi = sites.min(axis=0), sites.max(axis=0)
+    mains = [i for i in range(nch) if joins_l[i] < 0]
+    mouths = _mouth_points([cells_l[i][-1] for i in mains], [mouth_l[i] for i in mains], sites, n,
+                           edge_cells, edge_corners, corners)
+    mouth_of = dict(zip(mains, mouths))
+    # Rivers before their tributaries: by the number of joins to a main stem.
+    level = [0] * nch
+    for i in range(nch):
+        j, k = i, 0
+        while joins_l[j] >= 0:
+            j, k = joins_l[j], k + 1
+        level[i] = k
+    pts_l, flow_l, width_l = [None] * nch, [None] * nch, [None] * nch
+    u_l = [None] * nch
+    for i in sorted(range(nch), key=lambda i: (level[i], i)):
+        c = cells_l[i]
+        if joins_l[i] >= 0:
+            j = joins_l[i]
+            pos = int(np.flatnonzero(cells_l[j] == c[-1])[0])
+            at = int(np.argmin(np.abs(u_l[j] - pos)))
+            base = np.vstack([pts[c[:-1]], pts_l[j][at:at + 1]])
+            cell_of = c
+        else:
+            end = mouth_of[i]
+            base = pts[c] if end is None else np.vstack([pts[c], end[None]])
+            cell_of = c if end is None else np.append(c, c[-1])
+        u = np.arange(len(base), dtype=np.float64)
+        if len(base) > 2:
+            dense, du = _chaikin(base, u)
+            idx = np.arange(len(cell_of))
+            p, u = _meander(dense, du, np.interp(du, idx, width[cell_of]), np.interp(du, idx, size[cell_of]),
+                            config, rand[i])
+            end_point = p[-1].copy()
+            p = np.clip(p, lo, hi)
+            p[-1] = end_point  # the shore or confluence point itself (on the canvas already)
+        else:
+            p = base.copy()
+        idx = np.arange(len(cell_of))
+        pts_l[i], u_l[i] = _frozen(p), u
+        flow_l[i] = _frozen(np.interp(u, idx, flow[cell_of]))
+        width_l[i] = _frozen(np.interp(u, idx, width[cell_of]))
+    return pts_l, flow_l, width_l
 
 
 # -- the pipeline stage ------------------------------------------------------------------------------
@@ -941,7 +1166,8 @@ ATTRIBUTES = (
 )
 
 
-def hydrology(sites, area, is_land, elevation, is_freshwater, cells, rainfall, settings: HydrologyConfig):
+def hydrology(sites, area, is_land, elevation, is_freshwater, cells, rainfall, settings: HydrologyConfig,
+              rng: np.random.Generator | None = None):
     """The hydrology stage: :func:`drain` on the island's cells, with the climate stage's
     ``rainfall`` (mm per year) where the island has one (an optional read), else uniform rain.
 
@@ -952,7 +1178,7 @@ def hydrology(sites, area, is_land, elevation, is_freshwater, cells, rainfall, s
         return None
     d = drain(sites, area, is_land, elevation, is_freshwater, cells.neighbor_offsets, cells.neighbor_cells,
               cells.is_border, settings, rainfall, edge_cells=cells.edge_cells, edge_corners=cells.edge_corners,
-              corners=cells.corners)
+              corners=cells.corners, rng=rng)
     bed = np.where(d.lake >= 0, d.filled, d.carved)
     return (d.downslope, d.filled, bed, d.flow, d.watershed, d.lake, d.river, d.river_width, d.strahler,
             d.rivers, d.lakes)
@@ -960,4 +1186,4 @@ def hydrology(sites, area, is_land, elevation, is_freshwater, cells, rainfall, s
 
 STAGE = Stage("hydrology", hydrology, reads=("sites", "area", "is_land", "elevation", "is_freshwater", "cells"),
               optional_reads=("rainfall",), writes=(*ATTRIBUTES, "rivers", "lakes"), group="hydrology", settings=HydrologyConfig,
-              optional=True)
+              random=True, optional=True)

@@ -184,7 +184,9 @@ def schema() -> dict:
                 "id": {"type": "integer", "minimum": 0},
                 "cells": {"description": "Cell ids, source first.", "type": "array", "minItems": 1,
                           "items": {"type": "integer", "minimum": 0}},
-                "points": {"description": "One point per cell, smoothed through the shared edges.",
+                "points": {"description": "One point per cell, smoothed through the shared edges; with "
+                           "hydrology.meander_amplitude > 0 a finer polyline in metres ending on the shore "
+                           "or on a point of the river it joins.",
                            "type": "array", "minItems": 1, "items": point},
                 "flow_per_point": {"type": "array", "items": {"type": "number", "minimum": 0}},
                 "width_per_point": {"description": "Metres, per point; never narrower downstream.",

@@ -76,6 +76,10 @@ def river_paths(island) -> list[RiverPath]:
             at = np.searchsorted(key, a * (island.n_cells + 1) + b, sorter=order)
             if at < len(order) and key[order[at]] == a * (island.n_cells + 1) + b:
                 shore = corners[island.edge_corners[order[at]]].mean(axis=0)
+            else:
+                shore = None
+            # Metre polylines (meander_amplitude > 0) end on the shore already.
+            if shore is not None and not np.allclose(points[-1], shore, rtol=0, atol=1e-9):
                 points = np.vstack([points, shore])
                 width = np.append(width, width[-1])
                 cells = np.append(cells, cells[-1])

@@ -21,6 +21,16 @@ The steps of :func:`drain`:
 3. **Downslope.** Each land cell drains to its steepest strictly lower neighbour on ``filled_eps``
    (drop divided by site distance); border land cells with no lower neighbour drain off the map.
 4. **Flow, watersheds, lakes, rivers, Strahler orders, river polylines.**
+
+In metres (every one off by default, so the reference output is unchanged): ``channel_area``
+makes channel heads where the upstream drainage area (m2) reaches it, ``width_coefficient`` and
+``width_exponent`` give hydraulic-geometry widths ``a Q^b`` from the discharge ``Q`` (m3/s, rain in
+mm/yr x upstream area, :func:`discharge`), so the same seed has the same rivers at any cell count;
+``meander_amplitude`` draws river polylines with Chaikin corner cutting and seeded meanders finer
+than a cell, ending on the shore edge or exactly on a point of the river they join;
+``min_lake_area`` and ``lake_catchment_ratio`` keep lakes that are big enough and fed by a
+catchment; ``monotone_beds`` fills the small depressions in the carved surface and makes river
+beds never rise downstream.
 """
 from __future__ import annotations
 
@@ -69,7 +79,8 @@ class HydrologyConfig(Settings):
     """Settings of the hydrology stage (``[hydrology]``), validated on construction.
 
     ``enabled = false`` makes :func:`drain` return an empty drainage (no flow, no rivers, no
-    lakes). A river's width grows as ``width_scale * sqrt(flow / mean cell input)``.
+    lakes). A river's width grows as ``width_scale * sqrt(flow / mean cell input)``, or with
+    ``width_coefficient > 0`` as ``width_coefficient * Q ** width_exponent`` (Q in m3/s).
     """
 
     group = "hydrology"
@@ -105,6 +116,9 @@ class HydrologyConfig(Settings):
                                         low=1.0, high=1000.0)
     min_lake_area: float = setting(0.0, "filled depressions of less area are not lakes (0: min_lake_cells "
                                    "decides)", low=0.0, high=1e14, unit="m2")
+    lake_catchment_ratio: float = setting(0.0, "filled depressions draining less than this many times their own "
+                                          "area are not lakes (summit ponds have no catchment to feed them; 0: off)",
+                                          low=0.0, high=1e6)
     monotone_beds: bool = setting(False, "carved surface: small depressions filled, river beds never rising "
                                   "downstream and meeting lakes at their level")
 
@@ -147,9 +161,13 @@ class River:
     id : int
     cells : (k,) int64, source to mouth; a tributary's last cell is the confluence cell on the
         river it ``joins``
-    points : (k, 2) float64, one polyline point per cell (sites, smoothed by meander_smoothing);
-        a tributary's last point is exactly the main stem's point at the confluence
-    flow, width : (k,) float64, per point (width in metres)
+    points : (p, 2) float64, one polyline point per cell (sites, smoothed by meander_smoothing,
+        p = k); a tributary's last point is exactly the main stem's point at the confluence. With
+        ``meander_amplitude > 0`` a finer polyline in metres (p >= 2): from the source site along
+        the corner-cut, meandering valley to the middle of the shore edge between the last cell
+        and its mouth cell (the canvas border off the map), or to one of the points of the river
+        it joins
+    flow, width : (p,) float64, per point (width in metres)
     mouth : str, ``"sea"`` or ``"lake"``: where its water finally goes (through the rivers it
         joins). Water leaving the canvas border counts as ``"sea"``.
     mouth_cell : int, the sea or lake cell the river network ends in, -1 for off the map
@@ -791,6 +809,9 @@ def drain(
     watershed = np.full(n, -1, dtype=np.int64)
     watershed[land] = np.searchsorted(outlets, terminal[land])
 
+    drainage_area = (_accumulate(np.where(land, area, 0.0), down, depth, land)
+                     if config.channel_area > 0 or config.lake_catchment_ratio > 0 else None)
+
     # Lakes: connected flooded cells (flooded cells next to each other share one level).
     flooded = land & (filled > z)
     fe = flooded[src] & flooded[dst]
@@ -801,10 +822,16 @@ def drain(
     if fl_cells.size:
         if config.min_lake_area > 0:
             size = np.bincount(label[fl_cells], weights=area[fl_cells], minlength=ncomp)
-            big = fl_cells[size[label[fl_cells]] >= config.min_lake_area]
+            keep = size >= config.min_lake_area
         else:
-            size = np.bincount(label[fl_cells], minlength=ncomp)
-            big = fl_cells[size[label[fl_cells]] >= config.min_lake_cells]
+            keep = np.bincount(label[fl_cells], minlength=ncomp) >= config.min_lake_cells
+        if config.lake_catchment_ratio > 0:
+            # A lake's catchment is what drains through its exit cell: the most of any of its cells.
+            own = np.bincount(label[fl_cells], weights=area[fl_cells], minlength=ncomp)
+            catch = np.zeros(ncomp)
+            np.maximum.at(catch, label[fl_cells], drainage_area[fl_cells])
+            keep &= catch >= config.lake_catchment_ratio * own
+        big = fl_cells[keep[label[fl_cells]]]
         # Number lakes by their lowest cell id: labels of big cells, in order of first appearance.
         _, first = np.unique(label[big], return_index=True)
         firsts = np.sort(big[first])
@@ -827,7 +854,7 @@ def drain(
 
     # Rivers. The Strahler network includes lake cells so orders carry through lakes.
     if config.channel_area > 0:
-        network = land & (_accumulate(np.where(land, area, 0.0), down, depth, land) >= config.channel_area)
+        network = land & (drainage_area >= config.channel_area)
     else:
         network = land & (flow >= config.river_threshold * total)
     river = network & (lake < 0)
@@ -969,6 +996,8 @@ SECONDS_PER_YEAR = 365.25 * 86400.0
 #: Meander bends never reach further than this share of a cell's size (sqrt of its area) from the
 #: valley line, so a river stays among its own cells and their neighbours.
 MEANDER_REACH = 0.3
+#: The smallest meander amplitude, metres.
+MIN_BEND = 1.0
 #: Polyline points per meander wavelength, and at least this many per cell size.
 POINTS_PER_BEND, POINTS_PER_CELL = 8, 4
 
@@ -1040,7 +1069,9 @@ def _meander(c: np.ndarray, u: np.ndarray, width: np.ndarray, size: np.ndarray, 
     if total <= 0:
         return c, u
     amp = np.minimum(config.meander_amplitude * width, MEANDER_REACH * size)
-    amp = np.maximum(amp, 1e-3 * size)  # a near-dry channel still bends, finely
+    # A brook narrower than MIN_BEND / meander_amplitude still bends by MIN_BEND metres (bends
+    # finer than that no map shows, and they would cost many points).
+    amp = np.maximum(amp, np.minimum(MIN_BEND, MEANDER_REACH * size))
     wave = config.meander_wavelength / config.meander_amplitude * amp
     phase0 = _cumulative(2 * np.pi / wave, s)
     phase = phase0 + 0.8 * np.sin(phase0 / 3.1 + r[0]) + r[1]
@@ -1169,7 +1200,8 @@ ATTRIBUTES = (
 def hydrology(sites, area, is_land, elevation, is_freshwater, cells, rainfall, settings: HydrologyConfig,
               rng: np.random.Generator | None = None):
     """The hydrology stage: :func:`drain` on the island's cells, with the climate stage's
-    ``rainfall`` (mm per year) where the island has one (an optional read), else uniform rain.
+    ``rainfall`` (mm per year) where the island has one (an optional read), else uniform rain;
+    ``rng`` is the stage's own stream, used only by the meanders.
 
     Returns the :data:`ATTRIBUTES` arrays followed by the ``rivers`` and ``lakes`` products, or
     None when ``settings.enabled`` is false (the island then has none of them, as before hydrology).

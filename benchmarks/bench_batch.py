@@ -106,7 +106,11 @@ def main() -> None:
     parser.add_argument("--big", action="store_true", help="also 1000 islands on 2 local workers, and the rerun")
     parser.add_argument("--no-dask", action="store_true", help="leave out the Dask cluster")
     parser.add_argument("--forkserver", action="store_true", help="also 2 local workers with the forkserver start method")
+    parser.add_argument("--quick", action="store_true",
+                        help="a smoke run: 4 islands of 1000 cells, no Dask, no big run")
     args = parser.parse_args()
+    if args.quick:
+        args.islands, args.cells, args.no_dask, args.big, args.forkserver = 4, 1000, True, False, False
 
     config = IslandConfig().replace(cells=args.cells)
     n = args.islands

@@ -292,6 +292,10 @@ def main() -> None:
     print(f"islandkit {islandkit.__version__}, {os.cpu_count()} cpus, load average {load_average()}, "
           f"medians of {args.repeat} runs; formats: {', '.join(FORMATS)}")
 
+    if not args.baseline.exists():
+        # A checkout without the seed's script beside it (a CI machine): nothing to compare against.
+        raise SystemExit(f"the seed baseline {args.baseline} is not there: give --baseline PATH "
+                         "(the ratios are against it, measured in the same run)")
     whole = whole_process(args.cells, args.repeat, args.baseline.resolve())
     print(f"\nwhole process, {args.cells} cells (start-up and imports included), same run:")
     print(f"  islandkit export (6 formats): {whole['ours']:.2f} s  (runs {', '.join(f'{t:.2f}' for t in whole['ours_runs'])};"

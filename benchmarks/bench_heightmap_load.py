@@ -113,7 +113,10 @@ def main() -> None:
     parser.add_argument("--keep-thread-env", action="store_true",
                         help="pass OPENBLAS_NUM_THREADS etc. through to the runs")
     parser.add_argument("--speed", action="store_true", help="time linear_on_triangles alone (see above)")
+    parser.add_argument("--quick", action="store_true", help="a smoke run: 3 runs each, a 257 px heightmap")
     args = parser.parse_args()
+    if args.quick:
+        args.runs, args.size, args.cells = 3, 257, 1000
     if args.speed:
         speed(args)
         return

@@ -46,7 +46,10 @@ def main() -> None:
     ap.add_argument("--noise", type=float, default=0.0,
                     help="add N(0, noise) to land elevation (kept > 0): generate()'s terrain rises "
                          "monotonically inland and has no depressions, this makes lakes to fill")
+    ap.add_argument("--quick", action="store_true", help="a smoke run: 5,000 cells once")
     args = ap.parse_args()
+    if args.quick:
+        args.sizes, args.repeat = [5_000], 1
     sizes = [s for s in args.sizes if not (args.skip_million and s >= 1_000_000)]
 
     print(f"islandkit {islandkit.__version__}; generate(sampling={args.sampling!r}, lloyd={args.lloyd}); "

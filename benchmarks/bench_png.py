@@ -36,7 +36,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--skip-large", action="store_true", help="skip the 100,000-cell island")
+    parser.add_argument("--quick", action="store_true", help="a smoke run: once, without the 100,000-cell island")
     args = parser.parse_args()
+    if args.quick:
+        args.repeat, args.skip_large = 1, True
     r = args.repeat
     islands = {"2000": islandkit.generate(seed=7, cells=2000), "5000": islandkit.generate(seed=7, cells=5000)}
     cases = [("5000", 2048)]

@@ -6,7 +6,7 @@ the schemas and every format that writes all attributes follow from the declarat
 """
 from __future__ import annotations
 
-from . import biomes, cells, climate, erosion, hydrology, lloyd, relief, sampling, terrain, water
+from . import biomes, cells, climate, erosion, hydrology, lloyd, relief, sampling, terrain, uplift, water
 from .stage import Stage
 
 __all__ = ["STAGES"]
@@ -19,6 +19,7 @@ STAGES: tuple[Stage, ...] = (
     terrain.LAND_STAGE,
     terrain.ELEVATION_STAGE,
     relief.STAGE,
+    uplift.STAGE,
     climate.RAIN_STAGE,
     erosion.STAGE,
     climate.TEMPERATURE_STAGE,

@@ -1,0 +1,143 @@
+"""Landscape: elevation grown from tectonic uplift and worn down by rivers and hillslopes, run to steady state.
+
+Off by default (``landscape = "distance"``): the seed's distance-to-sea elevation (and the relief
+stage's noise on it) is kept, bit for bit. With ``landscape = "uplift"`` the land's height is
+replaced by the steady state of the stream-power landscape model of Cordonnier et al. (2016)
+(Braun & Willett 2013's implicit scheme), on the cell graph, in metres and years:
+
+    dz/dt = U(x) - K A^m S + D laplacian(z),     z = 0 at sea,
+
+``U = uplift_rate x u`` with ``u`` the relative uplift in [0, 1] (the ``uplift`` attribute of the
+shape stage when there is one; else the seed's distance-to-coast elevation, so the radial
+islands get it too), ``A`` the drainage area in m², ``S`` the slope to the cell's steepest
+downhill neighbour, ``m = area_exponent`` (``n = 1``), ``K = erodibility``, ``D = diffusivity``.
+Each step (:mod:`islandkit.streampower`):
+
+1. sediment fills every closed depression to its sill and the drainage is routed afresh over
+   that surface (steepest descent, drainage area accumulated outlets last);
+2. uplift and stream-power incision, implicit, outlets first;
+3. hillslope diffusion, implicit (one sparse factorisation per island), the sea fixed.
+
+Steps of ``time_step`` years run until the largest change of a land cell in one step is at most
+``steady_tolerance x uplift_rate x time_step`` (steady state: erosion balances uplift) or
+``max_steps`` have run. The land's heights are then divided by their maximum so the highest land
+cell is 1 (land stays above 0); the sea keeps its elevation. Because the model is linear in
+``z`` for a given drainage, ``uplift_rate`` only sets the relief in metres (reported), not the
+shape: the shape comes from ``erodibility``, ``diffusivity`` and ``area_exponent``.
+
+The stage also writes the product ``landscape_report`` (``Island.products``): steps run, the
+last step's largest change (m), whether it reached steady state, and the relief in metres.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import streampower as sp
+from .settings import ConfigError, Settings, setting
+from .stage import Stage
+from .terrain import ELEVATION
+
+__all__ = ["TerrainConfig", "landscape", "STAGE"]
+
+
+@dataclass(frozen=True)
+class TerrainConfig(Settings):
+    """Settings of the landscape stage (``[terrain]``); ``landscape = "distance"`` switches it off."""
+
+    group = "terrain"
+    error = ConfigError
+
+    landscape: str = setting("distance", "how land height is made: distance to the sea (the seed's) or uplift "
+                             "and erosion run to steady state", choices=("distance", "uplift"))
+    uplift_rate: float = setting(1e-3, "rock uplift rate where the relative uplift is 1", low=1e-6, high=0.1,
+                                 low_open=False, unit="m/yr")
+    erodibility: float = setting(1e-4, "stream-power erodibility K of dz/dt = U - K A^m S", low=1e-9, high=1.0,
+                                 unit="m^(1-2m)/yr")
+    area_exponent: float = setting(0.45, "drainage-area exponent m of the stream-power law (slope exponent n = 1)",
+                                   low=0.1, high=1.0)
+    diffusivity: float = setting(0.1, "hillslope diffusivity D of dz/dt = D laplacian(z) (0: none)",
+                                 low=0.0, high=100.0, unit="m2/yr")
+    time_step: float = setting(2e4, "model time step", low=1.0, high=1e7, unit="yr")
+    max_steps: int = setting(200, "most model steps before stopping short of steady state", low=1, high=100000)
+    steady_tolerance: float = setting(1e-3, "steady when no land cell moves more than this share of the "
+                                      "uplift in one step", low=0.0, high=1.0, low_open=True)
+
+
+def relative_uplift(is_land: np.ndarray, elevation: np.ndarray, uplift: np.ndarray | None) -> np.ndarray:
+    """The relative uplift ((n,) float64 in [0, 1], 0 at sea): ``uplift`` when given, else the land's elevation."""
+    land = np.asarray(is_land, dtype=bool)
+    source = elevation if uplift is None else uplift
+    return np.where(land, np.clip(np.asarray(source, dtype=np.float64), 0.0, 1.0), 0.0)
+
+
+def run(sites, area, cells, is_land, u, settings: TerrainConfig, z0=None):
+    """Run the model; returns ``(z, report)``: z (n,) float64 in metres (0 at sea) and the report dict."""
+    land = np.asarray(is_land, dtype=bool)
+    sites = np.asarray(sites, dtype=np.float64)
+    area = np.asarray(area, dtype=np.float64)
+    off, nbr = cells.neighbor_offsets, cells.neighbor_cells
+    border = np.asarray(cells.is_border, dtype=bool)
+    base = ~land | border
+    g = sp.graph(sites, off, nbr)
+    rate = settings.uplift_rate * np.where(base, 0.0, u)
+    dt = settings.time_step
+    diffusion = None
+    if settings.diffusivity > 0.0:
+        pairs, length = sp.voronoi_edges(cells.edge_cells, cells.edge_corners, cells.corners)
+        diffusion = sp.Diffusion(sites, area, pairs, length, base, settings.diffusivity, dt)
+    z = np.zeros(len(area)) if z0 is None else np.where(base, 0.0, z0)
+    limit = settings.steady_tolerance * settings.uplift_rate * dt
+    change = np.inf
+    steps = 0
+    for steps in range(1, settings.max_steps + 1):
+        dr = sp.route(z, g, base, area, land, border, off, nbr, fill=True)
+        new = sp.stream_power_step(dr.surface, dr.receivers, dr.distance, dr.area, dr.stack,
+                                   settings.erodibility, settings.area_exponent, dt, rate)
+        if diffusion is not None:
+            new = diffusion.step(new)
+        change = float(np.abs(new - z)[land].max())
+        z = new
+        if change <= limit:
+            break
+    # The surface handed on has its depressions filled too, as every step saw it.
+    z = sp.route(z, g, base, area, land, border, off, nbr, fill=True).surface
+    report = {"steps": steps, "max_change_m": change, "steady": bool(change <= limit),
+              "tolerance_m": limit, "relief_m": float(z[land].max())}
+    return z, report
+
+
+def landscape(sites, area, cells, is_land, elevation, uplift, settings: TerrainConfig):
+    """The steady-state elevation ((n,) float64, land in (0, 1], sea unchanged) and the report,
+    or None when ``landscape`` is ``"distance"`` or there is no land.
+
+    Parameters
+    ----------
+    sites : (n, 2) float64, m
+    area : (n,) float64, m²
+    cells : CellTopology
+    is_land : (n,) bool
+    elevation : (n,) float64, land (0, 1], sea [-1, 0)
+    uplift : (n,) float64 in [0, 1] or None (no shape stage): the relative uplift
+    settings : TerrainConfig
+    """
+    land = np.asarray(is_land, dtype=bool)
+    if settings.landscape == "distance" or not land.any():
+        return None
+    u = relative_uplift(land, elevation, uplift)
+    z, report = run(sites, area, cells, land, u, settings)
+    out = np.array(elevation, dtype=np.float64)
+    top = float(z[land].max())
+    heights = z[land] / top if top > 0 else np.zeros(int(land.sum()))
+    # Cells the uplift never raised (a zero-uplift coast) still stand above the sea.
+    out[land] = np.maximum(heights, _FLOOR)
+    return out, report
+
+
+#: The lowest land height handed on (elevation units): land stays above the sea level 0.
+_FLOOR = 1e-6
+
+STAGE = Stage("landscape", landscape, reads=("sites", "area", "cells", "is_land", "elevation"),
+              optional_reads=("uplift",), writes=(ELEVATION, "landscape_report"), group="terrain",
+              settings=TerrainConfig, optional=True)

@@ -32,12 +32,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import noise
 import numpy as np
 
 from . import streampower as sp
+from .erosion import _TalusGraph
 from .settings import ConfigError, Settings, setting
 from .stage import Stage
-from .terrain import ELEVATION
+from .terrain import ELEVATION, noise_offsets
 
 __all__ = ["TerrainConfig", "landscape", "STAGE"]
 
@@ -53,23 +55,52 @@ class TerrainConfig(Settings):
                              "and erosion run to steady state", choices=("distance", "uplift"))
     uplift_rate: float = setting(1e-3, "rock uplift rate where the relative uplift is 1", low=1e-6, high=0.1,
                                  low_open=False, unit="m/yr")
-    erodibility: float = setting(1e-4, "stream-power erodibility K of dz/dt = U - K A^m S", low=1e-9, high=1.0,
+    erodibility: float = setting(3e-5, "stream-power erodibility K of dz/dt = U - K A^m S", low=1e-9, high=1.0,
                                  unit="m^(1-2m)/yr")
     area_exponent: float = setting(0.45, "drainage-area exponent m of the stream-power law (slope exponent n = 1)",
                                    low=0.1, high=1.0)
-    diffusivity: float = setting(0.1, "hillslope diffusivity D of dz/dt = D laplacian(z) (0: none)",
+    diffusivity: float = setting(0.002, "hillslope diffusivity D of dz/dt = D laplacian(z) (0: none)",
                                  low=0.0, high=100.0, unit="m2/yr")
+    critical_slope: float = setting(28.0, "threshold hillslope angle: steeper land collapses to it every step "
+                                    "(90: never)", low=1.0, high=90.0, unit="deg")
     time_step: float = setting(2e4, "model time step", low=1.0, high=1e7, unit="yr")
     max_steps: int = setting(200, "most model steps before stopping short of steady state", low=1, high=100000)
     steady_tolerance: float = setting(1e-3, "steady when no land cell moves more than this share of the "
                                       "uplift in one step", low=0.0, high=1.0, low_open=True)
 
 
-def relative_uplift(is_land: np.ndarray, elevation: np.ndarray, uplift: np.ndarray | None) -> np.ndarray:
-    """The relative uplift ((n,) float64 in [0, 1], 0 at sea): ``uplift`` when given, else the land's elevation."""
+def relative_uplift(sites, is_land, elevation, uplift, rng: np.random.Generator | None = None) -> np.ndarray:
+    """The relative uplift ((n,) float64 in [0, 1], 0 at sea).
+
+    The shape stage's ``uplift`` when there is one. Else one derived from the seed's
+    distance-to-coast ``elevation`` ``e``: ``clip((e - COAST) / RAMP, 0, 1)`` (no uplift on a
+    coastal strip, where plains form; full uplift inland of the ramp, so the interior is not one
+    cone) times ``1 - VARIATION + VARIATION x p``, ``p`` in [0, 1] Perlin noise of wavelength
+    :data:`UPLIFT_WAVELENGTH` metres read at a seed-drawn offset, so the uplift has several highs.
+    """
     land = np.asarray(is_land, dtype=bool)
-    source = elevation if uplift is None else uplift
-    return np.where(land, np.clip(np.asarray(source, dtype=np.float64), 0.0, 1.0), 0.0)
+    if uplift is not None:
+        return np.where(land, np.clip(np.asarray(uplift, dtype=np.float64), 0.0, 1.0), 0.0)
+    e = np.asarray(elevation, dtype=np.float64)
+    ramp = np.clip((e - COAST) / RAMP, 0.0, 1.0)
+    if rng is not None and VARIATION > 0.0:
+        ox, oy, base = noise_offsets(rng)
+        ids = np.flatnonzero(land)
+        xy = np.asarray(sites, dtype=np.float64)[ids] / UPLIFT_WAVELENGTH
+        p = np.fromiter((noise.pnoise2(x + ox, y + oy, octaves=2, base=base) for x, y in xy.tolist()),
+                        dtype=np.float64, count=ids.size)
+        factor = np.ones(e.size)
+        factor[ids] = 1.0 - VARIATION + VARIATION * np.clip(0.5 + p / 0.8, 0.0, 1.0)
+        ramp = ramp * factor
+    return np.where(land, ramp, 0.0)
+
+
+#: The derived uplift (no shape stage): none below this distance-to-coast elevation (a coastal
+#: strip), full uplift from COAST + RAMP inland, and a Perlin modulation of this depth.
+COAST = 0.08
+RAMP = 0.3
+VARIATION = 0.6
+UPLIFT_WAVELENGTH = 500.0
 
 
 def run(sites, area, cells, is_land, u, settings: TerrainConfig, z0=None):
@@ -87,6 +118,9 @@ def run(sites, area, cells, is_land, u, settings: TerrainConfig, z0=None):
     if settings.diffusivity > 0.0:
         pairs, length = sp.voronoi_edges(cells.edge_cells, cells.edge_corners, cells.corners)
         diffusion = sp.Diffusion(sites, area, pairs, length, base, settings.diffusivity, dt)
+    talus = None
+    if settings.critical_slope < 90.0:
+        talus = _TalusGraph(sites, land, g.src, g.dst, float(np.tan(np.radians(settings.critical_slope))))
     z = np.zeros(len(area)) if z0 is None else np.where(base, 0.0, z0)
     limit = settings.steady_tolerance * settings.uplift_rate * dt
     change = np.inf
@@ -97,6 +131,8 @@ def run(sites, area, cells, is_land, u, settings: TerrainConfig, z0=None):
                                    settings.erodibility, settings.area_exponent, dt, rate)
         if diffusion is not None:
             new = diffusion.step(new)
+        if talus is not None:
+            new = talus.limit(new, new)
         change = float(np.abs(new - z)[land].max())
         z = new
         if change <= limit:
@@ -108,7 +144,7 @@ def run(sites, area, cells, is_land, u, settings: TerrainConfig, z0=None):
     return z, report
 
 
-def landscape(sites, area, cells, is_land, elevation, uplift, settings: TerrainConfig):
+def landscape(sites, area, cells, is_land, elevation, uplift, settings: TerrainConfig, rng: np.random.Generator):
     """The steady-state elevation ((n,) float64, land in (0, 1], sea unchanged) and the report,
     or None when ``landscape`` is ``"distance"`` or there is no land.
 
@@ -121,11 +157,12 @@ def landscape(sites, area, cells, is_land, elevation, uplift, settings: TerrainC
     elevation : (n,) float64, land (0, 1], sea [-1, 0)
     uplift : (n,) float64 in [0, 1] or None (no shape stage): the relative uplift
     settings : TerrainConfig
+    rng : the stage's random stream (the derived uplift's noise offsets)
     """
     land = np.asarray(is_land, dtype=bool)
     if settings.landscape == "distance" or not land.any():
         return None
-    u = relative_uplift(land, elevation, uplift)
+    u = relative_uplift(sites, land, elevation, uplift, rng)
     z, report = run(sites, area, cells, land, u, settings)
     out = np.array(elevation, dtype=np.float64)
     top = float(z[land].max())
@@ -140,4 +177,4 @@ _FLOOR = 1e-6
 
 STAGE = Stage("landscape", landscape, reads=("sites", "area", "cells", "is_land", "elevation"),
               optional_reads=("uplift",), writes=(ELEVATION, "landscape_report"), group="terrain",
-              settings=TerrainConfig, optional=True)
+              settings=TerrainConfig, random=True, optional=True)

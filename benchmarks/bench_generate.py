@@ -18,6 +18,15 @@ the reference preset at N cells, alternated in the same run (each in a child pro
 generate with the ``large`` preset's sites and the natural stages (``--preset large`` then
 ``natural``), in a child process, with its per-stage seconds and peak RSS. ``--sizes`` with no
 value and ``--large 0`` skip the other parts.
+
+``--landscape N ...`` (default 5000 100000) times, at each size, one landscape-model step of
+islandkit (depressions filled and routed, drainage area, implicit stream power: what one step of
+the landscape stage does before its diffusion) beside one fastscapelib step on the same graph
+(``TriMesh`` of the sites' Delaunay triangulation, ``SingleFlowRouter`` + ``MSTSinkResolver``,
+``accumulate``, ``SPLEroder.erode``), medians of several in the same run, and ``generate`` with
+``landscape = "uplift"`` against the reference preset at that size (child processes,
+alternated). ``--quick`` is ``--sizes --large 0 --repeat 1`` with the landscape part at the
+sizes up to 20,000 only (under a minute).
 """
 from __future__ import annotations
 
@@ -115,6 +124,79 @@ def natural_stages(stages: dict) -> str:
     return ", ".join(f"{k} {v:.2f}" for k, v in stages.items() if any(k.startswith(s) for s in NATURAL_STAGES))
 
 
+_LANDSCAPE_CHILD = """
+import json, sys, time, islandkit
+n, mode = int(sys.argv[1]), sys.argv[2]
+t = time.perf_counter()
+island = islandkit.generate(seed=1, cells=n, landscape=mode)
+total = time.perf_counter() - t
+print(json.dumps({"seconds": total, "landscape": island.stage_seconds["landscape"],
+                  "report": island.products.get("landscape_report")}))
+"""
+
+
+def time_landscape_generate(n: int, mode: str) -> dict:
+    out = subprocess.run([sys.executable, "-c", _LANDSCAPE_CHILD, str(n), mode],
+                         capture_output=True, text=True, check=True).stdout
+    return json.loads(out)
+
+
+def time_model_steps(n: int, repeat: int = 7) -> dict:
+    """Median seconds of one islandkit landscape step and one fastscapelib step on the same graph."""
+    from islandkit import streampower as sp
+    from islandkit.blas import single_blas_thread
+
+    island = islandkit.generate(seed=1, cells=n, lloyd=5 if n > 20000 else 20)
+    sites = np.array(island.sites)
+    land = np.asarray(island.is_land)
+    area = np.asarray(island.area)
+    z = np.where(land, island.elevation * 150.0, 0.0)  # the seed's cone in metres
+    cells = island.cells
+    base = ~land | np.asarray(cells.is_border)
+    rate = np.where(base, 1e-3, 0.0)
+    k, m, dt = 3e-5, 0.45, 2e4
+
+    def ours():
+        g = sp.graph(sites, cells.neighbor_offsets, cells.neighbor_cells)
+        dr = sp.route(z, g, base, area, land, cells.is_border, cells.neighbor_offsets, cells.neighbor_cells)
+        return sp.stream_power_step(dr.surface, dr.receivers, dr.distance, dr.area, dr.stack, k, m, dt, rate)
+
+    def median(f):
+        times = []
+        for _ in range(repeat):
+            t = time.perf_counter()
+            f()
+            times.append(time.perf_counter() - t)
+        return statistics.median(times)
+
+    result = {"cells": n, "land": int(land.sum())}
+    with single_blas_thread():
+        g = sp.graph(sites, cells.neighbor_offsets, cells.neighbor_cells)
+        result["ours_graph_built_each_step"] = median(ours)
+
+        def ours_graph_kept():
+            dr = sp.route(z, g, base, area, land, cells.is_border, cells.neighbor_offsets, cells.neighbor_cells)
+            return sp.stream_power_step(dr.surface, dr.receivers, dr.distance, dr.area, dr.stack, k, m, dt, rate)
+
+        result["ours"] = median(ours_graph_kept)
+        try:
+            import fastscapelib as fs
+        except ImportError:
+            return result
+        tri = Delaunay(sites).simplices.astype(np.uint64)
+        grid = fs.TriMesh(sites, tri, np.where(base, 1, 0).astype(np.uint8))
+        graph = fs.FlowGraph(grid, [fs.SingleFlowRouter(), fs.MSTSinkResolver()])
+        eroder = fs.SPLEroder(graph, k, m, 1.0, 1e-5)
+
+        def theirs():
+            uplifted = z + dt * rate
+            graph.update_routes(uplifted)
+            return uplifted - eroder.erode(uplifted, graph.accumulate(1.0), dt)
+
+        result["fastscapelib"] = median(theirs)
+    return result
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=int, nargs="*", default=[1000, 5000, 20000])
@@ -126,7 +208,13 @@ def main() -> None:
                     help="also time --preset natural against reference at N cells (0: skip)")
     ap.add_argument("--natural-million", action="store_true",
                     help="also time one 1,000,000-cell generate with the large preset and the natural stages")
+    ap.add_argument("--landscape", type=int, nargs="*", default=[5000, 100_000], metavar="N",
+                    help="sizes of the landscape-step and landscape-generate timings (none: skip)")
+    ap.add_argument("--quick", action="store_true", help="only the landscape part, one run each (under a minute)")
     args = ap.parse_args()
+    if args.quick:
+        args.sizes, args.large, args.repeat = [], 0, 1
+        args.landscape = [n for n in args.landscape if n <= 20000] or [5000]
 
     print(f"islandkit {islandkit.__version__}, numpy {np.__version__}, {os.cpu_count()} cpus, "
           f"{args.iterations} Lloyd iterations, medians of {args.repeat} runs")
@@ -165,6 +253,22 @@ def main() -> None:
               f"natural {nat:.2f} s (runs {listed['natural']}), natural / reference {nat / ref:.2f}x")
         print(f"  natural stages (median run): {natural_stages(mid['stages'])}; "
               f"lloyd {mid['stages'].get('lloyd', 0.0):.2f}")
+    if args.landscape:
+        print(f"{'cells':>7} {'land':>6} {'our step ms':>11} {'fsl step ms':>11} {'ours/fsl':>8} "
+              f"{'ref gen s':>9} {'uplift gen s':>12} {'ratio':>6} {'stage s':>7} {'steps':>5} {'max dz m':>8}")
+        for n in args.landscape:
+            st = time_model_steps(n)
+            runs: dict[str, list[dict]] = {"distance": [], "uplift": []}
+            for _ in range(args.repeat):
+                for mode in runs:
+                    runs[mode].append(time_landscape_generate(n, mode))
+            m = statistics.median
+            ref, up = (m(r["seconds"] for r in runs[p]) for p in ("distance", "uplift"))
+            mid = sorted(runs["uplift"], key=lambda r: r["seconds"])[len(runs["uplift"]) // 2]
+            fsl = st.get("fastscapelib", float("nan"))
+            print(f"{n:>7} {st['land']:>6} {1e3 * st['ours']:>11.2f} {1e3 * fsl:>11.2f} {st['ours'] / fsl:>7.2f}x "
+                  f"{ref:>9.2f} {up:>12.2f} {up / ref:>5.2f}x {mid['landscape']:>7.2f} "
+                  f"{mid['report']['steps']:>5} {mid['report']['max_change_m']:>8.3f}", flush=True)
     if args.natural_million:
         r = time_presets(1_000_000, "large+natural")
         stages = ", ".join(f"{k} {v:.2f}" for k, v in r["stages"].items())

@@ -6,7 +6,7 @@ the schemas and every format that writes all attributes follow from the declarat
 """
 from __future__ import annotations
 
-from . import biomes, cells, climate, erosion, hydrology, lloyd, relief, sampling, terrain, water
+from . import biomes, cells, climate, erosion, hydrology, lloyd, relief, sampling, shape, terrain, water
 from .stage import Stage
 
 __all__ = ["STAGES"]
@@ -17,6 +17,7 @@ STAGES: tuple[Stage, ...] = (
     lloyd.STAGE,
     cells.STAGE,
     terrain.LAND_STAGE,
+    shape.STAGE,
     terrain.ELEVATION_STAGE,
     relief.STAGE,
     climate.RAIN_STAGE,

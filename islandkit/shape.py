@@ -78,7 +78,7 @@ class ShapeConfig(Settings):
                                 "auto: one of the others drawn from the seed)", choices=SHAPES)
     land_share: float = setting(0.35, "share of the canvas that is land (at most the share inside the margin)",
                                 low=0.05, high=0.8)
-    coast_roughness: float = setting(0.15, "amplitude of the Perlin noise on the land potential, a share of the "
+    coast_roughness: float = setting(0.22, "amplitude of the Perlin noise on the land potential, a share of the "
                                      "canvas side the coast moves by (0: the template's smooth coast)",
                                      low=0.0, high=0.5)
     coast_wavelength: float = setting(350.0, "Perlin wavelength of the coastline noise", low=1.0, high=1e7,
@@ -188,19 +188,20 @@ def _volcano(rng: np.random.Generator, share: float, room: float) -> Field:
 
 
 def _ridge(rng: np.random.Generator, share: float, room: float) -> Field:
-    angle = rng.uniform(0.0, math.pi)
+    # Within 25 degrees of a diagonal: a third of the canvas as land is only elongated along one.
+    angle = math.pi / 4.0 + 0.5 * math.pi * int(rng.integers(2)) + math.radians(rng.uniform(-25.0, 25.0))
     direction = np.array([math.cos(angle), math.sin(angle)])
     normal = np.array([-direction[1], direction[0]])
-    # As long as the canvas allows along its direction (a ridge across a corner may be longer),
-    # and as wide as the land share then asks: 2 * 0.85 * length * half + pi * half**2 = share.
-    span = min(2.0 * room / max(abs(direction[0]), abs(direction[1])), 1.1)
-    length = rng.uniform(0.75, 0.95) * span
-    for _ in range(4):
+    # As long as the canvas allows along its direction (the tips are thin), as wide as the land
+    # share then asks: 2 * 0.85 * length * half + pi * half**2 = share.
+    span = 2.0 * room / max(abs(direction[0]), abs(direction[1]))
+    length = rng.uniform(0.8, 1.0) * span
+    for _ in range(6):
         half = (-1.7 * length + math.sqrt((1.7 * length) ** 2 + 4.0 * math.pi * share)) / (2.0 * math.pi)
-        length = min(length, max(span - 2.0 * half, 0.2))
-    centre = _within(rng, 0.5 * length + half, room, 0.08)
+        length = min(length, max(span - 0.8 * half, 0.2))
+    centre = _within(rng, 0.5 * length + 0.4 * half, room, 0.08)
     ts = np.linspace(-0.5, 0.5, 5)
-    bends = rng.uniform(-0.07, 0.07, size=5) * np.sin(np.pi * (ts + 0.5))
+    bends = rng.uniform(-0.12, 0.12, size=5) * np.sin(np.pi * (ts + 0.5))
     points = centre + np.outer(ts * length, direction) + np.outer(bends, normal)
 
     def field(u, v):

@@ -5,8 +5,8 @@ stage, in the spirit of the heightmap templates of Azgaar's Fantasy Map Generato
 several island *templates* and its parameters from the seed's stream:
 
 ``volcano``      one off-centre cone with one or two parasitic cones on its flanks
-``ridge``        an elongated, gently bent ridge at a random angle
-``massif``       two to four overlapping uplift centres
+``ridge``        an elongated, gently bent ridge at a random angle within 25 degrees of a diagonal
+``massif``       two to four overlapping uplift centres in a winding chain
 ``crescent``     an arc of land whose horns thin towards their tips
 ``atoll``        a ring of land around a lagoon, cut by one or two passes
 ``satellites``   a main island with two to five islets around it
@@ -140,10 +140,6 @@ def _elliptic(u: np.ndarray, v: np.ndarray, cx: float, cy: float, rx: float, ry:
     return np.hypot(a, b)
 
 
-def _point_in(rng: np.random.Generator, low: float, high: float) -> np.ndarray:
-    return rng.uniform(low, high, size=2)
-
-
 def _offset_centre(rng: np.random.Generator, low: float, high: float) -> np.ndarray:
     """A point ``low`` to ``high`` (shares of the canvas) from its centre, in a random direction."""
     r, a = rng.uniform(low, high), rng.uniform(0.0, 2.0 * math.pi)
@@ -166,7 +162,8 @@ def _within(rng: np.random.Generator, reach: float, room: float, most: float) ->
 
 def _volcano(rng: np.random.Generator, share: float, room: float) -> Field:
     radius = math.sqrt(share / math.pi)
-    stretch, angle = rng.uniform(1.0, 1.3), rng.uniform(0.0, math.pi)
+    stretch, angle = rng.uniform(1.0, 1.5), rng.uniform(0.0, math.pi)
+    stretch = max(1.0, min(stretch, room / radius))  # no longer than the canvas holds
     centre = _within(rng, radius * stretch, room, 0.15)
     vents = []
     for _ in range(int(rng.integers(1, 3))):
@@ -215,16 +212,34 @@ def _ridge(rng: np.random.Generator, share: float, room: float) -> Field:
     return field
 
 
+def _fit(centres: np.ndarray, reaches: np.ndarray, room: float) -> np.ndarray:
+    """``centres`` moved as one so that discs of ``reaches`` about them stay within ``room`` of the
+    canvas centre where they can (centred where they cannot)."""
+    low = (centres - reaches[:, None]).min(axis=0)
+    high = (centres + reaches[:, None]).max(axis=0)
+    shift = np.where(high - low > 2.0 * room, 0.5 - 0.5 * (low + high),
+                     np.maximum(0.5 - room - low, 0.0) + np.minimum(0.5 + room - high, 0.0))
+    return centres + shift
+
+
 def _massif(rng: np.random.Generator, share: float, room: float) -> Field:
     k = int(rng.integers(2, 5))
     sizes = rng.uniform(0.6, 1.0, size=k)
-    # The bumps overlap: their discs hold about 1.4 times the land share.
-    radii = sizes * math.sqrt(1.4 * share / (math.pi * (sizes**2).sum()))
-    bumps = []
-    for r, h in zip(radii, sizes):
-        c = _within(rng, r, room, 0.22)
-        stretch = rng.uniform(1.0, 1.5)
-        bumps.append((c[0], c[1], r, stretch, rng.uniform(0.0, math.pi), h))
+    # The bumps overlap: their discs hold about 1.3 times the land share.
+    radii = sizes * math.sqrt(1.3 * share / (math.pi * (sizes**2).sum()))
+    # A chain of uplift centres turning at random, each overlapping the one before.
+    heading = rng.uniform(0.0, 2.0 * math.pi)
+    centres = [np.zeros(2)]
+    for a, b in zip(radii[:-1], radii[1:]):
+        heading += rng.uniform(-0.9, 0.9)
+        step = rng.uniform(0.7, 1.0) * (a + b)
+        centres.append(centres[-1] + step * np.array([math.cos(heading), math.sin(heading)]))
+    centres = np.array(centres)
+    centres = centres - centres.mean(axis=0) + _offset_centre(rng, 0.0, 0.1)
+    stretch = rng.uniform(1.0, 1.4, size=k)
+    centres = _fit(centres, radii * stretch, room)
+    bumps = [(c[0], c[1], r, st, rng.uniform(0.0, math.pi), h)
+             for c, r, st, h in zip(centres, radii, stretch, sizes)]
 
     def field(u, v):
         parts, spine = [], np.zeros(u.shape)
@@ -266,6 +281,7 @@ def _atoll(rng: np.random.Generator, share: float, room: float) -> Field:
     radius = rng.uniform(0.26, 0.3)
     half = min(share / (4.0 * math.pi * radius), 0.6 * radius)
     stretch, angle = rng.uniform(1.0, 1.2), rng.uniform(0.0, math.pi)
+    stretch = max(1.0, min(stretch, room / (radius + half)))
     centre = _within(rng, (radius + half) * stretch, room, 0.05)
     passes = rng.uniform(0.0, 2.0 * math.pi, size=int(rng.integers(1, 3)))
 

@@ -52,7 +52,7 @@ from .settings import ConfigError, Settings, setting
 from .stage import Stage
 from .terrain import IS_LAND, noise_offsets
 
-__all__ = ["ShapeConfig", "TEMPLATES", "SHAPES", "LATTICE", "shape", "land_potential", "UPLIFT", "STAGE"]
+__all__ = ["ShapeConfig", "TEMPLATES", "SHAPES", "LATTICE", "shape", "shape_stage", "land_potential", "UPLIFT", "STAGE"]
 
 #: The island templates, in the order ``auto`` draws from.
 TEMPLATES = ("volcano", "ridge", "massif", "crescent", "atoll", "satellites", "archipelago")

@@ -37,11 +37,13 @@ from islandkit import provenance
 from islandkit.progress import report
 from islandkit.biomes import FRESHWATER_COLOR, hex_to_rgb
 
-from . import mesh as _mesh
-from .mesh import build_mesh, build_sea_surface, srgb_to_linear
+from .mesh.assembly import BASE_COLOR
+from .mesh.colors import srgb_to_linear
+from .mesh.sea import SEA_ALPHA, SEA_COLOR, build_sea_surface
+from .mesh.terrain import build_mesh
+from .mesh.water import WATER_ALPHA, WATER_COLOR, build_water
 from .texture import texture_png
 from .tiles import tile_meshes, tile_name
-from .watermesh import WATER_ALPHA, WATER_COLOR, build_water
 
 __all__ = ["write", "write_usdz", "terrain_geometry", "TerrainGeometry", "ROOT", "PRODUCT"]
 
@@ -147,7 +149,7 @@ def _mesh_fields(m) -> dict:
     """The arrays of mesh ``m`` that :func:`_mesh_arrays` reads, as stored (compact normals and
     colours are not gathered into whole arrays): ``vertices``, ``faces``, ``vertex_normals``,
     ``vertex_colors``, ``uv``."""
-    from .mesh import _stored
+    from .mesh.islandmesh import _stored
 
     return {"vertices": np.asarray(m.vertices), "faces": np.asarray(m.faces),
             "vertex_normals": _stored(m, "vertex_normals"), "vertex_colors": _stored(m, "vertex_colors"),
@@ -159,7 +161,7 @@ def _mesh_arrays(fields: dict, points) -> dict:
     float64 into the stage's frame): the same values as converting each whole array at once, made
     chunk by chunk. Each field is taken out of ``fields`` as it is converted, so where the caller
     holds the only reference to the mesh's arrays, each is freed as soon as its Vt array exists."""
-    from .mesh import _linear_colors
+    from .mesh.colors import _linear_colors
 
     arrays = {}
     vertices = fields.pop("vertices")
@@ -256,7 +258,7 @@ def terrain_geometry(island, options) -> TerrainGeometry:
     from islandkit.formats import shared
 
     from .heights import HeightOptions, UnitsOptions
-    from .mesh import MeshOptions
+    from .mesh.terrain import MeshOptions
     from .texture import PaletteOptions
     from .tiles import TileOptions
 
@@ -359,7 +361,7 @@ class _Content:
         return (*self.island.biome_names, FRESHWATER, BASE)[g]
 
     def group_color(self, g: int) -> str:
-        return (*self.island.biome_colors, FRESHWATER_COLOR, _mesh.BASE_COLOR)[g]
+        return (*self.island.biome_colors, FRESHWATER_COLOR, BASE_COLOR)[g]
 
     def group_prim(self, g: int) -> str:
         return Tf.MakeValidIdentifier(self.group_name(g))
@@ -450,9 +452,9 @@ class _Content:
         UsdGeom.Subset.SetFamilyType(mesh, UsdShade.Tokens.materialBind, UsdGeom.Tokens.partition)
 
     def _author_collision(self, stage: Usd.Stage) -> None:
-        """The collision solid (:mod:`exporters.collision`) as a guide-purpose Mesh that UsdPhysics
+        """The collision solid (:mod:`exporters.mesh.collision`) as a guide-purpose Mesh that UsdPhysics
         treats as a triangle-mesh collider (``MeshCollisionAPI`` approximation ``none``)."""
-        from .collision import build_collision
+        from .mesh.collision import build_collision
 
         # The render mesh's triangle count from the geometry: the mesh itself may be gone.
         shape = build_collision(self.island, self.options, render_triangles=self.geometry.n_faces)
@@ -536,8 +538,8 @@ class _Content:
         if self.geometry.sea is not None:
             sea = UsdShade.Material.Define(stage, SEA_LOOK)
             shader = _surface(stage, sea, 0.1)
-            shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(_linear(_mesh.SEA_COLOR))
-            shader.CreateInput("opacity", Sdf.ValueTypeNames.Float).Set(float(_mesh.SEA_ALPHA))
+            shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(_linear(SEA_COLOR))
+            shader.CreateInput("opacity", Sdf.ValueTypeNames.Float).Set(float(SEA_ALPHA))
             UsdShade.MaterialBindingAPI.Apply(stage.OverridePrim(SEA)).Bind(sea)
         water = build_water(self.island, self.options)
         if not water.is_empty:

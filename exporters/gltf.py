@@ -9,9 +9,9 @@ Layout of the asset::
                      each a mesh of the terrain faces whose centroid lies in that tile (:mod:`exporters.tiles`)
       node "Sea"     (``options.sea``) a flat square at 0 m, material "Sea": translucent blue, BLEND
       node "Water"   (islands with rivers or lakes) lake surfaces at their level and river ribbons on
-                     the terrain (:mod:`exporters.watermesh`), material "Water": blue, BLEND, glossy
+                     the terrain (:mod:`exporters.mesh.water`), material "Water": blue, BLEND, glossy
       node "Island-colonly" (``options.collision``) the simplified collision solid
-                     (:mod:`exporters.collision`), POSITION and indices only, no material
+                     (:mod:`exporters.mesh.collision`), POSITION and indices only, no material
 
 Conventions: +Y up, metres, right-handed, counter-clockwise front faces (see :mod:`exporters.mesh`
 for the frame: seen from above the island looks exactly like the PNG texture, which is sampled with
@@ -28,7 +28,7 @@ for the frame: seen from above the island looks exactly like the PNG texture, wh
 
 With ``gltf_quantize`` (KHR_mesh_quantization, :func:`_quantized_mesh`): positions normalised
 int16 under each node's translation and scale, normals int8, UVs and colours normalised uint16,
-16-bit indices. The terraced terrain is then :mod:`exporters.sharedmesh`'s mesh: no NORMAL (glTF
+16-bit indices. The terraced terrain is then :mod:`exporters.mesh.shared`'s mesh: no NORMAL (glTF
 2.0, Meshes > Overview: "When normals are not specified, client implementations MUST calculate
 flat normals", which is what the terraced solid's are) and one vertex per cell, corner and height,
 about 12 a cell instead of 20; a mesh of more than ``INDEX16_VERTICES`` vertices is cut into
@@ -56,13 +56,16 @@ from islandkit.formats import Format
 from islandkit.options import OptionSpec, option
 from islandkit.progress import report
 
-from .collision import CollisionOptions, build_collision
 from .heights import HeightOptions, UnitsOptions
-from .mesh import SEA_ALPHA, SEA_COLOR, IslandMesh, MeshOptions, build_mesh, build_sea_surface, srgb_to_linear
-from .sharedmesh import build_shared_mesh
+from .mesh.collision import CollisionOptions, build_collision
+from .mesh.colors import srgb_to_linear
+from .mesh.islandmesh import IslandMesh
+from .mesh.sea import SEA_ALPHA, SEA_COLOR, build_sea_surface
+from .mesh.shared import build_shared_mesh
+from .mesh.terrain import MeshOptions, build_mesh
+from .mesh.water import WATER_ALPHA, WATER_COLOR, build_water
 from .texture import PaletteOptions, TextureOptions, texture_png
 from .tiles import TileOptions, tile_meshes, tile_name
-from .watermesh import WATER_ALPHA, WATER_COLOR, build_water
 from .water import WaterOptions
 
 __all__ = ["write", "gltf_document", "write_glb", "glb_bytes", "GltfBuffer", "CELL_ID_ATTRIBUTE", "GltfOptions", "FORMAT"]
@@ -137,7 +140,7 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     relative URIs and ``(doc, buffer, png)`` is returned.
     """
     quantize = getattr(options, "gltf_quantize", False)
-    # Quantized, the terraced mesh shares its vertices and leaves NORMAL out (exporters.sharedmesh).
+    # Quantized, the terraced mesh shares its vertices and leaves NORMAL out (exporters.mesh.shared).
     shared = quantize and options.mesh_style == "terraced"
     terrain = build_shared_mesh(island, options) if shared else build_mesh(island, options)
     png = texture_png(island, options)
@@ -457,7 +460,7 @@ def _centred(rows: np.ndarray, centre: np.ndarray, half: np.ndarray) -> np.ndarr
 
 def _colours16(rows: np.ndarray) -> np.ndarray:
     """sRGBA rows as COLOR_0 stores them quantized: RGB made linear, all four normalised uint16 values."""
-    from .mesh import _linear_colors
+    from .mesh.colors import _linear_colors
 
     return _unorm(_linear_colors(np.asarray(rows).astype(np.float32)), 16)
 
@@ -477,7 +480,7 @@ def _quantized_mesh(doc: dict, buf: GltfBuffer, name: str, mesh, material: int, 
     vertices, else it is cut into primitives of whole cells (:func:`_index16_pieces`) sharing one
     bufferView per attribute; a mesh that cannot be cut so keeps one primitive with 32-bit indices.
     """
-    from .mesh import _stored
+    from .mesh.islandmesh import _stored
 
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     lo, hi = (vertices.min(axis=0), vertices.max(axis=0)) if len(vertices) else (np.zeros(3), np.zeros(3))
@@ -560,7 +563,7 @@ def _index16_pieces(mesh) -> list[tuple[int, int, int, int]] | None:
     """``mesh`` cut into pieces of whole cells of at most ``INDEX16_VERTICES`` vertices each, as
     ``[(first vertex, end vertex, first face, end face)]``; None when it cannot be: more vertices
     and not grouped by cell (vertices and faces in cell order, every face on vertices of its own
-    cell: :class:`exporters.sharedmesh.SharedMesh` and its tiles are), a cell too big, or more
+    cell: :class:`exporters.mesh.shared.SharedMesh` and its tiles are), a cell too big, or more
     than ``MAX_PRIMITIVES`` pieces. No vertex is duplicated: a face never leaves its cell."""
     nv, nf = len(mesh.vertices), len(mesh.faces)
     if nv <= INDEX16_VERTICES:
@@ -596,7 +599,8 @@ def _mesh_entry(doc: dict, buf: GltfBuffer, name: str, mesh: IslandMesh, materia
     With ``node`` (the node that will draw it) the attributes are quantized instead
     (:func:`_quantized_mesh`) and the node gets the transform that decodes the positions.
     """
-    from .mesh import _linear_colors, _stored
+    from .mesh.colors import _linear_colors
+    from .mesh.islandmesh import _stored
 
     if node is not None:
         return _quantized_mesh(doc, buf, name, mesh, material, node, full, vertex_colors, cell_id, colour_table)

@@ -1,7 +1,7 @@
 """The ``obj``, ``stl`` and ``ply`` formats: the elevation mesh written through trimesh's own exporters.
 
 These are the formats every DCC tool and mesh library reads; trimesh writes them well, so they go
-through ``trimesh.exchange`` unchanged (:func:`exporters.mesh.island_scene` is the scene it gets).
+through ``trimesh.exchange`` unchanged (:func:`exporters.mesh.scene.island_scene` is the scene it gets).
 OBJ and PLY carry the biome colours per vertex (OBJ as the common ``v x y z r g b`` extension),
 STL geometry only. Coordinates as in every 3D format: metres, +Y up, the canvas centred on the
 origin. The glTF and USD writers stay direct: trimesh cannot write float ``COLOR_0``, a custom
@@ -14,7 +14,8 @@ from pathlib import Path
 from islandkit.formats import Format
 
 from .heights import HeightOptions, UnitsOptions
-from .mesh import MeshOptions, island_scene
+from .mesh.scene import island_scene
+from .mesh.terrain import MeshOptions
 from .texture import PaletteOptions
 
 __all__ = ["write_obj", "write_stl", "write_ply", "OBJ_FORMAT", "STL_FORMAT", "PLY_FORMAT"]

@@ -164,7 +164,7 @@ def face_tiles(vertices: np.ndarray, faces: np.ndarray, canvas: float, meters_pe
 @dataclass(frozen=True, eq=False)
 class TileMesh:
     """The faces of one tile of an :class:`IslandMesh` (or a
-    :class:`~exporters.sharedmesh.SharedMesh`), with their vertices (renumbered, in the mesh's
+    :class:`~exporters.mesh.shared.SharedMesh`), with their vertices (renumbered, in the mesh's
     order) and the vertex attributes glTF writes; ``faces_of_terrain`` are the faces' indices in
     the whole mesh (in its order), ``vertices_of_terrain`` the vertices'. ``vertex_normals`` is
     None for a mesh without normals, ``vertex_colors`` for a mesh coloured by cell (one with a

@@ -24,9 +24,9 @@ from pathlib import Path
 from islandkit.formats import Format
 from islandkit.options import OptionSpec, option
 
-from .collision import CollisionOptions
 from .heights import HeightOptions, UnitsOptions
-from .mesh import MeshOptions
+from .mesh.collision import CollisionOptions
+from .mesh.terrain import MeshOptions
 from .texture import PaletteOptions, TextureOptions
 from .tiles import TileOptions
 from .water import WaterOptions

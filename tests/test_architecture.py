@@ -24,18 +24,31 @@ from islandkit.stage import Stage
 REPO = Path(__file__).resolve().parents[1]
 
 
+def _module_name(path: Path) -> str:
+    """``exporters/mesh/terrain.py`` -> ``exporters.mesh.terrain``; a package's ``__init__.py`` -> the package."""
+    parts = list(path.relative_to(REPO).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _from_base(path: Path, node: ast.ImportFrom) -> str:
+    """The absolute module of ``from X import ...`` in ``path``: ``from .a``, ``from ..b`` resolved
+    against the file's package (``level`` 1 is the package itself, 2 its parent, ...)."""
+    if not node.level:
+        return node.module or ""
+    package = list(path.relative_to(REPO).parent.parts)
+    package = package[: len(package) - (node.level - 1)]
+    return ".".join([*package, node.module] if node.module else package)
+
+
 def _imports(path: Path) -> set[str]:
     """Every module a file imports (absolute names; relative ones resolved against its package)."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
-    package = path.parent.name
     found = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             found.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                base = f"{package}.{base}" if base else package
+            base = _from_base(path, node)
             found.add(base)
             found.update(f"{base}.{alias.name}" for alias in node.names)
     return found
@@ -281,9 +294,8 @@ def _module_graph() -> dict[str, set[str]]:
     or inside a function (a lazy import is still a dependency)."""
     modules = {}
     for package in ("islandkit", "exporters"):
-        for path in (REPO / package).glob("*.py"):
-            name = package if path.stem == "__init__" else f"{package}.{path.stem}"
-            modules[name] = path
+        for path in sorted((REPO / package).rglob("*.py")):  # subpackages too (exporters.mesh.terrain)
+            modules[_module_name(path)] = path
     def owner(dotted: str) -> str | None:  # the longest module prefix of "pkg.mod.name"
         parts = dotted.split(".")
         return next((".".join(parts[:k]) for k in range(len(parts), 0, -1) if ".".join(parts[:k]) in modules), None)
@@ -295,10 +307,7 @@ def _module_graph() -> dict[str, set[str]]:
             if isinstance(node, ast.Import):
                 targets.update(owner(alias.name) for alias in node.names)
             elif isinstance(node, ast.ImportFrom):
-                base = node.module or ""
-                if node.level:
-                    package = path.parent.name
-                    base = f"{package}.{base}" if base else package
+                base = _from_base(path, node)
                 # "from pkg import mod" imports the module; "from pkg import name" the package.
                 targets.update(owner(f"{base}.{alias.name}") if f"{base}.{alias.name}" in modules else owner(base)
                                for alias in node.names)
@@ -321,6 +330,32 @@ def test_the_import_graph_has_no_circles():
     _, label = connected_components(matrix, directed=True, connection="strong")
     circles = [sorted(n for n in names if label[index[n]] == k) for k in set(label.tolist())]
     assert [c for c in circles if len(c) > 1] == []
+
+
+def test_the_import_graph_covers_subpackages_and_resolves_their_relative_imports():
+    graph = _module_graph()
+    assert {"exporters.mesh", "exporters.mesh.terrain", "exporters.mesh.shared", "exporters.mesh.collision"} <= set(graph)
+    # "from ..heights import ..." in exporters/mesh/terrain.py is exporters.heights, not exporters.mesh.heights.
+    assert {"exporters.heights", "exporters.mesh.walls"} <= graph["exporters.mesh.terrain"]
+    assert "exporters.mesh.terrain" in graph["exporters.gltf"]
+
+
+def test_the_old_mesh_module_paths_still_import():
+    import exporters.collision
+    import exporters.mesh
+    import exporters.mesh.collision
+    import exporters.mesh.shared
+    import exporters.mesh.terrain
+    import exporters.mesh.water
+    import exporters.sharedmesh
+    import exporters.watermesh
+
+    assert exporters.sharedmesh.build_shared_mesh is exporters.mesh.shared.build_shared_mesh
+    assert exporters.watermesh.build_water is exporters.mesh.water.build_water
+    assert exporters.collision.build_collision is exporters.mesh.collision.build_collision
+    assert exporters.mesh.build_mesh is exporters.mesh.terrain.build_mesh
+    for name in exporters.mesh.__all__:
+        assert getattr(exporters.mesh, name) is not None
 
 
 def test_islandkit_modules_below_the_package_never_import_the_package_itself():

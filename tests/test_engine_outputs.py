@@ -155,7 +155,7 @@ COLLIDE = dict(texture_size=32, collision=True)
 def test_collision_mesh_is_a_closed_solid_within_budget(small_island):
     import trimesh
 
-    from exporters.collision import build_collision, triangle_count
+    from exporters.mesh.collision import build_collision, triangle_count
     from exporters.mesh import build_mesh
 
     render = len(build_mesh(small_island, ExportOptions()).faces)
@@ -172,7 +172,7 @@ def test_collision_mesh_is_a_closed_solid_within_budget(small_island):
 
 
 def test_collision_gltf_is_valid_and_has_the_colonly_node(small_island, tmp_path):
-    from exporters.collision import build_collision
+    from exporters.mesh.collision import build_collision
 
     path = exporters.export(small_island, "gltf", tmp_path, "c", **COLLIDE)[0]
     report = gltf_validator_report(path)["issues"]
@@ -229,7 +229,7 @@ def test_collision_usdz_is_valid(small_island, tmp_path):
 
 @pytest.mark.importer
 def test_godot_makes_a_static_body_with_a_collision_shape(small_island, tmp_path):
-    from exporters.collision import build_collision
+    from exporters.mesh.collision import build_collision
     from helpers import godot_summary
 
     path = exporters.export(small_island, "gltf", tmp_path, "g", **COLLIDE)[0]
@@ -252,7 +252,7 @@ def test_godot_makes_a_static_body_with_a_collision_shape(small_island, tmp_path
                          ids=["terraced", "smooth_sea_collision"])
 def test_quantized_gltf_is_valid_and_decodes_to_the_mesh(small_island, tmp_path, extra):
     from exporters.mesh import build_mesh
-    from exporters.sharedmesh import build_shared_mesh
+    from exporters.mesh.shared import build_shared_mesh
 
     path = exporters.export(small_island, "gltf", tmp_path, "q", texture_size=32, gltf_quantize=True, **extra)[0]
     report = gltf_validator_report(path)["issues"]
@@ -261,7 +261,7 @@ def test_quantized_gltf_is_valid_and_decodes_to_the_mesh(small_island, tmp_path,
     assert doc["extensionsUsed"] == doc["extensionsRequired"] == ["KHR_mesh_quantization"]
     island = doc["nodes"][0]
     terraced = not extra
-    # Terraced: the shared-vertex mesh (exporters.sharedmesh), whose triangles are the terraced
+    # Terraced: the shared-vertex mesh (exporters.mesh.shared), whose triangles are the terraced
     # mesh's (tests/test_sharedmesh.py); smooth: the mesh as it is.
     mesh = (build_shared_mesh if terraced else build_mesh)(small_island, ExportOptions(**extra))
     got = read_quantized_node(doc, blob, island)
@@ -307,7 +307,7 @@ def medium_island():
 
 def test_a_big_quantized_mesh_is_cut_into_16_bit_primitives_of_whole_cells(medium_island, tmp_path):
     from exporters.gltf import INDEX16_VERTICES
-    from exporters.sharedmesh import build_shared_mesh
+    from exporters.mesh.shared import build_shared_mesh
 
     path = exporters.export(medium_island, "gltf", tmp_path, "m", texture_size=64, gltf_quantize=True)[0]
     report = gltf_validator_report(path)["issues"]
@@ -343,7 +343,7 @@ def test_blender_imports_the_quantized_gltf_at_the_right_size(small_island, tmp_
     """Blender 3.4 reads KHR_mesh_quantization: the same box, the same triangles, textured, with
     the shared vertices kept (one Blender vertex each) and, with no NORMAL in the file, every face
     shaded flat, as glTF asks of readers; tiled, the tiles are the island's triangles."""
-    from exporters.sharedmesh import build_shared_mesh
+    from exporters.mesh.shared import build_shared_mesh
     from helpers import blender_summary
 
     plain = exporters.export(small_island, "gltf", tmp_path / "p", "x", texture_size=32)[0]

@@ -122,7 +122,8 @@ needs_pxr = pytest.mark.skipif(importlib.util.find_spec("pxr") is None,
 
 def _watch_products(monkeypatch):
     """Record every IslandMesh and USD terrain built in this test, weakly."""
-    from exporters import _usdlayers, mesh as mesh_module
+    from exporters import _usdlayers
+    from exporters.mesh import terrain as mesh_module
 
     made = {"mesh": [], "terrain": []}
     build_mesh, build_geometry = mesh_module._build_mesh, _usdlayers._build_geometry

@@ -6,7 +6,7 @@ import pytest
 
 from exporters import ExportOptions
 from exporters.mesh import TOP, WALL, build_mesh, weld
-from exporters.sharedmesh import build_shared_mesh
+from exporters.mesh.shared import build_shared_mesh
 
 
 def _by_position(mesh):

@@ -123,11 +123,11 @@ def test_gltf_tiles_validate(small_island, tmp_path, extra):
 @pytest.mark.parametrize("quantize", [False, True], ids=["float", "quantized"])
 def test_gltf_tiles_cover_every_face_once_and_bounds(small_island, tmp_path, quantize):
     """Every face in exactly one tile, each tile its own bounds, and the tiles welded back the
-    untiled mesh. Quantized, the terrain is the shared-vertex mesh (exporters.sharedmesh), whose
+    untiled mesh. Quantized, the terrain is the shared-vertex mesh (exporters.mesh.shared), whose
     triangles are the terraced mesh's, each tile its own quantization box."""
     import exporters
     from exporters.mesh import build_mesh, weld
-    from exporters.sharedmesh import build_shared_mesh
+    from exporters.mesh.shared import build_shared_mesh
     from exporters.tiles import tile_meshes
 
     opts = ExportOptions(**GLTF, tiles=4, gltf_quantize=quantize)

@@ -11,7 +11,7 @@ import exporters
 import islandkit
 from exporters import ExportOptions
 from exporters.heights import elevation_to_metres
-from exporters.watermesh import WATER_OFFSET, build_water
+from exporters.mesh.water import WATER_OFFSET, build_water
 from helpers import gltf_validator_report, read_glb, usd_validate
 
 

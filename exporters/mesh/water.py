@@ -1,0 +1,232 @@
+"""The water layer in 3D: flat lake surfaces at their level and river ribbons lying on the terrain, in the mesh's frame.
+
+Shared by the 3D formats (the glTF ``Water`` node, USD's ``Geom/Water`` prims). Coordinates are
+those of :mod:`exporters.mesh`: metres, +Y up, ``X = (x - S/2) * meters_per_unit``,
+``Z = (y - S/2) * meters_per_unit``.
+
+- Lakes: every lake cell's polygon, fan-triangulated, at the lake's level (its spill height, in
+  the mesh's metres) plus :data:`WATER_OFFSET`: above the lake cells' terrain, never below it.
+- Rivers: each river path (:func:`exporters.water.river_paths`, carried on to its shore) is cut
+  into pieces no longer than a third of the cell spacing, and every cross-section sits
+  :data:`WATER_OFFSET` above the terrain under its centre: the cell's terrace top in the
+  ``terraced`` style, the surface through the cell's fan in the ``smooth`` style (and never below
+  sea level, where a river meets the sea). Where the path
+  crosses from one terrace to another, two cross-sections stand at the crossing (on the bisector
+  of the two sites, the cells' shared wall), one at each terrace's height: the ribbon steps down
+  the wall instead of cutting through it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from islandkit.formats import memoized
+
+from ..heights import HeightOptions, UnitsOptions, elevation_to_metres
+from ..water import river_paths
+from .terrain import MeshOptions
+
+__all__ = ["WaterMesh", "RiverCurve", "build_water", "WATER_OFFSET", "WATER_COLOR", "WATER_ALPHA"]
+
+#: How far water floats above the terrain it lies on, in metres (enough to win the depth test).
+WATER_OFFSET = 0.05
+#: sRGB colour and opacity of rivers and lakes in the 3D formats.
+WATER_COLOR = "#3a8fd1"
+WATER_ALPHA = 0.85
+
+
+@dataclass(frozen=True, eq=False)
+class RiverCurve:
+    """One river as a polyline on the terrain: points (k, 3) in metres, widths (k,) in metres."""
+
+    points: np.ndarray
+    widths: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class WaterMesh:
+    """Lakes and rivers, ready for the 3D writers.
+
+    Attributes
+    ----------
+    vertices : (v, 3) float64 and faces : (f, 3) int64, lakes then river ribbons, facing +Y
+    face_kind : (f,) int8, 0 lake, 1 river
+    curves : list of RiverCurve, the rivers' centre lines (USD writes them as BasisCurves)
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_kind: np.ndarray
+    curves: list
+
+    @property
+    def is_empty(self) -> bool:
+        return len(self.faces) == 0
+
+
+def build_water(island, options) -> WaterMesh:
+    """The island's water in 3D (empty without hydrology), built once per export."""
+    specs = tuple(options.spec(c) for c in (MeshOptions, HeightOptions, UnitsOptions))
+    return memoized(island, ("water_mesh", *specs), lambda: _build(island, *specs))
+
+
+def _build(island, mesh: MeshOptions, heights: HeightOptions, units: UnitsOptions) -> WaterMesh:
+    terrain = _Terrain(island, mesh.mesh_style, heights)
+    verts, faces, kinds = [], [], []
+    lake_v, lake_f = _lakes(island, heights)
+    if len(lake_f):
+        verts.append(lake_v)
+        faces.append(lake_f)
+        kinds.append(np.zeros(len(lake_f), dtype=np.int8))
+    curves = []
+    offset = sum(len(v) for v in verts)
+    for path in river_paths(island):
+        xy, y = terrain.drape(path.points)
+        y = np.maximum(y, 0.0)  # a river reaching the sea meets it at sea level, not on the sea floor
+        width = np.interp(np.arange(len(xy)), np.linspace(0, len(xy) - 1, len(path.width)), path.width) \
+            if len(path.width) > 1 else np.full(len(xy), path.width[0])
+        if len(xy) < 2:
+            continue
+        ribbon_v, ribbon_f = _ribbon(xy, y + WATER_OFFSET, width / units.meters_per_unit)
+        verts.append(ribbon_v)
+        faces.append(ribbon_f + offset)
+        kinds.append(np.ones(len(ribbon_f), dtype=np.int8))
+        offset += len(ribbon_v)
+        curves.append(RiverCurve(_frame(np.column_stack([xy, y + WATER_OFFSET]), island, units), width))
+    if not verts:
+        return WaterMesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.int8), [])
+    return WaterMesh(_frame(np.concatenate(verts), island, units), np.concatenate(faces).astype(np.int64),
+                     np.concatenate(kinds), curves)
+
+
+def _frame(xyh: np.ndarray, island, units: UnitsOptions) -> np.ndarray:
+    """Canvas (x, y) plus height -> the mesh frame (X, Y up, Z), metres."""
+    s, mpu = island.canvas_size, units.meters_per_unit
+    return np.column_stack([(xyh[:, 0] - s / 2) * mpu, xyh[:, 2], (xyh[:, 1] - s / 2) * mpu])
+
+
+def _lakes(island, heights: HeightOptions) -> tuple[np.ndarray, np.ndarray]:
+    lakes = island.products.get("lakes", ())
+    if not lakes:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    cells = np.concatenate([np.asarray(lake.cells) for lake in lakes])
+    level = np.concatenate([np.full(len(lake.cells), lake.level) for lake in lakes])
+    metres = elevation_to_metres(level, heights) + WATER_OFFSET
+    offsets, ids, corners = island.polygon_offsets, island.polygon_corners, island.corners
+    sizes = offsets[cells + 1] - offsets[cells]
+    slots = np.concatenate([np.arange(offsets[c], offsets[c + 1]) for c in cells.tolist()])
+    xy = corners[ids[slots]]
+    first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    n_tri = sizes - 2
+    tri_first = np.repeat(first, n_tri)
+    j = np.arange(n_tri.sum()) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
+    # Corners run counter-clockwise in (x, y); (0, j + 1, j) faces +Y in the mesh frame (see mesh.py).
+    faces = np.column_stack([tri_first, tri_first + j + 1, tri_first + j])
+    return np.column_stack([xy, np.repeat(metres, sizes)]), faces
+
+
+def _ribbon(xy: np.ndarray, y: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A strip of quads along the polyline ``xy`` (canvas units), ``width`` wide (canvas units)."""
+    # The cross-sections of a wall step share their (x, y): give them one direction, taken along
+    # the path with the repeats removed, so the step is a flat vertical quad, not a twisted one.
+    new_point = np.ones(len(xy), dtype=bool)
+    new_point[1:] = np.any(xy[1:] != xy[:-1], axis=1)
+    distinct = xy[new_point]
+    d = np.gradient(distinct, axis=0) if len(distinct) > 1 else np.array([[1.0, 0.0]])
+    d = d[np.cumsum(new_point) - 1]
+    length = np.linalg.norm(d, axis=1)
+    length[length == 0] = 1.0
+    normal = np.column_stack([-d[:, 1], d[:, 0]]) / length[:, None] * (0.5 * width)[:, None]
+    left, right = xy + normal, xy - normal
+    k = len(xy)
+    verts = np.concatenate([np.column_stack([left, y]), np.column_stack([right, y])])
+    i = np.arange(k - 1)
+    # (left_i, right_i, left_i+1) and (right_i, right_i+1, left_i+1): wound to face +Y in the frame.
+    faces = np.concatenate([np.column_stack([i, i + 1, k + i]), np.column_stack([k + i, i + 1, k + i + 1])])
+    return verts, faces
+
+
+class _Terrain:
+    """The height of the terrain under canvas points, as the mesh builds it."""
+
+    def __init__(self, island, style: str, heights: HeightOptions) -> None:
+        self.island = island
+        self.style = style
+        self.metres = elevation_to_metres(island.elevation, heights)
+        self.tree = cKDTree(island.sites)
+        self.step = island.canvas_size / np.sqrt(island.n_cells) / 3.0
+        if style == "smooth":
+            # Each corner at the mean height of the cells around it, as exporters.mesh does.
+            cell_of_slot = np.repeat(np.arange(island.n_cells), np.diff(island.polygon_offsets))
+            total = np.bincount(island.polygon_corners, weights=self.metres[cell_of_slot], minlength=len(island.corners))
+            count = np.bincount(island.polygon_corners, minlength=len(island.corners))
+            self.corner_metres = total / np.maximum(count, 1)
+
+    def drape(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The path cut into short pieces, with the terrain height under each: ((m, 2), (m,))."""
+        pieces = [points[:1]]
+        for a, b in zip(points[:-1], points[1:]):
+            n = max(1, int(np.ceil(np.linalg.norm(b - a) / self.step)))
+            pieces.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+        xy = np.concatenate(pieces)
+        _, cell = self.tree.query(xy)
+        if self.style == "terraced":
+            return self._steps(xy, cell)
+        return xy, self._fan_height(xy, cell)
+
+    def _steps(self, xy: np.ndarray, cell: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Terrace tops, with a doubled cross-section on the wall wherever the cell changes."""
+        out_xy, out_y = [xy[0]], [self.metres[cell[0]]]
+        for k in range(1, len(xy)):
+            self._cross(xy[k - 1], int(cell[k - 1]), xy[k], int(cell[k]), out_xy, out_y, depth=0)
+            out_xy.append(xy[k])
+            out_y.append(self.metres[cell[k]])
+        return np.array(out_xy), np.array(out_y)
+
+    def _cross(self, p, a: int, q, b: int, out_xy: list, out_y: list, depth: int) -> None:
+        """The wall crossings between p (in cell a) and q (in cell b), in order along the segment.
+
+        The crossing of cells a and b is where the segment meets their sites' bisector; if that
+        point lies in a third cell c (the segment cuts a corner where three cells meet), the two
+        halves are crossed on their own, a to c and c to b.
+        """
+        if a == b:
+            return
+        sites = self.island.sites
+        sa, sb = sites[a], sites[b]
+        fa = np.dot(p - sa, p - sa) - np.dot(p - sb, p - sb)
+        fb = np.dot(q - sa, q - sa) - np.dot(q - sb, q - sb)
+        t = fa / (fa - fb) if fa != fb else 0.5
+        x = p + (q - p) * min(max(t, 0.0), 1.0)
+        c = int(self.tree.query(x)[1])
+        if c not in (a, b) and depth < 8:
+            self._cross(p, a, x, c, out_xy, out_y, depth + 1)
+            self._cross(x, c, q, b, out_xy, out_y, depth + 1)
+            return
+        out_xy += [x, x]
+        out_y += [self.metres[a], self.metres[b]]
+
+    def _fan_height(self, xy: np.ndarray, cell: np.ndarray) -> np.ndarray:
+        """Height on the smooth surface: the fan triangle (site, corner k, corner k+1) under each point."""
+        isl = self.island
+        out = np.empty(len(xy))
+        for i, (p, c) in enumerate(zip(xy, cell.tolist())):
+            ids = isl.polygon_corners[isl.polygon_offsets[c]:isl.polygon_offsets[c + 1]]
+            s = isl.sites[c]
+            pts = isl.corners[ids]
+            out[i] = self.metres[c]
+            for k in range(len(ids)):
+                a, b = pts[k] - s, pts[(k + 1) % len(ids)] - s
+                det = a[0] * b[1] - a[1] * b[0]
+                if det == 0:
+                    continue
+                d = p - s
+                u = (d[0] * b[1] - d[1] * b[0]) / det
+                v = (a[0] * d[1] - a[1] * d[0]) / det
+                if u >= -1e-9 and v >= -1e-9 and u + v <= 1 + 1e-9:
+                    ha, hb = self.corner_metres[ids[k]], self.corner_metres[ids[(k + 1) % len(ids)]]
+                    out[i] = self.metres[c] + u * (ha - self.metres[c]) + v * (hb - self.metres[c])
+                    break
+        return out

@@ -1,11 +1,33 @@
 """islandkit's file formats: one module per format, each registered through the ``islandkit.formats`` entry points.
 
-``png``, ``json`` (:mod:`exporters.regions`), ``geojson``, ``gltf``, ``usd`` and ``usdz``
-(:mod:`exporters.usd`), ``obj``, ``stl`` and ``ply`` (:mod:`exporters.meshfiles`). A format module
-never imports another; what several share lives in the neutral modules :mod:`exporters.texture`,
-:mod:`exporters.heightmap`, :mod:`exporters.heights`, :mod:`exporters.mesh` and
-:mod:`exporters.celltext`. The export protocol itself (registry, options, staging, publishing)
-is islandkit's (:mod:`islandkit.formats`); the names below are re-exported from there so that
+Formats (each a ``FORMAT = Format(...)`` named in ``pyproject.toml``; a format module never imports
+another):
+
+- ``png``: :mod:`exporters.png` (biome texture, heightmap, masks, water mask; tiles)
+- ``json``: :mod:`exporters.regions` (the region list) and ``geojson``: :mod:`exporters.geojson`
+- ``gltf``: :mod:`exporters.gltf` (document assembly; its binary encoding, GLB container, buffer
+  packing and accessors, is :mod:`exporters.gltfbin`)
+- ``usd`` and ``usdz``: :mod:`exporters.usd` (the layers are authored in :mod:`exporters._usdlayers`,
+  imported only when a USD format runs; the usdz archive is :mod:`exporters.usdzip`)
+- ``obj``, ``stl`` and ``ply``: :mod:`exporters.meshfiles`
+
+Shared products (neutral modules, no format; what several formats compute for each other is built
+once per export through :func:`islandkit.formats.memoized` / :func:`islandkit.formats.shared`):
+
+- rasters: :mod:`exporters.raster` (the cell raster), :mod:`exporters.texture` (the biome texture),
+  :mod:`exporters.water` (rivers and lakes on the raster), :mod:`exporters.heightmap` and
+  :mod:`exporters.trigrid` (the heightmap and its barycentric raster), :mod:`exporters.heightfiles`
+- heights and units: :mod:`exporters.heights`; tiles: :mod:`exporters.tiles`
+- the mesh family, :mod:`exporters.mesh`: the terrain solid (:mod:`exporters.mesh.terrain`, with
+  :mod:`~exporters.mesh.walls` and :mod:`~exporters.mesh.assembly`), the mesh type
+  (:mod:`~exporters.mesh.islandmesh`), the sea (:mod:`~exporters.mesh.sea`), the shared-vertex mesh
+  (:mod:`~exporters.mesh.shared`), river and lake meshes (:mod:`~exporters.mesh.water`) and the
+  collision mesh (:mod:`~exporters.mesh.collision`); ``exporters.sharedmesh``,
+  ``exporters.watermesh`` and ``exporters.collision`` are kept for old import paths
+- cell texts of the JSON formats: :mod:`exporters.celltext`
+
+The export protocol itself (registry, options, staging, publishing) is islandkit's
+(:mod:`islandkit.formats`); the names below are re-exported from there so that
 ``exporters.export(island, "gltf", "out/")`` reads naturally.
 """
 from islandkit.formats import (

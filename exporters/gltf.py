@@ -34,7 +34,8 @@ flat normals", which is what the terraced solid's are) and one vertex per cell, 
 about 12 a cell instead of 20; a mesh of more than ``INDEX16_VERTICES`` vertices is cut into
 primitives of whole cells, so no vertex is written twice. Without the option every byte is as before.
 
-The file is written directly (json + one binary buffer) rather than through ``trimesh.exchange.gltf``:
+The file is written directly (json + one binary buffer, encoded by :mod:`exporters.gltfbin`) rather
+than through ``trimesh.exchange.gltf``:
 that exporter writes 8-bit colours, has no way to add a custom attribute, node names of our choosing,
 ``asset.extras`` or ``bufferView.target`` (the validator hints about it), and the layout here is
 small enough to own. The mesh itself is built once in :mod:`exporters.mesh`; its
@@ -43,8 +44,6 @@ same island and options, same bytes.
 """
 from __future__ import annotations
 
-import json
-import struct
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import quote
@@ -54,8 +53,11 @@ import numpy as np
 from islandkit import provenance
 from islandkit.formats import Format
 from islandkit.options import OptionSpec, option
-from islandkit.progress import report
 
+from .gltfbin import (
+    ARRAY_BUFFER, BYTE, ELEMENT_ARRAY_BUFFER, FLOAT, SHORT, UNSIGNED_INT, UNSIGNED_SHORT, GltfBuffer, centred,
+    glb_bytes, json_text, quantized_rows, snorm, unit_rows, unorm, write_glb,
+)
 from .heights import HeightOptions, UnitsOptions
 from .mesh.collision import CollisionOptions, build_collision
 from .mesh.colors import srgb_to_linear
@@ -68,7 +70,8 @@ from .texture import PaletteOptions, TextureOptions, texture_png
 from .tiles import TileOptions, tile_meshes, tile_name
 from .water import WaterOptions
 
-__all__ = ["write", "gltf_document", "write_glb", "glb_bytes", "GltfBuffer", "CELL_ID_ATTRIBUTE", "GltfOptions", "FORMAT"]
+__all__ = ["write", "gltf_document", "GltfDocument", "write_glb", "glb_bytes", "GltfBuffer", "CELL_ID_ATTRIBUTE",
+           "GltfOptions", "FORMAT"]
 
 
 @dataclass(frozen=True)
@@ -88,12 +91,8 @@ CELL_ID_ATTRIBUTE = "_CELL_ID"
 KHR_MESH_QUANTIZATION = "KHR_mesh_quantization"
 #: The collision mesh's node (``collision``): Godot's "-colonly" suffix makes it a static collider.
 COLLISION_NODE = "Island-colonly"
-
-_FLOAT, _UINT = 5126, 5125
-_BYTE, _SHORT, _USHORT = 5120, 5122, 5123
-_ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
+#: Sampler filters and wrapping of the biome texture.
 _LINEAR, _LINEAR_MIPMAP_LINEAR, _CLAMP_TO_EDGE = 9729, 9987, 33071
-_GLB_MAGIC, _GLB_VERSION = 0x46546C67, 2
 #: Most vertices of a primitive with 16-bit indices: glTF forbids the index 65535 (the primitive
 #: restart value of graphics APIs; Meshes, Overview), so they run 0 .. 65534.
 INDEX16_VERTICES = 65535
@@ -101,7 +100,6 @@ INDEX16_VERTICES = 65535
 #: of one mesh (``RenderingServer.MAX_MESH_SURFACES``); a mesh that would need more keeps one
 #: primitive with 32-bit indices.
 MAX_PRIMITIVES = 256
-_CHUNK_JSON, _CHUNK_BIN = 0x4E4F534A, 0x004E4942
 
 
 def write(island, folder: Path, name: str, options) -> list[Path]:
@@ -109,18 +107,18 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     ``NAME.basecolor.png`` (relative URIs); return the paths written."""
     folder = Path(folder)
     if not options.gltf_separate:
-        doc, buffer = gltf_document(island, options)
+        document = gltf_document(island, options)
         path = folder / f"{name}.glb"
         with open(path, "wb") as fh:
-            write_glb(fh, doc, buffer)
+            document.write_glb(fh)
         return [path]
     bin_name, png_name = f"{name}.bin", f"{name}.basecolor.png"
-    doc, buffer, png = gltf_document(island, options, buffer_uri=file_uri(bin_name), image_uri=file_uri(png_name))
+    document = gltf_document(island, options, buffer_uri=file_uri(bin_name), image_uri=file_uri(png_name))
     gltf_path, bin_path, png_path = folder / f"{name}.gltf", folder / bin_name, folder / png_name
-    gltf_path.write_text(_json_text(doc), encoding="utf-8")
+    gltf_path.write_text(json_text(document.json), encoding="utf-8")
     with open(bin_path, "wb") as fh:
-        buffer.write_to(fh)
-    png_path.write_bytes(png)
+        document.buffer.write_to(fh)
+    png_path.write_bytes(document.png)
     return [gltf_path, bin_path, png_path]
 
 
@@ -132,12 +130,42 @@ def file_uri(file_name: str) -> str:
     return quote(file_name, safe="")
 
 
-def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: str | None = None):
-    """The glTF JSON (a dict) and its binary buffer (a :class:`GltfBuffer`, written piece by piece).
+@dataclass(frozen=True, eq=False)
+class GltfDocument:
+    """A glTF asset ready to write: the JSON, its one binary buffer and the biome texture.
 
-    With ``buffer_uri`` / ``image_uri`` unset the texture is embedded in the buffer (for GLB) and
-    ``(doc, buffer)`` is returned; with them set the buffer and image are referenced by those
-    relative URIs and ``(doc, buffer, png)`` is returned.
+    Attributes
+    ----------
+    json : the glTF JSON document (a dict; :func:`~exporters.gltfbin.json_text` makes its text)
+    buffer : the binary buffer, written piece by piece (:class:`~exporters.gltfbin.GltfBuffer`)
+    png : the biome texture's PNG bytes; inside ``buffer`` too when the document embeds it
+        (``embedded``), else the file the image's URI names
+    """
+
+    json: dict
+    buffer: GltfBuffer
+    png: bytes
+
+    @property
+    def embedded(self) -> bool:
+        """Whether buffer and texture are inside the asset (GLB) rather than files beside it."""
+        return "uri" not in self.json["buffers"][0]
+
+    def write_glb(self, fh) -> None:
+        """The asset as a GLB container, written to the binary file ``fh``."""
+        write_glb(fh, self.json, self.buffer)
+
+    def glb_bytes(self) -> bytes:
+        return glb_bytes(self.json, self.buffer)
+
+
+def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: str | None = None) -> GltfDocument:
+    """The glTF asset of ``island`` (:class:`GltfDocument`): the JSON, its binary buffer, the texture.
+
+    With ``buffer_uri`` / ``image_uri`` unset the texture is embedded in the buffer (for GLB); with
+    them set the buffer and image are referenced by those relative URIs (``.gltf`` + files beside it).
+    The steps run in file order: the terrain (or its tiles), the sea, the water, the collision
+    solid, then the texture and the buffer's own entry.
     """
     quantize = getattr(options, "gltf_quantize", False)
     # Quantized, the terraced mesh shares its vertices and leaves NORMAL out (exporters.mesh.shared).
@@ -145,6 +173,22 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     terrain = build_shared_mesh(island, options) if shared else build_mesh(island, options)
     png = texture_png(island, options)
     buf = GltfBuffer()
+    doc = _skeleton(island, options, quantize)
+    _add_terrain(doc, buf, island, terrain, options, quantize, shared)
+    if options.sea:
+        _add_sea(doc, buf, island, options, quantize)
+    _add_water(doc, buf, island, options, quantize)
+    if getattr(options, "collision", False):
+        _add_collision(doc, buf, island, options, quantize, render_triangles=len(terrain.faces))
+    _add_texture(doc, buf, png, image_uri)
+    doc["buffers"].append({"byteLength": len(buf)} if buffer_uri is None
+                          else {"byteLength": len(buf), "uri": buffer_uri})
+    return GltfDocument(doc, buf, png)
+
+
+def _skeleton(island, options, quantize: bool) -> dict:
+    """The document before any mesh: asset (with the island's provenance and cell attributes),
+    the scene with node "Island", the terrain material and its texture sampler, empty lists."""
     doc: dict = {
         "asset": {
             "version": "2.0",
@@ -184,6 +228,11 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     if quantize:
         doc["extensionsUsed"] = [KHR_MESH_QUANTIZATION]
         doc["extensionsRequired"] = [KHR_MESH_QUANTIZATION]
+    return doc
+
+
+def _add_terrain(doc: dict, buf: GltfBuffer, island, terrain, options, quantize: bool, shared: bool) -> None:
+    """The terrain as node "Island"'s mesh, or with ``tiles`` K > 1 as K x K child nodes."""
     k = getattr(options, "tiles", 1)
     # The shared mesh is coloured by cell: its COLOR_0 values are converted once for all tiles.
     colours = _colours16(terrain.color_table).astype(np.uint16) if shared and options.vertex_colors else None
@@ -191,69 +240,84 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
         doc["meshes"].append(_mesh_entry(doc, buf, "Island", terrain, material=0, full=True,
                                           vertex_colors=options.vertex_colors, cell_id=options.cell_id,
                                           node=doc["nodes"][0] if quantize else None, colour_table=colours))
-    else:
-        # One node per tile under "Island" (which then has no mesh of its own), each face in the
-        # tile its centroid falls in (exporters.tiles.face_tiles), so engines can cull and stream them.
-        island_node = doc["nodes"][0]
-        del island_node["mesh"]
-        island_node["children"] = []
-        for index, (i, j, part) in enumerate(tile_meshes(island, terrain, options)):
-            node = {"name": tile_name(i, j), "mesh": len(doc["meshes"]), "extras": {"tile": [i, j], "tiles": k}}
-            doc["meshes"].append(_mesh_entry(doc, buf, tile_name(i, j), part, material=0, full=True,
-                                              vertex_colors=options.vertex_colors, cell_id=options.cell_id,
-                                              node=node if quantize else None, colour_table=colours))
-            island_node["children"].append(len(doc["nodes"]))
-            doc["nodes"].append(node)
-    if options.sea:
-        sea = build_sea_surface(island, options)
-        sea_rgba = [*map(float, srgb_to_linear(np.array(_hex01(SEA_COLOR)))), SEA_ALPHA]
-        doc["materials"].append({
-            "name": "Sea",
-            "pbrMetallicRoughness": {"baseColorFactor": sea_rgba, "metallicFactor": 0.0, "roughnessFactor": 0.1},
-            "alphaMode": "BLEND",
-        })
-        node = {"name": "Sea", "mesh": len(doc["meshes"])}
-        doc["meshes"].append(_mesh_entry(doc, buf, "Sea", sea, material=len(doc["materials"]) - 1, full=False,
-                                          node=node if quantize else None))
+        return
+    # One node per tile under "Island" (which then has no mesh of its own), each face in the
+    # tile its centroid falls in (exporters.tiles.face_tiles), so engines can cull and stream them.
+    island_node = doc["nodes"][0]
+    del island_node["mesh"]
+    island_node["children"] = []
+    for index, (i, j, part) in enumerate(tile_meshes(island, terrain, options)):
+        node = {"name": tile_name(i, j), "mesh": len(doc["meshes"]), "extras": {"tile": [i, j], "tiles": k}}
+        doc["meshes"].append(_mesh_entry(doc, buf, tile_name(i, j), part, material=0, full=True,
+                                          vertex_colors=options.vertex_colors, cell_id=options.cell_id,
+                                          node=node if quantize else None, colour_table=colours))
+        island_node["children"].append(len(doc["nodes"]))
         doc["nodes"].append(node)
-        doc["scenes"][0]["nodes"].append(len(doc["nodes"]) - 1)
+
+
+def _add_scene_node(doc: dict, node: dict) -> None:
+    """``node`` appended to the nodes and to the scene's root nodes."""
+    doc["nodes"].append(node)
+    doc["scenes"][0]["nodes"].append(len(doc["nodes"]) - 1)
+
+
+def _add_sea(doc: dict, buf: GltfBuffer, island, options, quantize: bool) -> None:
+    """Node "Sea": the sea-level square, material "Sea" (translucent blue, BLEND)."""
+    sea = build_sea_surface(island, options)
+    sea_rgba = [*map(float, srgb_to_linear(np.array(_hex01(SEA_COLOR)))), SEA_ALPHA]
+    doc["materials"].append({
+        "name": "Sea",
+        "pbrMetallicRoughness": {"baseColorFactor": sea_rgba, "metallicFactor": 0.0, "roughnessFactor": 0.1},
+        "alphaMode": "BLEND",
+    })
+    node = {"name": "Sea", "mesh": len(doc["meshes"])}
+    doc["meshes"].append(_mesh_entry(doc, buf, "Sea", sea, material=len(doc["materials"]) - 1, full=False,
+                                      node=node if quantize else None))
+    _add_scene_node(doc, node)
+
+
+def _add_water(doc: dict, buf: GltfBuffer, island, options, quantize: bool) -> None:
+    """Node "Water" (islands with rivers or lakes): lake surfaces and river ribbons, material "Water"."""
     water = build_water(island, options)
-    if not water.is_empty:
-        # Lakes and rivers: one blue, translucent, glossy material engines render as water.
-        water_rgba = [*map(float, srgb_to_linear(np.array(_hex01(WATER_COLOR)))), WATER_ALPHA]
-        doc["materials"].append({
-            "name": "Water",
-            "pbrMetallicRoughness": {"baseColorFactor": water_rgba, "metallicFactor": 0.0, "roughnessFactor": 0.05},
-            "alphaMode": "BLEND",
-            "doubleSided": True,
-        })
-        surface = _Surface(water.vertices, water.faces)
-        node = {"name": "Water", "mesh": len(doc["meshes"])}
-        doc["meshes"].append(_mesh_entry(doc, buf, "Water", surface, material=len(doc["materials"]) - 1,
-                                          full=False, node=node if quantize else None))
-        doc["nodes"].append(node)
-        doc["scenes"][0]["nodes"].append(len(doc["nodes"]) - 1)
-    if getattr(options, "collision", False):
-        # Godot's importer turns a node named "-colonly" into a StaticBody with a collision shape
-        # and no visual mesh; other engines see a plain mesh they can use as a collider.
-        shape = build_collision(island, options, render_triangles=len(terrain.faces))
-        position = buf.accessor(doc, shape.vertices, _FLOAT, "VEC3", _ARRAY_BUFFER, bounds=True)
-        if quantize and len(shape.vertices) <= INDEX16_VERTICES:
-            indices = buf.index16_accessor(doc, shape.faces.reshape(-1))
-        else:
-            indices = buf.accessor(doc, shape.faces.reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER)
-        doc["meshes"].append({"name": COLLISION_NODE, "primitives": [{
-            "attributes": {"POSITION": position}, "indices": indices, "mode": 4}]})
-        doc["nodes"].append({"name": COLLISION_NODE, "mesh": len(doc["meshes"]) - 1,
-                             "extras": {"collision": True, "triangles": int(len(shape.faces)), "grid_side": shape.side}})
-        doc["scenes"][0]["nodes"].append(len(doc["nodes"]) - 1)
+    if water.is_empty:
+        return
+    # Lakes and rivers: one blue, translucent, glossy material engines render as water.
+    water_rgba = [*map(float, srgb_to_linear(np.array(_hex01(WATER_COLOR)))), WATER_ALPHA]
+    doc["materials"].append({
+        "name": "Water",
+        "pbrMetallicRoughness": {"baseColorFactor": water_rgba, "metallicFactor": 0.0, "roughnessFactor": 0.05},
+        "alphaMode": "BLEND",
+        "doubleSided": True,
+    })
+    surface = _Surface(water.vertices, water.faces)
+    node = {"name": "Water", "mesh": len(doc["meshes"])}
+    doc["meshes"].append(_mesh_entry(doc, buf, "Water", surface, material=len(doc["materials"]) - 1,
+                                      full=False, node=node if quantize else None))
+    _add_scene_node(doc, node)
+
+
+def _add_collision(doc: dict, buf: GltfBuffer, island, options, quantize: bool, render_triangles: int) -> None:
+    """Node "Island-colonly": the collision solid, POSITION and indices only, no material."""
+    # Godot's importer turns a node named "-colonly" into a StaticBody with a collision shape
+    # and no visual mesh; other engines see a plain mesh they can use as a collider.
+    shape = build_collision(island, options, render_triangles=render_triangles)
+    position = buf.accessor(doc, shape.vertices, FLOAT, "VEC3", ARRAY_BUFFER, bounds=True)
+    if quantize and len(shape.vertices) <= INDEX16_VERTICES:
+        indices = buf.index16_accessor(doc, shape.faces.reshape(-1))
+    else:
+        indices = buf.accessor(doc, shape.faces.reshape(-1), UNSIGNED_INT, "SCALAR", ELEMENT_ARRAY_BUFFER)
+    doc["meshes"].append({"name": COLLISION_NODE, "primitives": [{
+        "attributes": {"POSITION": position}, "indices": indices, "mode": 4}]})
+    _add_scene_node(doc, {"name": COLLISION_NODE, "mesh": len(doc["meshes"]) - 1,
+                          "extras": {"collision": True, "triangles": int(len(shape.faces)), "grid_side": shape.side}})
+
+
+def _add_texture(doc: dict, buf: GltfBuffer, png: bytes, image_uri: str | None) -> None:
+    """The biome texture: a bufferView of the PNG (``image_uri`` None) or a reference to the file."""
     if image_uri is None:
         doc["images"].append({"name": "biome texture", "bufferView": buf.view(doc, png), "mimeType": "image/png"})
     else:
         doc["images"].append({"name": "biome texture", "uri": image_uri, "mimeType": "image/png"})
-    doc["buffers"].append({"byteLength": len(buf)} if buffer_uri is None
-                          else {"byteLength": len(buf), "uri": buffer_uri})
-    return (doc, buf) if buffer_uri is None else (doc, buf, png)
 
 
 @dataclass(frozen=True, eq=False)
@@ -277,192 +341,15 @@ def _describe(spec) -> dict:
     return entry
 
 
-def write_glb(fh, doc: dict, buffer: "GltfBuffer") -> None:
-    """Write a GLB container to the binary file ``fh``: 12-byte header, JSON chunk padded with
-    spaces, BIN chunk padded with zeros. The buffer goes out piece by piece, never joined in
-    memory (a million-cell island's buffer is over a gigabyte)."""
-    text = _json_text(doc).encode("utf-8")
-    text += b" " * (-len(text) % 4)
-    length = len(buffer)
-    pad = -length % 4
-    total = 12 + 8 + len(text) + 8 + length + pad
-    fh.write(struct.pack("<III", _GLB_MAGIC, _GLB_VERSION, total))
-    fh.write(struct.pack("<II", len(text), _CHUNK_JSON))
-    fh.write(text)
-    fh.write(struct.pack("<II", length + pad, _CHUNK_BIN))
-    buffer.write_to(fh)
-    fh.write(b"\0" * pad)
-
-
-def glb_bytes(doc: dict, buffer: "GltfBuffer") -> bytes:
-    """The GLB container of :func:`write_glb` as bytes (for small assets and tests)."""
-    import io
-
-    out = io.BytesIO()
-    write_glb(out, doc, buffer)
-    return out.getvalue()
-
-
-def _json_text(doc: dict) -> str:
-    # allow_nan=False: a NaN would make invalid JSON; better to fail loudly here.
-    return json.dumps(doc, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
-
-
 def _hex01(color: str) -> list[float]:
     return [int(color[i : i + 2], 16) / 255.0 for i in (1, 3, 5)]
-
-
-#: Rows converted at a time when an array piece is written (bounded working memory: a few tens of MB).
-_ROW_CHUNK = 1 << 20
-
-
-class _Converted:
-    """An array piece stored as ``dtype``, converted (and optionally transformed) chunk by chunk
-    when it is written, so the buffer never holds a converted copy of a mesh array."""
-
-    def __init__(self, source: np.ndarray, dtype, transform=None) -> None:
-        self.source = source
-        self.dtype = np.dtype(dtype)
-        self.transform = transform
-        width = int(np.prod(source.shape[1:], dtype=np.int64))
-        self.nbytes = len(source) * width * self.dtype.itemsize
-
-    def __len__(self) -> int:
-        return len(self.source)
-
-    def chunks(self):
-        for lo in range(0, len(self.source), _ROW_CHUNK):
-            part = self.source[lo : lo + _ROW_CHUNK]
-            if self.transform is not None:
-                part = self.transform(part)
-            yield np.ascontiguousarray(part, dtype=self.dtype)
-
-
-class GltfBuffer:
-    """The binary buffer under construction: every piece starts on a 4-byte boundary.
-
-    Pieces are kept as they are (bytes, arrays already in their stored dtype, or arrays to be
-    converted) and written out one by one by :meth:`write_to`; conversions to the stored dtype
-    (float64 to float32, int64 to uint32, ...) happen chunk by chunk while writing, so a
-    million-cell mesh adds tens of MB, not a second copy of itself.
-    """
-
-    def __init__(self) -> None:
-        self._parts: list = []
-        self._length = 0
-
-    def __len__(self) -> int:
-        return self._length
-
-    def view(self, doc: dict, data, target: int | None = None) -> int:
-        """Append ``data`` (bytes, or a C-contiguous array) as a bufferView; returns its index."""
-        size = data.nbytes if isinstance(data, (np.ndarray, _Converted)) else len(data)
-        pad = -self._length % 4
-        if pad:
-            self._parts.append(b"\0" * pad)
-            self._length += pad
-        entry = {"buffer": 0, "byteOffset": self._length, "byteLength": size}
-        if target is not None:
-            entry["target"] = target
-        self._parts.append(data)
-        self._length += size
-        doc["bufferViews"].append(entry)
-        return len(doc["bufferViews"]) - 1
-
-    def write_to(self, fh) -> None:
-        for part in self._parts:
-            if isinstance(part, _Converted):
-                for chunk in part.chunks():
-                    fh.write(memoryview(chunk).cast("B"))
-            elif isinstance(part, np.ndarray):
-                fh.write(memoryview(part).cast("B"))
-            else:
-                fh.write(part)
-
-    def bytes(self) -> bytes:
-        import io
-
-        out = io.BytesIO()
-        self.write_to(out)
-        return out.getvalue()
-
-    def index16_accessor(self, doc: dict, indices: np.ndarray) -> int:
-        """An UNSIGNED_SHORT index accessor of ``indices`` (every value below 65535)."""
-        data = np.ascontiguousarray(indices, dtype=np.uint16)
-        doc["accessors"].append({"bufferView": self.view(doc, data, _ELEMENT_ARRAY_BUFFER), "componentType": _USHORT,
-                                 "count": len(data), "type": "SCALAR"})
-        return len(doc["accessors"]) - 1
-
-    def accessor(self, doc: dict, array: np.ndarray, component: int, kind: str, target: int,
-                 bounds: bool = False, transform=None) -> int:
-        """An accessor of ``array`` stored as float32 (``_FLOAT``) or uint32; ``transform``, if
-        given, maps a chunk of rows of ``array`` to the values to store (row by row)."""
-        dtype = np.dtype(np.float32 if component == _FLOAT else np.uint32)
-        if not hasattr(array, "shape"):  # anything with shape, dtype and row slices is taken as is
-            array = np.asarray(array)
-        if (transform is None and isinstance(array, np.ndarray) and array.dtype == dtype
-                and array.flags.c_contiguous):
-            data = array
-        else:
-            data = _Converted(array, dtype, transform)
-        entry = {"bufferView": self.view(doc, data, target), "componentType": component,
-                 "count": len(data), "type": kind}
-        if bounds:
-            # min/max of the float32 values actually stored, which the validator compares exactly.
-            chunks = data.chunks() if isinstance(data, _Converted) else [data]
-            lo = hi = None
-            for chunk in chunks:
-                if len(chunk) == 0:
-                    continue
-                c_lo, c_hi = chunk.min(axis=0), chunk.max(axis=0)
-                lo = c_lo if lo is None else np.minimum(lo, c_lo)
-                hi = c_hi if hi is None else np.maximum(hi, c_hi)
-            entry["min"] = [float(v) for v in lo]
-            entry["max"] = [float(v) for v in hi]
-        doc["accessors"].append(entry)
-        return len(doc["accessors"]) - 1
-
-
-def _unit_rows(normals: np.ndarray) -> np.ndarray:
-    return normals / np.linalg.norm(normals, axis=1, keepdims=True)
-
-
-def _quantized_rows(source, width: int, dtype, convert) -> np.ndarray:
-    """(len(source), width) ``dtype`` filled a chunk of rows at a time with ``convert(rows)``."""
-    out = np.zeros((len(source), width), dtype=dtype)
-    for lo in range(0, len(source), _ROW_CHUNK):
-        part = np.asarray(source[lo : lo + _ROW_CHUNK], dtype=np.float64)
-        values = convert(part)
-        out[lo : lo + len(part), : values.shape[1]] = values
-    return out
-
-
-def _snorm(values: np.ndarray, bits: int) -> np.ndarray:
-    top = 2 ** (bits - 1) - 1
-    out = values * top  # one new array, rounded and clipped in place
-    np.rint(out, out=out)
-    return np.clip(out, -top, top, out=out)
-
-
-def _unorm(values: np.ndarray, bits: int) -> np.ndarray:
-    top = 2**bits - 1
-    out = values * top
-    np.rint(out, out=out)
-    return np.clip(out, 0, top, out=out)
-
-
-def _centred(rows: np.ndarray, centre: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """``(rows - centre) / half`` in one new array."""
-    out = rows - centre
-    out /= half
-    return out
 
 
 def _colours16(rows: np.ndarray) -> np.ndarray:
     """sRGBA rows as COLOR_0 stores them quantized: RGB made linear, all four normalised uint16 values."""
     from .mesh.colors import _linear_colors
 
-    return _unorm(_linear_colors(np.asarray(rows).astype(np.float32)), 16)
+    return unorm(_linear_colors(np.asarray(rows).astype(np.float32)), 16)
 
 
 def _quantized_mesh(doc: dict, buf: GltfBuffer, name: str, mesh, material: int, node: dict, full: bool,
@@ -490,24 +377,24 @@ def _quantized_mesh(doc: dict, buf: GltfBuffer, name: str, mesh, material: int, 
     node["translation"] = [float(v) for v in centre]
     node["scale"] = [float(v) for v in half]
     # (semantic, stored rows, component type, accessor type, byte stride, normalised)
-    columns = [("POSITION", _quantized_rows(vertices, 4, np.int16, lambda rows: _snorm(_centred(rows, centre, half), 16)),
-                _SHORT, "VEC3", 8, True)]
+    columns = [("POSITION", quantized_rows(vertices, 4, np.int16, lambda rows: snorm(centred(rows, centre, half), 16)),
+                SHORT, "VEC3", 8, True)]
     del vertices
     normals = _stored(mesh, "vertex_normals")
     if normals is not None:
-        columns.append(("NORMAL", _quantized_rows(normals, 4, np.int8, lambda rows: _snorm(_unit_rows(rows), 8)),
-                        _BYTE, "VEC3", 4, True))
+        columns.append(("NORMAL", quantized_rows(normals, 4, np.int8, lambda rows: snorm(unit_rows(rows), 8)),
+                        BYTE, "VEC3", 4, True))
     if full:
-        columns.append(("TEXCOORD_0", _quantized_rows(mesh.uv, 2, np.uint16, lambda rows: _unorm(rows, 16)),
-                        _USHORT, "VEC2", 4, True))
+        columns.append(("TEXCOORD_0", quantized_rows(mesh.uv, 2, np.uint16, lambda rows: unorm(rows, 16)),
+                        UNSIGNED_SHORT, "VEC2", 4, True))
         if vertex_colors:
             if colour_table is None:
-                colours = _quantized_rows(_stored(mesh, "vertex_colors"), 4, np.uint16, _colours16)
+                colours = quantized_rows(_stored(mesh, "vertex_colors"), 4, np.uint16, _colours16)
             else:  # by cell, from the table converted once (the same values as row by row)
                 colours = np.take(colour_table, np.asarray(mesh.cell_of_vertex), axis=0)
-            columns.append(("COLOR_0", colours, _USHORT, "VEC4", 8, True))
+            columns.append(("COLOR_0", colours, UNSIGNED_SHORT, "VEC4", 8, True))
         if cell_id:
-            columns.append((CELL_ID_ATTRIBUTE, np.asarray(mesh.cell_of_vertex, dtype=np.float32), _FLOAT, "SCALAR", 4,
+            columns.append((CELL_ID_ATTRIBUTE, np.asarray(mesh.cell_of_vertex, dtype=np.float32), FLOAT, "SCALAR", 4,
                             False))
     faces = np.asarray(mesh.faces)
     pieces = _index16_pieces(mesh)
@@ -516,7 +403,7 @@ def _quantized_mesh(doc: dict, buf: GltfBuffer, name: str, mesh, material: int, 
         pieces = [(0, len(mesh.vertices), 0, len(faces))]
     views = []
     for _, data, _, _, stride, _ in columns:
-        view = buf.view(doc, data, _ARRAY_BUFFER)
+        view = buf.view(doc, data, ARRAY_BUFFER)
         doc["bufferViews"][view]["byteStride"] = stride  # one view, an accessor per piece
         views.append(view)
     if wide:
@@ -527,7 +414,7 @@ def _quantized_mesh(doc: dict, buf: GltfBuffer, name: str, mesh, material: int, 
                           [f1 - f0 for _, _, f0, f1 in pieces])
         local = faces - shift[:, None]
         del shift
-        index_view = buf.view(doc, local.astype(np.uint16).reshape(-1), _ELEMENT_ARRAY_BUFFER)
+        index_view = buf.view(doc, local.astype(np.uint16).reshape(-1), ELEMENT_ARRAY_BUFFER)
         del local
     starts = np.array([v0 for v0, _, _, _ in pieces], dtype=np.int64)
     q = columns[0][1][:, :3]
@@ -548,9 +435,9 @@ def _quantized_mesh(doc: dict, buf: GltfBuffer, name: str, mesh, material: int, 
             doc["accessors"].append(entry)
             attributes[semantic] = len(doc["accessors"]) - 1
         if wide:
-            indices = buf.accessor(doc, faces.reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER)
+            indices = buf.accessor(doc, faces.reshape(-1), UNSIGNED_INT, "SCALAR", ELEMENT_ARRAY_BUFFER)
         else:
-            entry = {"bufferView": index_view, "componentType": _USHORT, "count": 3 * (f1 - f0), "type": "SCALAR"}
+            entry = {"bufferView": index_view, "componentType": UNSIGNED_SHORT, "count": 3 * (f1 - f0), "type": "SCALAR"}
             if f0:
                 entry["byteOffset"] = 6 * f0
             doc["accessors"].append(entry)
@@ -606,21 +493,21 @@ def _mesh_entry(doc: dict, buf: GltfBuffer, name: str, mesh: IslandMesh, materia
         return _quantized_mesh(doc, buf, name, mesh, material, node, full, vertex_colors, cell_id, colour_table)
 
     attributes = {
-        "POSITION": buf.accessor(doc, mesh.vertices, _FLOAT, "VEC3", _ARRAY_BUFFER, bounds=True),
-        "NORMAL": buf.accessor(doc, _stored(mesh, "vertex_normals"), _FLOAT, "VEC3", _ARRAY_BUFFER,
-                               transform=_unit_rows),
+        "POSITION": buf.accessor(doc, mesh.vertices, FLOAT, "VEC3", ARRAY_BUFFER, bounds=True),
+        "NORMAL": buf.accessor(doc, _stored(mesh, "vertex_normals"), FLOAT, "VEC3", ARRAY_BUFFER,
+                               transform=unit_rows),
     }
     if full:
-        attributes["TEXCOORD_0"] = buf.accessor(doc, mesh.uv, _FLOAT, "VEC2", _ARRAY_BUFFER)
+        attributes["TEXCOORD_0"] = buf.accessor(doc, mesh.uv, FLOAT, "VEC2", ARRAY_BUFFER)
         if vertex_colors:
             # glTF multiplies COLOR_0 into the base colour, so with the texture the island renders
             # darker in viewers that honour both; vertex_colors=False leaves the texture alone.
             # (Linear colours as IslandMesh.vertex_colors_linear, a chunk at a time.)
-            attributes["COLOR_0"] = buf.accessor(doc, _stored(mesh, "vertex_colors"), _FLOAT, "VEC4", _ARRAY_BUFFER,
+            attributes["COLOR_0"] = buf.accessor(doc, _stored(mesh, "vertex_colors"), FLOAT, "VEC4", ARRAY_BUFFER,
                                                  transform=_linear_colors)
         if cell_id:
-            attributes[CELL_ID_ATTRIBUTE] = buf.accessor(doc, mesh.cell_of_vertex, _FLOAT, "SCALAR", _ARRAY_BUFFER)
-    indices = buf.accessor(doc, np.asarray(mesh.faces).reshape(-1), _UINT, "SCALAR", _ELEMENT_ARRAY_BUFFER)
+            attributes[CELL_ID_ATTRIBUTE] = buf.accessor(doc, mesh.cell_of_vertex, FLOAT, "SCALAR", ARRAY_BUFFER)
+    indices = buf.accessor(doc, np.asarray(mesh.faces).reshape(-1), UNSIGNED_INT, "SCALAR", ELEMENT_ARRAY_BUFFER)
     return {"name": name, "primitives": [{"attributes": attributes, "indices": indices,
                                           "material": material, "mode": 4}]}
 

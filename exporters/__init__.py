@@ -7,8 +7,10 @@ another):
 - ``json``: :mod:`exporters.regions` (the region list) and ``geojson``: :mod:`exporters.geojson`
 - ``gltf``: :mod:`exporters.gltf` (document assembly; its binary encoding, GLB container, buffer
   packing and accessors, is :mod:`exporters.gltfbin`)
-- ``usd`` and ``usdz``: :mod:`exporters.usd` (the layers are authored in :mod:`exporters._usdlayers`,
-  imported only when a USD format runs; the usdz archive is :mod:`exporters.usdzip`)
+- ``usd`` and ``usdz``: :mod:`exporters.usd`; imported only when a USD format runs, the layers
+  (:mod:`exporters._usdlayers`), the terrain's Vt arrays and look groups (:mod:`exporters._usdgeometry`,
+  shared product ``"usd terrain"``) and the prim authoring (:mod:`exporters._usdauthor`); the usdz
+  archive is :mod:`exporters.usdzip`
 - ``obj``, ``stl`` and ``ply``: :mod:`exporters.meshfiles`
 
 Shared products (neutral modules, no format; what several formats compute for each other is built

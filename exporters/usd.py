@@ -65,7 +65,7 @@ _OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOpt
             CollisionOptions, TileOptions)
 _PXR = (("pxr", "usd-core"),)
 #: The shared products both read (islandkit.formats.memoized): the USD terrain's Vt arrays
-#: (``_usdlayers.PRODUCT``), the texture, the water and collision meshes.
+#: (``_usdgeometry.PRODUCT``), the texture, the water and collision meshes.
 _USES = ("usd terrain", "texture_png", "water_mesh", "collision mesh")
 
 

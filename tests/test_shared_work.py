@@ -122,11 +122,11 @@ needs_pxr = pytest.mark.skipif(importlib.util.find_spec("pxr") is None,
 
 def _watch_products(monkeypatch):
     """Record every IslandMesh and USD terrain built in this test, weakly."""
-    from exporters import _usdlayers
+    from exporters import _usdgeometry
     from exporters.mesh import terrain as mesh_module
 
     made = {"mesh": [], "terrain": []}
-    build_mesh, build_geometry = mesh_module._build_mesh, _usdlayers._build_geometry
+    build_mesh, build_geometry = mesh_module._build_mesh, _usdgeometry._build_geometry
 
     def counted_mesh(*args):
         result = build_mesh(*args)
@@ -139,7 +139,7 @@ def _watch_products(monkeypatch):
         return result
 
     monkeypatch.setattr(mesh_module, "_build_mesh", counted_mesh)
-    monkeypatch.setattr(_usdlayers, "_build_geometry", counted_geometry)
+    monkeypatch.setattr(_usdgeometry, "_build_geometry", counted_geometry)
     return made
 
 
@@ -150,14 +150,14 @@ def test_usd_then_usdz_build_the_mesh_and_the_usd_terrain_once_and_free_the_mesh
     mesh_alive_while_writing = []
     from exporters import _usdlayers
 
-    original = _usdlayers._Content._author_geometry
+    original = _usdlayers.author_geometry
 
-    def spying(self, stage):
+    def spying(stage, *args):
         gc.collect()
         mesh_alive_while_writing.append([ref() is not None for ref in made["mesh"]])
-        return original(self, stage)
+        return original(stage, *args)
 
-    monkeypatch.setattr(_usdlayers._Content, "_author_geometry", spying)
+    monkeypatch.setattr(_usdlayers, "author_geometry", spying)
     exporters.export_many(small_island, ["usd", "usdz"], tmp_path, "isle", ExportOptions(texture_size=64, sea=True))
     assert len(made["mesh"]) == 1 and len(made["terrain"]) == 1, "usdz reuses the usd format's terrain"
     # The layers are authored from the terrain's Vt arrays: the mesh is gone by then (usd and usdz).

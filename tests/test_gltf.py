@@ -192,3 +192,18 @@ def test_vertex_colors_can_be_left_out_so_the_texture_shows_unchanged(exported):
     attributes = texture_only["meshes"][0]["primitives"][0]["attributes"]
     assert "COLOR_0" not in attributes and "TEXCOORD_0" in attributes
     assert texture_only["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["index"] == 0
+
+
+def test_gltf_document_is_one_type_for_glb_and_separate_files(small_island, tmp_path):
+    opts = ExportOptions(texture_size=32)
+    glb = gltf.gltf_document(small_island, opts)
+    separate = gltf.gltf_document(small_island, opts, buffer_uri="a.bin", image_uri="a.png")
+    assert isinstance(glb, gltf.GltfDocument) and isinstance(separate, gltf.GltfDocument)
+    assert glb.embedded and not separate.embedded
+    assert glb.png == separate.png and glb.png.startswith(b"\x89PNG")
+    # Embedded, the texture is one more bufferView at the end of the buffer (after up to 3 bytes of padding).
+    assert 0 <= len(glb.buffer) - len(separate.buffer) - len(glb.png) < 4
+    assert glb.json["images"][0]["bufferView"] == len(glb.json["bufferViews"]) - 1
+    assert separate.json["buffers"] == [{"byteLength": len(separate.buffer), "uri": "a.bin"}]
+    path = gltf.write(small_island, tmp_path, "isle", opts)[0]
+    assert path.read_bytes() == glb.glb_bytes()

@@ -24,9 +24,9 @@ from pathlib import Path
 from islandkit.formats import Format
 from islandkit.options import OptionSpec, option
 
-from .collision import CollisionOptions
 from .heights import HeightOptions, UnitsOptions
-from .mesh import MeshOptions
+from .mesh.collision import CollisionOptions
+from .mesh.terrain import MeshOptions
 from .texture import PaletteOptions, TextureOptions
 from .tiles import TileOptions
 from .water import WaterOptions
@@ -65,7 +65,7 @@ _OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOpt
             CollisionOptions, TileOptions)
 _PXR = (("pxr", "usd-core"),)
 #: The shared products both read (islandkit.formats.memoized): the USD terrain's Vt arrays
-#: (``_usdlayers.PRODUCT``), the texture, the water and collision meshes.
+#: (``_usdgeometry.PRODUCT``), the texture, the water and collision meshes.
 _USES = ("usd terrain", "texture_png", "water_mesh", "collision mesh")
 
 

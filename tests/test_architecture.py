@@ -239,10 +239,14 @@ def test_shipped_schemas_are_the_generated_ones(module):
     assert shipped == mod.schema(), "stale: run python -m islandkit.dev regenerate"
 
 
-def test_readme_attribute_table_is_the_declared_one():
-    readme = (REPO / "README.md").read_text(encoding="utf-8")
+def test_the_attribute_reference_is_the_declared_table():
+    """docs/reference/attributes.md holds the declared attribute table in its generated block, and
+    the site's navigation publishes that page."""
+    page = (REPO / "docs" / "reference" / "attributes.md").read_text(encoding="utf-8")
     table = markdown_table(pipeline.declared_attributes("cell"))
-    assert table in readme, "stale: run python -m islandkit.dev regenerate"
+    assert f"<!-- generated: attributes -->\n{table}\n<!-- end generated -->" in page, \
+        "stale: run python -m islandkit.dev regenerate"
+    assert "reference/attributes.md" in (REPO / "mkdocs.yml").read_text(encoding="utf-8")
 
 
 def test_generated_doc_blocks_are_current():

@@ -2,6 +2,11 @@ site_name: islandkit
 site_description: Procedural Voronoi islands exported as game-ready textures, region lists, GeoJSON, glTF and USD assets
 docs_dir: docs
 strict: true
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
 exclude_docs: |
   hooks/
 
@@ -17,6 +22,9 @@ theme:
     - scheme: default
       primary: teal
       accent: amber
+
+extra_css:
+  - stylesheets/extra.css
 
 markdown_extensions:
   - admonition

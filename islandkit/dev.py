@@ -71,7 +71,9 @@ def settings_block() -> str:
             if isinstance(info.default, bool) else info.default
         flags = ", ".join(f"`{f}`" for f in (info.flag, *info.aliases))
         unit = f" ({info.unit})" if info.unit else ""
-        rows.append(f"| `{info.key}` | {flags} | `{default}` | {info.allowed}{unit} | {info.help} |")
+        cells = (info.allowed + unit, info.help)  # a "|" in help text (|perlin|) would split the cell
+        allowed, help_text = (c.replace("|", "\\|") for c in cells)
+        rows.append(f"| `{info.key}` | {flags} | `{default}` | {allowed} | {help_text} |")
     return "\n".join(rows) + "\n"
 
 

@@ -7,7 +7,8 @@ rewrites them for mkdocstrings when the docs are built; the source is not change
 - a role becomes inline code (`Island`), a double-backtick literal single-backtick code;
 - a paragraph ending in ``::`` ends in ``:`` (the indented block after it stays a code block);
 - in Parameters, Attributes, Returns, Yields and Raises sections, an entry ``name : text`` whose
-  text is more than one word is read as a name and its description, not a name and a type.
+  text is a phrase rather than a type (see ``_is_description``) is read as a name and its
+  description, not a name and a type.
 """
 from __future__ import annotations
 
@@ -19,6 +20,23 @@ _ROLE = re.compile(r":(?:py:)?(?:class|func|meth|data|mod|attr|exc|obj|const|fun
 _LITERAL = re.compile(r"``([^`]+?)``")
 _ENTRY = re.compile(r"^(?P<name>\*{0,2}[A-Za-z_][\w.]*(?:, *\*{0,2}[A-Za-z_][\w.]*)*) : (?P<text>.+)$")
 _SECTIONS = {"parameters", "other parameters", "attributes", "returns", "yields", "raises", "receives"}
+
+
+def _indent(line: str) -> int:
+    return len(line) - len(line.lstrip())
+
+
+def _is_description(text: str, line: str, following: str) -> bool:
+    """Whether the text after ``name :`` describes the name rather than giving its type.
+
+    A standard numpydoc entry (``config : IslandConfig, optional`` with its description indented on
+    the lines below) keeps its type; one word is a type too. Anything else (a phrase, a ``;``, a
+    long text) is islandkit's one-line ``name : what it is``."""
+    text = text.strip()
+    if " " not in text:
+        return False
+    described_below = following.strip() != "" and _indent(following) > _indent(line)
+    return not (described_below and ";" not in text and len(text) <= 60)
 
 
 def markdownify(text: str) -> str:
@@ -37,7 +55,7 @@ def markdownify(text: str) -> str:
         if line.rstrip().endswith("::") and not line.strip().startswith(("-", "*")) or line.rstrip().endswith(" ::"):
             line = line.rstrip()[:-1]
         match = _ENTRY.match(line) if section in _SECTIONS else None
-        if match and " " in match["text"].strip():
+        if match and _is_description(match["text"], line, lines[i + 1] if i + 1 < len(lines) else ""):
             out.append(match["name"])
             out.append("    " + match["text"])
             continue

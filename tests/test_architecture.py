@@ -281,9 +281,9 @@ def _module_graph() -> dict[str, set[str]]:
     or inside a function (a lazy import is still a dependency)."""
     modules = {}
     for package in ("islandkit", "exporters"):
-        for path in (REPO / package).glob("*.py"):
-            name = package if path.stem == "__init__" else f"{package}.{path.stem}"
-            modules[name] = path
+        for path in (REPO / package).rglob("*.py"):  # subpackages too (islandkit.batch)
+            parts = path.relative_to(REPO).with_suffix("").parts
+            modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
     def owner(dotted: str) -> str | None:  # the longest module prefix of "pkg.mod.name"
         parts = dotted.split(".")
         return next((".".join(parts[:k]) for k in range(len(parts), 0, -1) if ".".join(parts[:k]) in modules), None)
@@ -296,8 +296,9 @@ def _module_graph() -> dict[str, set[str]]:
                 targets.update(owner(alias.name) for alias in node.names)
             elif isinstance(node, ast.ImportFrom):
                 base = node.module or ""
-                if node.level:
-                    package = path.parent.name
+                if node.level:  # "." is the file's own package, ".." the one above it
+                    here = path.parent.relative_to(REPO).parts
+                    package = ".".join(here[:len(here) - (node.level - 1)])
                     base = f"{package}.{base}" if base else package
                 # "from pkg import mod" imports the module; "from pkg import name" the package.
                 targets.update(owner(f"{base}.{alias.name}") if f"{base}.{alias.name}" in modules else owner(base)

@@ -38,8 +38,9 @@ The package, by what each module computes (each imports only the ones above it):
 - :mod:`~islandkit.batch.runner`: :func:`run`;
 - :mod:`~islandkit.batch.cli`: the ``islandkit batch`` command.
 
-This package imports nothing from numpy at import time; the worker functions import the pipeline
-when they run (workers are spawned with one BLAS thread).
+The package's own modules import neither numpy nor the pipeline at import time (``import
+islandkit`` itself does, through the package's ``__init__`` and :mod:`islandkit.config`); the
+worker functions import the pipeline when they run (workers are spawned with one BLAS thread).
 """
 from __future__ import annotations
 

@@ -1,7 +1,9 @@
-"""``islandkit batch``: the manifest, resume, worker-count independence, a real Dask cluster, faults, bad input.
+"""``islandkit batch`` end to end: a real local pool and a real Dask cluster, worker deaths, kill -9, Ctrl-C, bad input.
 
 Small islands throughout (200 cells, 2 Lloyd steps, 64 px textures, 33 px heightmaps, png + json),
-so the file stays well under a minute and a half on a 2-core machine.
+so the file stays well under a minute on a 2-core machine. The scheduler's logic (retries, resume,
+keep, completion order), the seed language and the manifest are tested without process pools in
+tests/test_batch_units.py, over a fake engine.
 """
 from __future__ import annotations
 
@@ -18,8 +20,7 @@ from pathlib import Path
 import pytest
 
 from islandkit import IslandConfig, generate
-from islandkit.batch import (CONTACT_SHEET_NAME, MANIFEST_NAME, SUMMARY_NAME, config_hash, parse_seeds,
-                             read_manifest, run)
+from islandkit.batch import CONTACT_SHEET_NAME, MANIFEST_NAME, SUMMARY_NAME, config_hash, run
 from islandkit.cli import main
 from islandkit.formats import get_format
 from islandkit.options import ExportOptions
@@ -54,10 +55,6 @@ def island_files(out: Path) -> dict[str, bytes]:
             if p.is_file() and p.name not in skip and not p.name.startswith(".")}
 
 
-def mtimes(out: Path) -> dict[str, int]:
-    return {p.name: p.stat().st_mtime_ns for p in sorted(out.iterdir()) if p.is_file()}
-
-
 def manifest_lines(out: Path) -> list[dict]:
     return [json.loads(line) for line in (out / MANIFEST_NAME).read_text().splitlines()]
 
@@ -66,11 +63,18 @@ def stable(rows: list[dict]) -> list[dict]:
     return [{k: v for k, v in row.items() if k not in VOLATILE} for row in rows]
 
 
+def _default_sigint() -> None:
+    """In the child before exec: Ctrl-C as a terminal gives it, even when pytest runs as a shell
+    background job (which starts with SIGINT ignored, and children inherit that)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def batch_process(*args: str, env: dict | None = None) -> subprocess.Popen:
     """``islandkit batch`` in a process group of its own (so the test can signal the whole batch)."""
     full_env = {**os.environ, "PYTHONPATH": str(REPO), **(env or {})}
     return subprocess.Popen([sys.executable, "-m", "islandkit", "batch", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=full_env, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, env=full_env, start_new_session=True,
+                            preexec_fn=_default_sigint)
 
 
 def wait_for_rows(out: Path, count: int, proc: subprocess.Popen, timeout: float = 60.0) -> None:
@@ -142,79 +146,6 @@ def test_manifest_lists_every_island_once_with_its_files_hashes_and_summary(loca
     assert csv_lines[7].startswith("7,island_7,ok,")
 
 
-def test_one_and_two_workers_write_the_same_bytes_and_rows(local_run, tmp_path):
-    out, rows = local_run
-    one = tmp_path / "one"
-    rows1 = run(SEEDS, FORMATS, one, config=CONFIG, options=OPTIONS, workers=1)
-    assert island_files(one) == island_files(out)
-    assert stable(rows1) == stable(rows)
-
-
-def test_rerun_is_a_no_op_and_changes_rerun_only_what_they_affect(tmp_path):
-    out = tmp_path / "out"
-    first = run("1-6", FORMATS, out, config=CONFIG, options=OPTIONS, workers=2)
-    before = mtimes(out)
-    start = time.perf_counter()
-    again = run("1-6", FORMATS, out, config=CONFIG, options=OPTIONS, workers=2)
-    assert time.perf_counter() - start < 3.0, "a rerun only checks hashes"
-    assert again == first
-    assert mtimes(out) == before, "nothing rewritten, the manifest and summary.csv included"
-
-    # More seeds: only the new ones run.
-    more = run("1-8", FORMATS, out, config=CONFIG, options=OPTIONS, workers=2)
-    assert more[:6] == first
-    now = mtimes(out)
-    assert all(now[name] == t for name, t in before.items() if name.startswith("island_"))
-    assert {"island_7.png", "island_8.regions.json"} <= set(now)
-
-    # A file changed on disk: that island runs again, and only it.
-    (out / "island_3.regions.json").write_text("{}")
-    broken = mtimes(out)
-    fixed = run("1-8", FORMATS, out, config=CONFIG, options=OPTIONS, workers=2)
-    assert fixed[2]["files"] == first[2]["files"], "the same bytes again"
-    repaired = mtimes(out)
-    assert {n for n in now if n.startswith("island_") and repaired[n] != broken[n]} == expected_files("island_3")
-    assert [r for i, r in enumerate(fixed) if i != 2] == [r for i, r in enumerate(more) if i != 2]
-    now = repaired
-
-    # A changed island setting changes every island: all rerun, one row each in the end.
-    changed = run("1-8", FORMATS, out, config=CONFIG.replace(cells=240), options=OPTIONS, workers=2)
-    assert all(r["status"] == "ok" and r["summary"]["n_cells"] == 240 for r in changed)
-    assert all(a["config_hash"] != b["config_hash"] for a, b in zip(changed, more))
-    after = mtimes(out)
-    assert all(after[name] != t for name, t in now.items() if name.startswith("island_"))
-    assert len(manifest_lines(out)) == 8
-
-
-def test_keep_skips_islands_outside_the_range_and_the_contact_sheet_shows_the_rest(tmp_path, capsys):
-    from PIL import Image
-
-    out = tmp_path / "out"
-    fractions = {s: summary(generate(CONFIG.replace(seed=s)))["land_fraction"] for s in range(1, 7)}
-    cut = sorted(fractions.values())[2]
-    code = main(["batch", "--seeds", "1-6", *SMALL, "--out", str(out), "--workers", "2", "--contact-sheet",
-                 "--keep", f"land_fraction={cut}:", "--keep", "cells_desert=:100000", "-q"])
-    assert code == 0
-    rows = {r["seed"]: r for r in manifest_lines(out)}
-    for seed, fraction in fractions.items():
-        row = rows[seed]
-        if fraction >= cut:
-            assert row["status"] == "ok" and (out / f"island_{seed}.png").exists()
-        else:
-            assert row["status"] == "skipped" and row["files"] == [] and "land_fraction" in row["reason"]
-            assert not list(out.glob(f"island_{seed}.*"))
-    kept = sum(f >= cut for f in fractions.values())
-    assert 0 < kept < 6
-    with Image.open(out / CONTACT_SHEET_NAME) as sheet:
-        width, height = sheet.size
-    assert width >= 2 * 128 and height >= 128
-    # Rerun: the skipped islands are judged from their recorded summary, nothing runs.
-    before = mtimes(out)
-    assert main(["batch", "--seeds", "1-6", *SMALL, "--out", str(out), "--contact-sheet",
-                 "--keep", f"land_fraction={cut}:", "--keep", "cells_desert=:100000", "-q"]) == 0
-    assert mtimes(out) == before
-
-
 def test_contact_sheet_without_png_renders_thumbnails_itself(tmp_path):
     out = tmp_path / "out"
     rows = run("1-3", ["json"], out, config=CONFIG, options=OPTIONS, workers=1, contact_sheet=True)
@@ -284,28 +215,6 @@ def test_a_dask_cluster_writes_the_same_rows_and_bytes_as_the_local_pool(dask_cl
 
 
 # -- faults ---------------------------------------------------------------------------------------------------
-
-
-def test_an_island_that_raises_is_recorded_failed_and_the_rest_finish(tmp_path, monkeypatch, capsys):
-    monkeypatch.setenv("ISLANDKIT_BATCH_FAIL_SEEDS", "3")
-    out = tmp_path / "out"
-    code = main(["batch", "--seeds", "1-5", *SMALL, "--out", str(out), "--workers", "2"])
-    assert code == 1
-    rows = {r["seed"]: r for r in manifest_lines(out)}
-    assert rows[3]["status"] == "failed" and rows[3]["attempts"] == 2  # one retry by default
-    assert "ISLANDKIT_BATCH_FAIL_SEEDS" in rows[3]["error"] and "\n" not in rows[3]["error"]
-    assert all(rows[s]["status"] == "ok" for s in (1, 2, 4, 5))
-    assert not list(out.glob("island_3.*"))
-    err = capsys.readouterr().err
-    assert "4 ok, 1 failed, 0 skipped" in err and "islands/min" in err
-    # The hook gone, a rerun redoes only the failed island.
-    monkeypatch.delenv("ISLANDKIT_BATCH_FAIL_SEEDS")
-    before = mtimes(out)
-    assert main(["batch", "--seeds", "1-5", *SMALL, "--out", str(out), "--workers", "2", "-q"]) == 0
-    after = mtimes(out)
-    assert all(after[n] == t for n, t in before.items() if n.startswith("island_"))
-    assert {"island_3.png", "island_3.regions.json"} <= set(after)
-    assert [r["status"] for r in manifest_lines(out)] == ["ok"] * 5
 
 
 def test_a_dying_worker_is_retried_alone_and_only_it_is_charged(tmp_path, monkeypatch):
@@ -438,15 +347,6 @@ def test_an_unreachable_scheduler_fails_fast_with_one_line_and_writes_nothing(tm
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "cannot reach the Dask scheduler" in err, err
     assert not out.exists()
-
-
-def test_seed_lists_merge_ranges_repeats_and_files(tmp_path):
-    f = tmp_path / "seeds.txt"
-    f.write_text("# picked\n7, 9\n100-102  4\n")
-    seeds = parse_seeds(["1-5", "3,7"], [f])
-    assert list(seeds) == [1, 2, 3, 4, 5, 7, 9, 100, 101, 102]
-    assert len(parse_seeds(["0-9999999"])) == 10_000_000  # the limit itself is fine, and costs nothing
-    assert read_manifest(tmp_path) == {}
 
 
 _FAULTS = """

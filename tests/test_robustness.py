@@ -17,10 +17,16 @@ REPO = Path(__file__).resolve().parents[1]
 BIG = ["--cells", "40000", "--lloyd", "2", "--texture-size", "1024"]
 
 
+def _default_sigint() -> None:
+    """In the child before exec: Ctrl-C as a terminal gives it, even when pytest runs as a shell
+    background job (which starts with SIGINT ignored, and children inherit that)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def islandkit(*args: str, **kwargs) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     return subprocess.Popen([sys.executable, "-m", "islandkit", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, **kwargs)
+                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=_default_sigint, **kwargs)
 
 
 def wait_for_staged_file(out: Path, timeout: float = 120.0) -> None:

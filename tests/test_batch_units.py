@@ -692,3 +692,10 @@ def test_the_contact_sheet_shows_every_ok_island_and_nothing_else(tmp_path, from
     (tmp_path / CONTACT_SHEET_NAME).unlink()
     _write_contact_sheet(tmp_path, [row(1, status="failed")], from_png)
     assert not (tmp_path / CONTACT_SHEET_NAME).exists(), "no ok island, no sheet"
+
+
+def test_the_package_is_listed_for_the_wheel():
+    import tomllib
+
+    listed = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    assert "islandkit.batch" in listed, "setuptools is given an explicit package list: a subpackage must be in it"

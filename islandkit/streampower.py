@@ -331,3 +331,43 @@ class Diffusion:
         rhs += np.bincount(self._brow, weights=self._bw * out[self._bcol], minlength=self.free.size)
         out[self.free] = self._lu.solve(rhs)
         return out
+
+
+def steady_slopes(drainage_area: np.ndarray, uplift: np.ndarray, k: float, m: float, channel_area: float,
+                  hillslope_exponent: float) -> np.ndarray:
+    """The slope of every cell at steady state: (n,) float64, m/m.
+
+    On channels (``A >= channel_area``) detachment-limited stream power balances uplift,
+    ``K A^m S = U``, so ``S = (U / K) A^-m`` (Flint's law with ``theta = m``). Above the channel
+    heads the hillslope rule ``S = S_head (A / channel_area)^p`` takes over, ``S_head`` the slope
+    a channel head would have: hillslopes steepen downslope from rounded divides (``p > 0``, the
+    positive slope-area trend of diffusive hillslopes) instead of steepening without bound towards
+    the divide as stream power alone would, and ``channel_area`` is in m², so hillslopes are the
+    same at any cell count.
+
+    Parameters
+    ----------
+    drainage_area : (n,) float64, m²
+    uplift : (n,) float64, m/yr (0 where nothing rises: the slope is 0 there)
+    k : erodibility K, m^(1 - 2m) / yr
+    m : area exponent
+    channel_area : m², > 0
+    hillslope_exponent : p >= 0
+    """
+    a = np.maximum(np.asarray(drainage_area, dtype=np.float64), 1e-12)
+    head = np.asarray(uplift, dtype=np.float64) / k * channel_area ** (-m)
+    return np.where(a >= channel_area, head * (a / channel_area) ** (-m), head * (a / channel_area) ** hillslope_exponent)
+
+
+def integrate_slopes(slope: np.ndarray, rec: np.ndarray, dist: np.ndarray, st: Stack,
+                     base_level: np.ndarray | None = None) -> np.ndarray:
+    """Heights that rise by ``slope x distance`` from every cell's receiver: (n,) float64.
+
+    ``z_i = z_r + S_i d_ir``, outlets first (one vectorised step per stack level); outlets (their
+    own receivers) stand at ``base_level`` (default 0).
+    """
+    z = np.zeros(len(rec)) if base_level is None else np.array(base_level, dtype=np.float64)
+    for k in range(1, st.levels):
+        idx = st.level(k)
+        z[idx] = z[rec[idx]] + slope[idx] * dist[idx]
+    return z

@@ -51,21 +51,36 @@ class TerrainConfig(Settings):
     group = "terrain"
     error = ConfigError
 
-    landscape: str = setting("distance", "how land height is made: distance to the sea (the seed's) or uplift "
-                             "and erosion run to steady state", choices=("distance", "uplift"))
+    landscape: str = setting("distance", "how land height is made: distance to the sea (the seed's); uplift: the "
+                             "steady state of uplift and stream power on the drainage network; transient: the same "
+                             "model stepped through time with diffusion", choices=("distance", "uplift", "transient"))
     uplift_rate: float = setting(1e-3, "rock uplift rate where the relative uplift is 1", low=1e-6, high=0.1,
                                  low_open=False, unit="m/yr")
     erodibility: float = setting(3e-5, "stream-power erodibility K of dz/dt = U - K A^m S", low=1e-9, high=1.0,
                                  unit="m^(1-2m)/yr")
     area_exponent: float = setting(0.45, "drainage-area exponent m of the stream-power law (slope exponent n = 1)",
                                    low=0.1, high=1.0)
-    diffusivity: float = setting(0.002, "hillslope diffusivity D of dz/dt = D laplacian(z) (0: none)",
+    diffusivity: float = setting(0.002, "transient: hillslope diffusivity D of dz/dt = D laplacian(z) (0: none)",
                                  low=0.0, high=100.0, unit="m2/yr")
-    critical_slope: float = setting(28.0, "threshold hillslope angle: steeper land collapses to it every step "
+    critical_slope: float = setting(28.0, "transient: threshold hillslope angle: steeper land collapses to it every step "
                                     "(90: never)", low=1.0, high=90.0, unit="deg")
-    time_step: float = setting(2e4, "model time step", low=1.0, high=1e7, unit="yr")
-    max_steps: int = setting(200, "most model steps before stopping short of steady state", low=1, high=100000)
-    steady_tolerance: float = setting(1e-3, "steady when no land cell moves more than this share of the "
+    channel_head_area: float = setting(1000.0, "uplift: drainage area where hillslopes end and channels begin",
+                                  low=1.0, high=1e12, unit="m2")
+    hillslope_exponent: float = setting(0.5, "uplift: hillslopes steepen downslope as (area / channel_head_area) to "
+                                        "this power, so divides are rounded (0: planar hillslopes)", low=0.0, high=2.0)
+    uplift_contrast: float = setting(2.5, "uplift: the shape's relative uplift is raised to this power (above 1: "
+                                     "uplift gathers in the highlands and coastal plains widen)", low=0.1, high=10.0)
+    initial_relief: float = setting(2.0, "uplift: amplitude of the noise on the initial surface the drainage first "
+                                    "forms on, relative to the uplift's (0: it follows the uplift alone)",
+                                    low=0.0, high=100.0)
+    initial_wavelength: float = setting(200.0, "uplift: Perlin wavelength of that noise", low=1.0, high=1e7,
+                                        unit="m")
+    network_iterations: int = setting(2, "uplift: times the drainage is routed afresh over the steady surface it "
+                                      "made (fewer keep more of the initial network)", low=1, high=1000)
+    time_step: float = setting(2e4, "transient: model time step", low=1.0, high=1e7, unit="yr")
+    max_steps: int = setting(200, "transient: most model steps before stopping short of steady state", low=1,
+                             high=100000)
+    steady_tolerance: float = setting(1e-3, "transient: steady when no land cell moves more than this share of the "
                                       "uplift in one step", low=0.0, high=1.0, low_open=True)
 
 
@@ -144,6 +159,76 @@ def run(sites, area, cells, is_land, u, settings: TerrainConfig, z0=None):
     return z, report
 
 
+def steady_state(sites, area, cells, is_land, u, settings: TerrainConfig, rng: np.random.Generator | None = None):
+    """The steady state of uplift and stream power on the drainage network; ``(z, report)``.
+
+    The drainage first forms on an initial surface, the uplift plus ``initial_relief`` x Perlin
+    noise of ``initial_wavelength`` metres (the land before erosion organised it: without the
+    noise every river would run straight down the uplift's slope, a comb of parallel spokes).
+    Then ``network_iterations`` times: route the surface (depressions filled, steepest descent,
+    drainage area in m²), and give every cell the height that balances erosion and uplift on
+    that network (:func:`islandkit.streampower.steady_slopes`, integrated from the sea up),
+    stopping early when the receivers no longer change. The report gives the iterations run,
+    the receivers the last one changed and the largest height change it made (m).
+
+    Parameters
+    ----------
+    u : (n,) float64 in [0, 1], the relative uplift (0 at sea)
+    rng : the stage's random stream (the noise offsets); None: no noise
+
+    Returns
+    -------
+    z : (n,) float64, m, 0 at sea
+    report : dict
+    """
+    land = np.asarray(is_land, dtype=bool)
+    sites = np.asarray(sites, dtype=np.float64)
+    area = np.asarray(area, dtype=np.float64)
+    off, nbr = cells.neighbor_offsets, cells.neighbor_cells
+    border = np.asarray(cells.is_border, dtype=bool)
+    base = ~land | border
+    g = sp.graph(sites, off, nbr)
+    # Land the shape does not raise still rises a little (PLAIN_UPLIFT of the full rate), so
+    # coastal plains slope gently to the sea instead of lying flat at its level.
+    rate = settings.uplift_rate * np.where(base, 0.0, PLAIN_UPLIFT + (1.0 - PLAIN_UPLIFT) * u ** settings.uplift_contrast)
+    z = np.where(base, 0.0, u)
+    if rng is not None and settings.initial_relief > 0.0:
+        z = z + settings.initial_relief * np.where(base, 0.0, _perlin01(sites, land, settings.initial_wavelength, rng))
+    previous = None
+    changed, change, iterations = int(land.sum()), float("inf"), 0
+    for iterations in range(1, settings.network_iterations + 1):
+        dr = sp.route(z, g, base, area, land, border, off, nbr, fill=True)
+        slope = np.where(base, 0.0, sp.steady_slopes(dr.area, rate, settings.erodibility, settings.area_exponent,
+                                                     settings.channel_head_area, settings.hillslope_exponent))
+        new = sp.integrate_slopes(slope, dr.receivers, dr.distance, dr.stack)
+        if previous is not None:
+            changed = int(np.count_nonzero(dr.receivers != previous))
+            change = float(np.abs(new - z)[land].max())
+        z, previous = new, dr.receivers
+        if changed == 0:
+            break
+    z = sp.route(z, g, base, area, land, border, off, nbr, fill=True).surface
+    report = {"method": "steady state", "iterations": iterations, "receivers_changed": changed,
+              "max_change_m": change, "steady": changed == 0, "relief_m": float(z[land].max())}
+    return z, report
+
+
+#: The uplift of land whose relative uplift is 0, as a share of ``uplift_rate``.
+PLAIN_UPLIFT = 0.03
+
+
+def _perlin01(sites, land, wavelength: float, rng: np.random.Generator) -> np.ndarray:
+    """Four-octave Perlin noise in [0, 1] at the land's sites (0 elsewhere), read at offsets drawn from ``rng``."""
+    ox, oy, base = noise_offsets(rng)
+    ids = np.flatnonzero(land)
+    xy = sites[ids] / wavelength
+    p = np.fromiter((noise.pnoise2(x + ox, y + oy, octaves=4, base=base) for x, y in xy.tolist()),
+                    dtype=np.float64, count=ids.size)
+    out = np.zeros(len(land))
+    out[ids] = np.clip(0.5 + 0.5 * p, 0.0, 1.0)
+    return out
+
+
 def landscape(sites, area, cells, is_land, elevation, uplift, settings: TerrainConfig, rng: np.random.Generator):
     """The steady-state elevation ((n,) float64, land in (0, 1], sea unchanged) and the report,
     or None when ``landscape`` is ``"distance"`` or there is no land.
@@ -163,7 +248,11 @@ def landscape(sites, area, cells, is_land, elevation, uplift, settings: TerrainC
     if settings.landscape == "distance" or not land.any():
         return None
     u = relative_uplift(sites, land, elevation, uplift, rng)
-    z, report = run(sites, area, cells, land, u, settings)
+    if settings.landscape == "uplift":
+        z, report = steady_state(sites, area, cells, land, u, settings, rng)
+    else:
+        z, report = run(sites, area, cells, land, u, settings)
+        report = {"method": "transient", **report}
     out = np.array(elevation, dtype=np.float64)
     top = float(z[land].max())
     heights = z[land] / top if top > 0 else np.zeros(int(land.sum()))

@@ -14,7 +14,7 @@ SEED, CELLS = 5, 2500
 @pytest.fixture(scope="module")
 def pair():
     base = islandkit.generate(seed=SEED, cells=CELLS, lloyd=20)
-    grown = islandkit.generate(seed=SEED, cells=CELLS, lloyd=20, landscape="uplift")
+    grown = islandkit.generate(seed=SEED, cells=CELLS, lloyd=20, landscape="transient")
     return base, grown
 
 
@@ -46,7 +46,7 @@ def test_sea_keeps_its_elevation_and_land_is_in_0_1(pair):
 
 def test_deterministic(pair):
     _, grown = pair
-    again = islandkit.generate(seed=SEED, cells=CELLS, lloyd=20, landscape="uplift")
+    again = islandkit.generate(seed=SEED, cells=CELLS, lloyd=20, landscape="transient")
     np.testing.assert_array_equal(again.elevation, grown.elevation)
     assert again.products["landscape_report"] == grown.products["landscape_report"]
 
@@ -87,8 +87,8 @@ def test_a_given_uplift_field_is_used_and_the_derived_one_is_zero_at_sea_and_coa
 
 def test_more_uplift_means_more_relief_but_the_same_shape():
     """The model is linear in z for a given drainage: uplift_rate scales the metres, not the map."""
-    a = islandkit.generate(seed=2, cells=2000, lloyd=10, landscape="uplift", critical_slope=90.0)
-    b = islandkit.generate(seed=2, cells=2000, lloyd=10, landscape="uplift", critical_slope=90.0, uplift_rate=2e-3)
+    a = islandkit.generate(seed=2, cells=2000, lloyd=10, landscape="transient", critical_slope=90.0)
+    b = islandkit.generate(seed=2, cells=2000, lloyd=10, landscape="transient", critical_slope=90.0, uplift_rate=2e-3)
     ra, rb = a.products["landscape_report"], b.products["landscape_report"]
     assert rb["relief_m"] == pytest.approx(2 * ra["relief_m"], rel=1e-6)
     np.testing.assert_allclose(a.elevation, b.elevation, atol=1e-9)
@@ -99,3 +99,70 @@ def test_settings_are_validated():
         TerrainConfig(landscape="cone")
     with pytest.raises(islandkit.ConfigError):
         TerrainConfig(erodibility=-1.0)
+
+
+# -- the steady state (landscape = "uplift") -------------------------------------------------------------
+
+
+def test_steady_slopes_follow_flint_on_channels_and_rise_downslope_on_hillslopes():
+    from islandkit.streampower import steady_slopes
+
+    a = np.array([10.0, 100.0, 1000.0, 10_000.0, 100_000.0])
+    s = steady_slopes(a, np.full(5, 2e-3), k=1e-4, m=0.45, channel_area=1000.0, hillslope_exponent=0.5)
+    head = 2e-3 / 1e-4 * 1000.0 ** -0.45
+    np.testing.assert_allclose(s[2:], 2e-3 / 1e-4 * a[2:] ** -0.45)  # K A^m S = U
+    np.testing.assert_allclose(s[:2], head * (a[:2] / 1000.0) ** 0.5)  # rounded divides
+    assert s[1] < s[2] > s[3] and s[0] < s[1]
+    assert steady_slopes(a, np.zeros(5), 1e-4, 0.45, 1000.0, 0.5).max() == 0.0  # no uplift, no slope
+
+
+def test_the_steady_surface_is_a_fixed_point_of_the_implicit_stream_power_step_on_its_channels():
+    """One implicit step (the one checked against fastscapelib) changes no channel cell of the steady surface."""
+    from islandkit import streampower as sp
+
+    isl = islandkit.generate(islandkit.IslandConfig(seed=SEED).replace(cells=CELLS, lloyd=20, island_shape="volcano"))
+    settings = TerrainConfig(landscape="uplift", network_iterations=1)
+    land, cells = np.asarray(isl.is_land), isl.cells
+    base = ~land | np.asarray(cells.is_border)
+    g = sp.graph(isl.sites, cells.neighbor_offsets, cells.neighbor_cells)
+    rate = settings.uplift_rate * np.where(base, 0.0, np.asarray(isl.uplift))
+    dr = sp.route(np.where(base, 0.0, np.asarray(isl.uplift)), g, base, isl.area, land, cells.is_border,
+                  cells.neighbor_offsets, cells.neighbor_cells)
+    slope = np.where(base, 0.0, sp.steady_slopes(dr.area, rate, settings.erodibility, settings.area_exponent,
+                                                 settings.channel_head_area, settings.hillslope_exponent))
+    z = sp.integrate_slopes(slope, dr.receivers, dr.distance, dr.stack)
+    stepped = sp.stream_power_step(z, dr.receivers, dr.distance, dr.area, dr.stack, settings.erodibility,
+                                   settings.area_exponent, 1e4, rate)
+    channel = land & (dr.area >= settings.channel_head_area) & ~base
+    assert channel.sum() > 50
+    np.testing.assert_allclose(stepped[channel], z[channel], rtol=1e-9, atol=1e-9)
+    hill = land & ~channel & ~base & (rate > 0)
+    assert np.abs(stepped[hill] - z[hill]).max() > 1e-6  # hillslopes follow their own rule, not stream power
+
+
+def test_the_uplift_landscape_reports_its_network_iterations_and_is_deterministic():
+    config = islandkit.IslandConfig(seed=SEED).replace(cells=CELLS, lloyd=20, island_shape="auto", landscape="uplift")
+    a, b = islandkit.generate(config), islandkit.generate(config)
+    np.testing.assert_array_equal(a.elevation, b.elevation)
+    report = a.products["landscape_report"]
+    assert report["method"] == "steady state" and report["iterations"] == 2
+    assert report["receivers_changed"] < a.is_land.sum() and np.isfinite(report["max_change_m"])
+    land = np.asarray(a.is_land)
+    assert a.elevation[land].max() == 1.0 and a.elevation[land].min() > 0
+
+
+def test_the_noise_the_drainage_first_forms_on_makes_branching_basins_not_a_comb():
+    from islandkit.metrics import island_metrics
+
+    def median_of(**extra):
+        values = []
+        for seed in (1, 2, 3, 4, 5):
+            config = islandkit.IslandConfig(seed=seed).replace(cells=3000, lloyd=10, island_shape="auto",
+                                                               land_share=0.45, landscape="uplift", **extra)
+            m = island_metrics(islandkit.generate(config))
+            values.append((m["largest_basin_share"], m["prominent_peaks"]))
+        return np.median(np.array(values), axis=0)
+
+    comb, branching = median_of(initial_relief=0.0), median_of()
+    assert branching[0] > 1.2 * comb[0]  # the largest basin
+    assert branching[1] >= comb[1]  # prominent peaks

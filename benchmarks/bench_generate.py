@@ -21,11 +21,12 @@ value and ``--large 0`` skip the other parts.
 
 ``--landscape N ...`` (default 5000 100000) times, at each size, one landscape-model step of
 islandkit (depressions filled and routed, drainage area, implicit stream power: what one step of
-the landscape stage does before its diffusion) beside one fastscapelib step on the same graph
+the transient landscape model does before its diffusion) beside one fastscapelib step on the same graph
 (``TriMesh`` of the sites' Delaunay triangulation, ``SingleFlowRouter`` + ``MSTSinkResolver``,
 ``accumulate``, ``SPLEroder.erode``), medians of several in the same run, and ``generate`` with
-``landscape = "uplift"`` against the reference preset at that size (child processes,
-alternated). ``--quick`` is ``--sizes --large 0 --repeat 1`` with the landscape part at the
+``--preset uplift`` (shapes, the steady-state landscape, climate and rivers in metres) against
+the reference preset at that size (child processes, alternated). ``--uplift-million`` times one
+1,000,000-cell generate of ``--preset large`` then ``uplift`` with its peak RSS. ``--quick`` is ``--sizes --large 0 --repeat 1`` with the landscape part at the
 sizes up to 20,000 only (under a minute).
 """
 from __future__ import annotations
@@ -125,12 +126,17 @@ def natural_stages(stages: dict) -> str:
 
 
 _LANDSCAPE_CHILD = """
-import json, sys, time, islandkit
-n, mode = int(sys.argv[1]), sys.argv[2]
+import json, resource, sys, time, islandkit
+n, presets = int(sys.argv[1]), [p for p in sys.argv[2].split("+") if p != "reference"]
 t = time.perf_counter()
-island = islandkit.generate(seed=1, cells=n, landscape=mode)
+config = islandkit.IslandConfig(seed=1)
+for preset in presets:
+    config = config.with_preset(preset)
+island = islandkit.generate(config.replace(cells=n))
 total = time.perf_counter() - t
 print(json.dumps({"seconds": total, "landscape": island.stage_seconds["landscape"],
+                  "stages": dict(island.stage_seconds),
+                  "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                   "report": island.products.get("landscape_report")}))
 """
 
@@ -210,6 +216,8 @@ def main() -> None:
                     help="also time one 1,000,000-cell generate with the large preset and the natural stages")
     ap.add_argument("--landscape", type=int, nargs="*", default=[5000, 100_000], metavar="N",
                     help="sizes of the landscape-step and landscape-generate timings (none: skip)")
+    ap.add_argument("--uplift-million", action="store_true",
+                    help="one 1,000,000-cell generate with the large preset's sites and the uplift preset")
     ap.add_argument("--quick", action="store_true", help="only the landscape part, one run each (under a minute)")
     args = ap.parse_args()
     if args.quick:
@@ -255,20 +263,25 @@ def main() -> None:
               f"lloyd {mid['stages'].get('lloyd', 0.0):.2f}")
     if args.landscape:
         print(f"{'cells':>7} {'land':>6} {'our step ms':>11} {'fsl step ms':>11} {'ours/fsl':>8} "
-              f"{'ref gen s':>9} {'uplift gen s':>12} {'ratio':>6} {'stage s':>7} {'steps':>5} {'max dz m':>8}")
+              f"{'ref gen s':>9} {'uplift gen s':>12} {'ratio':>6} {'stage s':>7} {'iters':>5} {'max dz m':>8}")
         for n in args.landscape:
             st = time_model_steps(n)
-            runs: dict[str, list[dict]] = {"distance": [], "uplift": []}
+            runs: dict[str, list[dict]] = {"reference": [], "uplift": []}
             for _ in range(args.repeat):
-                for mode in runs:
+                for mode in runs:  # alternated, so both see the same machine
                     runs[mode].append(time_landscape_generate(n, mode))
             m = statistics.median
-            ref, up = (m(r["seconds"] for r in runs[p]) for p in ("distance", "uplift"))
+            ref, up = (m(r["seconds"] for r in runs[p]) for p in ("reference", "uplift"))
             mid = sorted(runs["uplift"], key=lambda r: r["seconds"])[len(runs["uplift"]) // 2]
             fsl = st.get("fastscapelib", float("nan"))
             print(f"{n:>7} {st['land']:>6} {1e3 * st['ours']:>11.2f} {1e3 * fsl:>11.2f} {st['ours'] / fsl:>7.2f}x "
                   f"{ref:>9.2f} {up:>12.2f} {up / ref:>5.2f}x {mid['landscape']:>7.2f} "
-                  f"{mid['report']['steps']:>5} {mid['report']['max_change_m']:>8.3f}", flush=True)
+                  f"{mid['report']['iterations']:>5} {mid['report']['max_change_m']:>8.3f}", flush=True)
+    if args.uplift_million:
+        r = time_landscape_generate(1_000_000, "large+uplift")
+        stages = ", ".join(f"{k} {v:.1f}" for k, v in r["stages"].items())
+        print(f"1000000 cells, --preset large then uplift: generate {r['seconds']:.1f} s, peak RSS "
+              f"{r['peak_rss_mb']:.0f} MB ({stages})", flush=True)
     if args.natural_million:
         r = time_presets(1_000_000, "large+natural")
         stages = ", ".join(f"{k} {v:.2f}" for k, v in r["stages"].items())

@@ -121,6 +121,10 @@ class ClimateConfig(Settings):
     diffuse_moisture: bool = setting(False, "moisture from rain and water proximity, diffused over the land")
     moisture_sweeps: int = setting(12, "diffusion sweeps of the moisture", low=0, high=1000)
     whittaker: bool = setting(False, "Whittaker biomes from temperature and precipitation")
+    upslope_height: float = setting(0.0, "with moisture_scale_height: metres of climb over which lifted air rains "
+                                    "1 - 1/e of its water above the rain threshold, so windward slopes are wetter "
+                                    "than the shore (0: only what the air can no longer hold)", low=0.0, high=1e6,
+                                    unit="m")
     beach_elevation: float = setting(0.04, "coastal land below this elevation is beach", low=0.0, high=1.0)
     beach_width: float = setting(0.0, "land below beach_elevation within this distance of the coastline is beach "
                                  "(the same width at any cell count); 0: the land cells on the coast", low=0.0,
@@ -238,8 +242,10 @@ def _sweep(sites, size, land, z, evaporation, neighbor_offsets, neighbor_cells, 
     z_up = np.bincount(cell, weights=weight * z[nbr], minlength=n)
     rise = np.where(has_upwind & land, np.maximum(z - z_up / np.where(has_upwind, wsum, 1.0), 0.0), 0.0)
     if settings.moisture_scale_height > 0:
-        # Heights in metres: air rains what it can no longer hold as it climbs, nothing more.
-        lift_loss = np.zeros(n)
+        # Heights in metres: air rains what it can no longer hold as it climbs, and lifted air
+        # rains a share of its water per upslope_height metres of climb (0: none).
+        lift_loss = (1.0 - np.exp(-rise * settings.metres_per_elevation / settings.upslope_height)
+                     if settings.upslope_height > 0 else np.zeros(n))
     else:
         lift_loss = 1.0 - np.exp(-upslope_rain * rise)
 

@@ -48,7 +48,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "large": {"sampling": "hex", "lloyd_iterations": 2},
     "uplift": {"island_shape": "auto", "land_share": 0.45, "landscape": "uplift",
                "simulate": True, "diffuse_moisture": True, "whittaker": True, "moisture_scale_height": 2200.0,
-               "beach_width": 25.0, "channel_area": 3000.0, "width_coefficient": 8.0, "meander_amplitude": 1.5,
+               "upslope_height": 1000.0, "beach_width": 25.0, "channel_area": 3000.0, "width_coefficient": 8.0, "meander_amplitude": 1.5,
                "min_lake_area": 1000.0, "lake_catchment_ratio": 6.0, "monotone_beds": True},
     "natural": {"weight": 0.5, "ridged": True, "simulate": True, "erosion_passes": 8, "talus": 0.2,
                 "diffuse_moisture": True, "whittaker": True},

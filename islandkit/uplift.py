@@ -68,9 +68,9 @@ class TerrainConfig(Settings):
                                   low=1.0, high=1e12, unit="m2")
     hillslope_exponent: float = setting(0.5, "uplift: hillslopes steepen downslope as (area / channel_head_area) to "
                                         "this power, so divides are rounded (0: planar hillslopes)", low=0.0, high=2.0)
-    uplift_contrast: float = setting(4.5, "uplift: the shape's relative uplift is raised to this power (above 1: "
+    uplift_contrast: float = setting(5.0, "uplift: the shape's relative uplift is raised to this power (above 1: "
                                      "uplift gathers in the highlands and coastal plains widen)", low=0.1, high=10.0)
-    initial_relief: float = setting(2.0, "uplift: amplitude of the noise on the initial surface the drainage first "
+    initial_relief: float = setting(4.0, "uplift: amplitude of the noise on the initial surface the drainage first "
                                     "forms on, relative to the uplift's (0: it follows the uplift alone)",
                                     low=0.0, high=100.0)
     initial_wavelength: float = setting(200.0, "uplift: Perlin wavelength of that noise", low=1.0, high=1e7,

@@ -49,7 +49,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "uplift": {"island_shape": "auto", "land_share": 0.4, "landscape": "uplift",
                "simulate": True, "diffuse_moisture": True, "whittaker": True, "moisture_scale_height": 2200.0,
                "upslope_height": 1000.0, "beach_width": 25.0, "channel_area": 3000.0, "width_coefficient": 8.0, "meander_amplitude": 1.5,
-               "min_lake_area": 1000.0, "lake_catchment_ratio": 6.0, "monotone_beds": True},
+               "marsh_moisture": 0.95, "min_lake_area": 1000.0, "lake_catchment_ratio": 6.0, "monotone_beds": True},
     "natural": {"weight": 0.5, "ridged": True, "simulate": True, "erosion_passes": 8, "talus": 0.2,
                 "diffuse_moisture": True, "whittaker": True},
 }

@@ -62,7 +62,8 @@ class TerrainConfig(Settings):
                                    low=0.1, high=1.0)
     diffusivity: float = setting(0.002, "transient: hillslope diffusivity D of dz/dt = D laplacian(z) (0: none)",
                                  low=0.0, high=100.0, unit="m2/yr")
-    critical_slope: float = setting(28.0, "transient: threshold hillslope angle: steeper land collapses to it every step "
+    critical_slope: float = setting(28.0, "threshold hillslope angle: steeper land collapses to it (transient: every "
+                                    "step; uplift: once, at 150 m of relief) "
                                     "(90: never)", low=1.0, high=90.0, unit="deg")
     channel_head_area: float = setting(1000.0, "uplift: drainage area where hillslopes end and channels begin",
                                   low=1.0, high=1e12, unit="m2")
@@ -213,6 +214,24 @@ def steady_state(sites, area, cells, is_land, u, settings: TerrainConfig, rng: n
     return z, report
 
 
+#: The relief (m) at which the steady surface's slopes are limited to ``critical_slope``: the
+#: exporters' default height_scale, the height the highest land cell is given in metres.
+HILLSLOPE_RELIEF = 150.0
+
+
+def _threshold_hillslopes(sites, land, cells, z, critical_slope: float):
+    """``z`` scaled to :data:`HILLSLOPE_RELIEF` and lowered wherever it is steeper than
+    ``critical_slope`` degrees towards a neighbour (90: unchanged). Basins integrated apart meet
+    at their divides with a step; real hillslopes fail there, at the angle of repose."""
+    if critical_slope >= 90.0 or not land.any():
+        return z
+    g = sp.graph(np.asarray(sites, dtype=np.float64), cells.neighbor_offsets, cells.neighbor_cells)
+    metres = z * (HILLSLOPE_RELIEF / max(float(z[land].max()), 1e-300))
+    talus = _TalusGraph(np.asarray(sites, dtype=np.float64), land, g.src, g.dst,
+                        float(np.tan(np.radians(critical_slope))))
+    return talus.limit(metres, metres)
+
+
 #: The uplift of land whose relative uplift is 0, as a share of ``uplift_rate``.
 PLAIN_UPLIFT = 0.03
 
@@ -250,11 +269,17 @@ def landscape(sites, area, cells, is_land, elevation, uplift, settings: TerrainC
     u = relative_uplift(sites, land, elevation, uplift, rng)
     if settings.landscape == "uplift":
         z, report = steady_state(sites, area, cells, land, u, settings, rng)
+        if settings.critical_slope < 90.0:
+            # In metres at HILLSLOPE_RELIEF, and kept so: renormalising would steepen every
+            # slope again. The highest land cell ends at or a little below 1.
+            z = _threshold_hillslopes(sites, land, cells, z, settings.critical_slope)
+            report["relief_m"] = float(z[land].max())
+            z = z / HILLSLOPE_RELIEF
     else:
         z, report = run(sites, area, cells, land, u, settings)
         report = {"method": "transient", **report}
     out = np.array(elevation, dtype=np.float64)
-    top = float(z[land].max())
+    top = 1.0 if settings.landscape == "uplift" and settings.critical_slope < 90.0 else float(z[land].max())
     heights = z[land] / top if top > 0 else np.zeros(int(land.sum()))
     # Cells the uplift never raised (a zero-uplift coast) still stand above the sea.
     out[land] = np.maximum(heights, _FLOOR)

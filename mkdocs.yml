@@ -84,6 +84,7 @@ nav:
   - Batch: batch.md
   - Terrain model:
       - The pipeline: terrain/index.md
+      - Shapes and the uplift landscape: terrain/uplift.md
       - Rivers and lakes: terrain/hydrology.md
       - Climate and erosion: terrain/climate.md
       - Biomes: terrain/biomes.md

@@ -166,3 +166,29 @@ def test_the_noise_the_drainage_first_forms_on_makes_branching_basins_not_a_comb
     comb, branching = median_of(initial_relief=0.0), median_of()
     assert branching[0] > 1.2 * comb[0]  # the largest basin
     assert branching[1] >= comb[1]  # prominent peaks
+
+
+# -- the uplift preset in every format ---------------------------------------------------------------------
+
+
+def test_the_uplift_preset_exports_every_format_and_each_validates(tmp_path):
+    import json
+
+    import exporters
+    from helpers import assert_usd_valid, geojson_validator, gltf_validator_report, regions_validator
+
+    config = islandkit.IslandConfig(seed=4).with_preset("uplift").replace(cells=3000, lloyd=10)
+    isl = islandkit.generate(config)
+    assert isl.products["landscape_report"]["method"] == "steady state" and isl.rivers
+    written = {p.name: p for p in exporters.export(isl, "all", tmp_path, "u", texture_size=256, heightmap_size=129)}
+    regions = json.loads(written["u.regions.json"].read_text(encoding="utf-8"))
+    assert list(regions_validator().iter_errors(regions)) == []
+    assert regions["config"]["terrain"]["landscape"] == "uplift"
+    geo = json.loads(written["u.geojson"].read_text(encoding="utf-8"))
+    assert list(geojson_validator().iter_errors(geo)) == []
+    assert {"u.obj", "u.stl", "u.ply", "u.usdz"} <= set(written)
+    if "u.usda" in written:
+        pytest.importorskip("pxr")
+        assert_usd_valid(written["u.usda"])
+    report = gltf_validator_report(written["u.glb"])  # skips without node: last
+    assert report["issues"]["numErrors"] == 0, report["issues"]["messages"][:3]

@@ -46,7 +46,8 @@ SAMPLING_METHODS = ("uniform", "poisson", "hex")
 PRESETS: dict[str, dict[str, Any]] = {
     "reference": {},
     "large": {"sampling": "hex", "lloyd_iterations": 2},
-    "uplift": {"island_shape": "auto", "land_share": 0.4, "landscape": "uplift", "critical_slope": 45.0,
+    "uplift": {"island_shape": "auto", "land_share": 0.4, "landscape": "uplift", "critical_slope": 90.0,
+               "lake_basin_depth": 3.0,
                "simulate": True, "diffuse_moisture": True, "whittaker": True, "moisture_scale_height": 2200.0,
                "upslope_height": 1000.0, "beach_width": 25.0, "channel_area": 3000.0, "width_coefficient": 8.0, "meander_amplitude": 1.5,
                "marsh_moisture": 0.95, "min_lake_area": 1000.0, "lake_catchment_ratio": 6.0, "monotone_beds": True},

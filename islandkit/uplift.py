@@ -37,6 +37,7 @@ import numpy as np
 
 from . import streampower as sp
 from .erosion import _TalusGraph
+from .hydrology import fill_depressions
 from .settings import ConfigError, Settings, setting
 from .stage import Stage
 from .terrain import ELEVATION, noise_offsets
@@ -62,7 +63,7 @@ class TerrainConfig(Settings):
                                    low=0.1, high=1.0)
     diffusivity: float = setting(0.002, "transient: hillslope diffusivity D of dz/dt = D laplacian(z) (0: none)",
                                  low=0.0, high=100.0, unit="m2/yr")
-    critical_slope: float = setting(28.0, "threshold hillslope angle: steeper land collapses to it (transient: every "
+    critical_slope: float = setting(45.0, "threshold hillslope angle: steeper land collapses to it (transient: every "
                                     "step; uplift: once, at 150 m of relief) "
                                     "(90: never)", low=1.0, high=90.0, unit="deg")
     channel_head_area: float = setting(1000.0, "uplift: drainage area where hillslopes end and channels begin",
@@ -78,6 +79,14 @@ class TerrainConfig(Settings):
                                         unit="m")
     network_iterations: int = setting(2, "uplift: times the drainage is routed afresh over the steady surface it "
                                       "made (fewer keep more of the initial network)", low=1, high=1000)
+    divide_smoothing: float = setting(0.0, "uplift: length over which hillslope diffusion rounds the steady surface "
+                                      "(where basins integrated apart meet at their divides with a step; 0: none)",
+                                      low=0.0, high=1e5, unit="m")
+    lake_basin_depth: float = setting(0.0, "uplift: depth the closed depressions of the initial surface keep in "
+                                      "the lowlands (below half the relief), where lakes then form (0: none)",
+                                      low=0.0, high=1e4, unit="m")
+    lake_basin_area: float = setting(3000.0, "uplift: the smallest of those depressions kept", low=0.0, high=1e12,
+                                     unit="m2")
     time_step: float = setting(2e4, "transient: model time step", low=1.0, high=1e7, unit="yr")
     max_steps: int = setting(200, "transient: most model steps before stopping short of steady state", low=1,
                              high=100000)
@@ -195,6 +204,7 @@ def steady_state(sites, area, cells, is_land, u, settings: TerrainConfig, rng: n
     z = np.where(base, 0.0, u)
     if rng is not None and settings.initial_relief > 0.0:
         z = z + settings.initial_relief * np.where(base, 0.0, _perlin01(sites, land, settings.initial_wavelength, rng))
+    basins = _closed_depressions(z, land, border, off, nbr, area, settings.lake_basin_area)
     previous = None
     changed, change, iterations = int(land.sum()), float("inf"), 0
     for iterations in range(1, settings.network_iterations + 1):
@@ -211,12 +221,24 @@ def steady_state(sites, area, cells, is_land, u, settings: TerrainConfig, rng: n
     z = sp.route(z, g, base, area, land, border, off, nbr, fill=True).surface
     report = {"method": "steady state", "iterations": iterations, "receivers_changed": changed,
               "max_change_m": change, "steady": changed == 0, "relief_m": float(z[land].max())}
-    return z, report
+    return z, report, basins
 
 
 #: The relief (m) at which the steady surface's slopes are limited to ``critical_slope``: the
 #: exporters' default height_scale, the height the highest land cell is given in metres.
 HILLSLOPE_RELIEF = 150.0
+
+
+def _smooth_divides(sites, area, land, cells, z, length: float):
+    """``z`` after one implicit step of linear hillslope diffusion with ``D t = length²`` (sea
+    fixed, canvas border closed): rounds the steps at divides over about ``length`` metres, the
+    same at any cell count. 0: ``z`` unchanged."""
+    if length <= 0.0:
+        return z
+    pairs, edge = sp.voronoi_edges(cells.edge_cells, cells.edge_corners, cells.corners)
+    diffusion = sp.Diffusion(np.asarray(sites, dtype=np.float64), np.asarray(area, dtype=np.float64), pairs, edge,
+                             ~land | np.asarray(cells.is_border, dtype=bool), length * length, 1.0)
+    return diffusion.step(z)
 
 
 def _threshold_hillslopes(sites, land, cells, z, critical_slope: float):
@@ -234,6 +256,47 @@ def _threshold_hillslopes(sites, land, cells, z, critical_slope: float):
 
 #: The uplift of land whose relative uplift is 0, as a share of ``uplift_rate``.
 PLAIN_UPLIFT = 0.03
+
+
+def _closed_depressions(z, land, border, off, nbr, area, min_area: float) -> np.ndarray:
+    """The closed depressions of surface ``z`` of at least ``min_area`` m²: (n,) float64, each
+    cell's depth below its depression's spill level as a share of that depression's deepest
+    (0 outside them). Depressions are the connected land cells the Priority-Flood raises."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    filled, _ = fill_depressions(z, land, border, off, nbr)
+    depth = np.where(land, filled - z, 0.0)
+    wet = depth > 0
+    out = np.zeros(len(z))
+    if not wet.any():
+        return out
+    owner = np.repeat(np.arange(len(z)), np.diff(off))
+    keep = wet[owner] & wet[nbr]
+    n = len(z)
+    graph = coo_matrix((np.ones(int(keep.sum())), (owner[keep], nbr[keep])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    label = np.where(wet, label, -1)
+    ids = label[wet]
+    basin_area = np.bincount(ids, weights=area[wet])
+    deepest = np.zeros(basin_area.size)
+    np.maximum.at(deepest, ids, depth[wet])
+    big = basin_area[ids] >= max(min_area, 1e-300)
+    cells = np.flatnonzero(wet)[big]
+    out[cells] = depth[cells] / deepest[label[cells]]
+    return out
+
+
+def _sink_basins(z, land, basins, depth_m: float, relief_m: float) -> np.ndarray:
+    """``z`` (m) lowered by ``depth_m x basins`` in the lowlands (below half ``relief_m``): the
+    closed depressions of the land before erosion that sediment had not yet filled, where the
+    hydrology stage then finds lakes. Never below a millimetre above the sea."""
+    if depth_m <= 0.0 or not basins.any():
+        return z
+    low = land & (basins > 0) & (z < 0.5 * relief_m)
+    out = z.copy()
+    out[low] = np.maximum(z[low] - depth_m * basins[low], 1e-3)
+    return out
 
 
 def _perlin01(sites, land, wavelength: float, rng: np.random.Generator) -> np.ndarray:
@@ -268,18 +331,21 @@ def landscape(sites, area, cells, is_land, elevation, uplift, settings: TerrainC
         return None
     u = relative_uplift(sites, land, elevation, uplift, rng)
     if settings.landscape == "uplift":
-        z, report = steady_state(sites, area, cells, land, u, settings, rng)
+        z, report, basins = steady_state(sites, area, cells, land, u, settings, rng)
+        z = _smooth_divides(sites, area, land, cells, z, settings.divide_smoothing)
+        z = z * (HILLSLOPE_RELIEF / max(float(z[land].max()), 1e-300))
         if settings.critical_slope < 90.0:
             # In metres at HILLSLOPE_RELIEF, and kept so: renormalising would steepen every
             # slope again. The highest land cell ends at or a little below 1.
             z = _threshold_hillslopes(sites, land, cells, z, settings.critical_slope)
-            report["relief_m"] = float(z[land].max())
-            z = z / HILLSLOPE_RELIEF
+        z = _sink_basins(z, land, basins, settings.lake_basin_depth, HILLSLOPE_RELIEF)
+        report["relief_m"] = float(z[land].max())
+        z = z / HILLSLOPE_RELIEF
     else:
         z, report = run(sites, area, cells, land, u, settings)
         report = {"method": "transient", **report}
     out = np.array(elevation, dtype=np.float64)
-    top = 1.0 if settings.landscape == "uplift" and settings.critical_slope < 90.0 else float(z[land].max())
+    top = 1.0 if settings.landscape == "uplift" else float(z[land].max())
     heights = z[land] / top if top > 0 else np.zeros(int(land.sum()))
     # Cells the uplift never raised (a zero-uplift coast) still stand above the sea.
     out[land] = np.maximum(heights, _FLOOR)

@@ -63,7 +63,7 @@ class TerrainConfig(Settings):
                                    low=0.1, high=1.0)
     diffusivity: float = setting(0.002, "transient: hillslope diffusivity D of dz/dt = D laplacian(z) (0: none)",
                                  low=0.0, high=100.0, unit="m2/yr")
-    critical_slope: float = setting(45.0, "threshold hillslope angle: steeper land collapses to it (transient: every "
+    critical_slope: float = setting(90.0, "threshold hillslope angle: steeper land collapses to it (transient: every "
                                     "step; uplift: once, at 150 m of relief) "
                                     "(90: never)", low=1.0, high=90.0, unit="deg")
     channel_head_area: float = setting(1000.0, "uplift: drainage area where hillslopes end and channels begin",

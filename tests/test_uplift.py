@@ -148,9 +148,11 @@ def test_the_uplift_landscape_reports_its_network_iterations_and_is_deterministi
     assert report["method"] == "steady state" and report["iterations"] == 2
     assert report["receivers_changed"] < a.is_land.sum() and np.isfinite(report["max_change_m"])
     land = np.asarray(a.is_land)
-    # Scaled to 150 m of relief, then cut where steeper than critical_slope (never raised).
-    assert 0.8 < a.elevation[land].max() <= 1.0 and a.elevation[land].min() > 0
-    assert report["relief_m"] == pytest.approx(150.0 * a.elevation[land].max())
+    # Scaled to 150 m of relief (critical_slope 90: nothing cut), lake basins only lowered.
+    assert a.elevation[land].max() == pytest.approx(1.0) and a.elevation[land].min() > 0
+    assert report["relief_m"] == pytest.approx(150.0)
+    cut = islandkit.generate(config.replace(critical_slope=35.0))
+    assert cut.elevation[land].max() < 1.0  # a threshold hillslope lowers what is steeper
 
 
 def test_the_noise_the_drainage_first_forms_on_makes_branching_basins_not_a_comb():

@@ -20,12 +20,15 @@ BOUNDED = {
     "rain_smoothing": st.integers(0, 5),
     "octaves": st.integers(1, 8),
     "relief_octaves": st.integers(1, 8),
+    "max_steps": st.integers(1, 20),
+    "network_iterations": st.integers(1, 5),
+    "coast_octaves": st.integers(1, 6),
 }
 
 
 def every_setting() -> dict:
     """A strategy per island setting, from its declaration (``SettingInfo.strategy``)."""
-    drawn = {info.name: BOUNDED.get(info.name) or info.strategy() for info in setting_infos()}
+    drawn = {info.name: BOUNDED[info.name] if info.name in BOUNDED else info.strategy() for info in setting_infos()}
     return {"seed": st.integers(0, MAX_SEED), **drawn}
 
 

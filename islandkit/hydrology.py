@@ -998,6 +998,8 @@ SECONDS_PER_YEAR = 365.25 * 86400.0
 MEANDER_REACH = 0.3
 #: The smallest meander amplitude, metres.
 MIN_BEND = 1.0
+#: The most meander bends drawn along one cell of a river.
+MAX_BENDS_PER_CELL = 4.0
 #: Polyline points per meander wavelength, and at least this many per cell size.
 POINTS_PER_BEND, POINTS_PER_CELL = 8, 4
 
@@ -1072,7 +1074,10 @@ def _meander(c: np.ndarray, u: np.ndarray, width: np.ndarray, size: np.ndarray, 
     # A brook narrower than MIN_BEND / meander_amplitude still bends by MIN_BEND metres (bends
     # finer than that no map shows, and they would cost many points).
     amp = np.maximum(amp, np.minimum(MIN_BEND, MEANDER_REACH * size))
-    wave = config.meander_wavelength / config.meander_amplitude * amp
+    # At most MAX_BENDS_PER_CELL bends a cell: finer ones no map shows, and the point count must
+    # stay in proportion to the cells whatever the settings (a 1-width wavelength on a wide river
+    # of a huge canvas would otherwise ask for millions of points).
+    wave = np.maximum(config.meander_wavelength / config.meander_amplitude * amp, size / MAX_BENDS_PER_CELL)
     phase0 = _cumulative(2 * np.pi / wave, s)
     phase = phase0 + 0.8 * np.sin(phase0 / 3.1 + r[0]) + r[1]
     swing = amp * (1.0 + 0.3 * np.sin(phase0 / 4.3 + r[2]))

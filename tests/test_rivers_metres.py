@@ -300,3 +300,13 @@ def test_every_format_exports_and_validates_the_metre_rivers(tmp_path):
     assert water.any()
     report = gltf_validator_report(names["m.glb"])  # skips without node: last
     assert report["issues"]["numErrors"] == 0, report["issues"]["messages"][:3]
+
+
+def test_meander_points_stay_in_proportion_to_the_cells_whatever_the_settings():
+    config = islandkit.IslandConfig(seed=1).replace(cells=1500, lloyd=0, size=1e6, meander_amplitude=100.0,
+                                                    meander_wavelength=1.0, width_coefficient=1e4)
+    isl = islandkit.generate(config)
+    assert isl.rivers
+    river_cells = sum(len(r.cells) for r in isl.rivers)
+    # At most MAX_BENDS_PER_CELL bends of POINTS_PER_BEND points per cell, plus the ends.
+    assert sum(len(r.points) for r in isl.rivers) <= 40 * river_cells + 4 * len(isl.rivers)

@@ -303,8 +303,9 @@ def test_every_format_exports_and_validates_the_metre_rivers(tmp_path):
 
 
 def test_meander_points_stay_in_proportion_to_the_cells_whatever_the_settings():
+    # Narrow rivers on a huge canvas asked for 1-centimetre bends: billions of points before the cap.
     config = islandkit.IslandConfig(seed=1).replace(cells=1500, lloyd=0, size=1e6, meander_amplitude=100.0,
-                                                    meander_wavelength=1.0, width_coefficient=1e4)
+                                                    meander_wavelength=1.0, width_coefficient=1e-3)
     isl = islandkit.generate(config)
     assert isl.rivers
     river_cells = sum(len(r.cells) for r in isl.rivers)

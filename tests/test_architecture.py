@@ -66,8 +66,8 @@ def test_islandkit_never_imports_exporters():
 
 def test_a_format_module_never_imports_another_format_module():
     format_modules = {ep.value.partition(":")[0] for ep in _own_entry_points()}
-    assert format_modules == {"exporters.png", "exporters.regions", "exporters.geojson", "exporters.gltf",
-                              "exporters.usd", "exporters.meshfiles"}
+    # The registry says which modules are formats: every built-in format's is among them.
+    assert {exporters.get_format(ep.name).write.__module__ for ep in _own_entry_points()} <= format_modules
     for module in format_modules:
         path = REPO / (module.replace(".", "/") + ".py")
         others = {m for m in _imports(path) if m in format_modules and m != module}
@@ -226,7 +226,13 @@ def test_a_new_stage_needs_no_edit_anywhere_else(with_glow, tmp_path):
     stage = Usd.Stage.Open(str(tmp_path / "g.usda"))
     primvar = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/Island/Geom/Terrain")).GetPrimvar("glow")
     assert primvar and primvar.GetInterpolation() == "uniform"
-    assert len(paths) == 17  # every format, the water mask included (hydrology is on)
+    # Every file is one a format declares, and every format wrote one (the registry, not a count).
+    from islandkit.formats import loadable_formats
+
+    written = {p.relative_to(tmp_path).as_posix()[1:] for p in paths}  # "g.png" -> ".png"
+    assert written <= {s for fmt in loadable_formats() for s in fmt.suffixes}
+    assert all(written & set(fmt.suffixes) for fmt in loadable_formats())
+    assert ".water.png" in written  # hydrology is on
 
 
 @pytest.fixture(scope="module")

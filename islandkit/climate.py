@@ -71,6 +71,7 @@ from .attributes import Attribute
 from .biomes import ALL_BIOMES, BIOME_IDS
 from .settings import ConfigError, Settings, setting
 from .stage import Stage
+from .flow.graph import owner_of_entries
 
 __all__ = ["ClimateConfig", "rainfall", "wind_rain", "temperature", "smooth_noise", "water_proximity",
            "diffused_moisture", "whittaker_biome", "biomes", "SEAWATER_FREEZING", "LAND_EVAPORATION",
@@ -169,7 +170,7 @@ RIPARIAN_RAINFALL = 500.0
 
 def _directed_edges(neighbor_offsets: np.ndarray, neighbor_cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     off = np.asarray(neighbor_offsets, dtype=np.int64)
-    return np.repeat(np.arange(off.size - 1), np.diff(off)), np.asarray(neighbor_cells, dtype=np.int64)
+    return owner_of_entries(off), np.asarray(neighbor_cells, dtype=np.int64)
 
 
 def wind_rain(sites: np.ndarray, size: float, is_land: np.ndarray, elevation: np.ndarray,
@@ -191,7 +192,7 @@ def wind_rain(sites: np.ndarray, size: float, is_land: np.ndarray, elevation: np
     z = np.where(land, np.maximum(np.asarray(elevation, dtype=np.float64), 0.0), 0.0)
     evaporation = np.where(land, land_evaporation, 1.0)
     if is_border is not None and settings.lake_evaporation > 0 and land.any():
-        from .hydrology import fill_depressions
+        from .flow.fill import fill_depressions
 
         filled, _ = fill_depressions(z, land, is_border, neighbor_offsets, neighbor_cells)
         lakes = land & (filled > z)

@@ -46,9 +46,10 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .settings import ConfigError, Settings, setting
-from .hydrology import route
+from .flow.routing import route
 from .stage import Stage
 from .terrain import ELEVATION
+from .flow.graph import owner_of_entries
 
 __all__ = ["ErosionConfig", "FLOW_EXPONENT", "erode", "erosion_passes", "STAGE"]
 
@@ -106,7 +107,7 @@ def erosion_passes(sites, canvas_size, area, is_land, elevation, cells, rainfall
     z = np.array(elevation, dtype=np.float64)
     n = z.size
     off, nbr = cells.neighbor_offsets, cells.neighbor_cells
-    src = np.repeat(np.arange(n), np.diff(off))
+    src = owner_of_entries(off)
     dst = np.asarray(nbr, dtype=np.int64)
     interior = land.copy()
     if settings.uplift > 0.0:

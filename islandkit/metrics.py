@@ -27,6 +27,8 @@ from typing import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .flow.graph import owner_of_entries
+
 __all__ = [
     "METRICS",
     "flow_forest",
@@ -540,7 +542,7 @@ def coast_distance_r2(positions: np.ndarray, height: np.ndarray, is_land: np.nda
     """
     land = np.asarray(is_land, dtype=bool)
     off = np.asarray(neighbor_offsets, dtype=np.int64)
-    row = np.repeat(np.arange(land.size), np.diff(off))
+    row = owner_of_entries(off)
     nb = np.asarray(neighbor_cells, dtype=np.int64)
     coast = np.zeros(land.size, dtype=bool)
     coast[row[~land[row] & land[nb]]] = True
@@ -584,7 +586,7 @@ def topographic_prominence(height: np.ndarray, mask: np.ndarray, neighbor_offset
     rank = np.empty(n, dtype=np.int64)
     rank[order] = np.arange(n)
     off = np.asarray(neighbor_offsets, dtype=np.int64)
-    u = np.repeat(np.arange(n), np.diff(off))
+    u = owner_of_entries(off)
     v = np.asarray(neighbor_cells, dtype=np.int64)
     keep = m[u] & m[v] & (rank[u] > rank[v])  # each edge once, u its lower end
     u, v = u[keep], v[keep]

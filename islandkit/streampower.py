@@ -36,7 +36,7 @@ import numpy as np
 from scipy.sparse import coo_matrix, csc_matrix
 from scipy.sparse.linalg import splu
 
-from .hydrology import fill_depressions
+from .flow.fill import fill_depressions
 
 __all__ = ["Graph", "Stack", "Drainage", "graph", "receivers", "stack", "accumulate", "route",
            "stream_power_step", "Diffusion", "voronoi_edges"]

@@ -37,7 +37,8 @@ import numpy as np
 
 from . import streampower as sp
 from .erosion import _TalusGraph
-from .hydrology import fill_depressions
+from .flow.fill import fill_depressions
+from .flow.graph import owner_of_entries
 from .settings import ConfigError, Settings, setting
 from .stage import Stage
 from .terrain import ELEVATION, noise_offsets
@@ -271,7 +272,7 @@ def _closed_depressions(z, land, border, off, nbr, area, min_area: float) -> np.
     out = np.zeros(len(z))
     if not wet.any():
         return out
-    owner = np.repeat(np.arange(len(z)), np.diff(off))
+    owner = owner_of_entries(off)
     keep = wet[owner] & wet[nbr]
     n = len(z)
     graph = coo_matrix((np.ones(int(keep.sum())), (owner[keep], nbr[keep])), shape=(n, n))

@@ -13,6 +13,7 @@ from scipy.spatial import Delaunay
 
 import islandkit
 from islandkit import hydrology as hy
+from islandkit.flow.fill import _to_key
 from islandkit.config import ConfigError
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -81,7 +82,7 @@ def check_drainage(d: hy.Drainage, inp, config: hy.HydrologyConfig) -> None:
     # Filled levels: exact oracle, and the epsilon variant is at or above them by a few ulps at most.
     assert np.array_equal(d.filled, hy.priority_flood_reference(*fill_args(inp)))
     assert np.all(d.filled_eps >= d.filled)
-    assert np.all(hy._to_key(d.filled_eps) - hy._to_key(d.filled) <= n + 1)
+    assert np.all(_to_key(d.filled_eps) - _to_key(d.filled) <= n + 1)
     assert np.array_equal(d.filled[~land], z[~land]) and np.array_equal(d.filled_eps[~land], z[~land])
 
     # Downslope: sea cells -1; a land cell drains to a neighbour, strictly down on filled_eps.

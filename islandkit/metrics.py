@@ -28,6 +28,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .flow.graph import owner_of_entries
+from .flow.rivers import _strahler
 
 __all__ = [
     "METRICS",
@@ -232,18 +233,8 @@ def strahler_order(receiver: np.ndarray, network: np.ndarray, depth: np.ndarray 
     r = np.asarray(receiver, dtype=np.int64)
     net = np.asarray(network, dtype=bool)
     depth = flow_forest(r)[0] if depth is None else depth
-    order = np.zeros(r.size, dtype=np.int64)
-    best = np.zeros(r.size, dtype=np.int64)
-    count = np.zeros(r.size, dtype=np.int64)
-    for cs in _levels(depth, np.flatnonzero(net)):
-        order[cs] = np.where(count[cs] >= 2, best[cs] + 1, np.maximum(best[cs], 1))
-        d = r[cs]
-        ok = d >= 0
-        ok[ok] = net[d[ok]]
-        c2, d2 = cs[ok], d[ok]
-        np.maximum.at(best, d2, order[c2])
-        np.add.at(count, d2[order[c2] == best[d2]], 1)
-    return order
+    # The hydrology stage's own rule (islandkit.flow.rivers), on this network.
+    return _strahler(net, r, np.asarray(depth, dtype=np.int64))
 
 
 def stream_segments(receiver: np.ndarray, order: np.ndarray, distance: np.ndarray,

@@ -129,15 +129,20 @@ VARIATION = 0.6
 UPLIFT_WAVELENGTH = 500.0
 
 
-def run(sites, area, cells, is_land, u, settings: TerrainConfig, z0=None):
-    """Run the model; returns ``(z, report)``: z (n,) float64 in metres (0 at sea) and the report dict."""
+def _model_graph(sites, area, cells, is_land):
+    """What both solvers work on: the land mask, sites and areas as float arrays, the adjacency,
+    the border, the base levels (sea and border cells) and the :class:`~islandkit.streampower.Graph`."""
     land = np.asarray(is_land, dtype=bool)
     sites = np.asarray(sites, dtype=np.float64)
-    area = np.asarray(area, dtype=np.float64)
-    off, nbr = cells.neighbor_offsets, cells.neighbor_cells
     border = np.asarray(cells.is_border, dtype=bool)
-    base = ~land | border
-    g = sp.graph(sites, off, nbr)
+    off, nbr = cells.neighbor_offsets, cells.neighbor_cells
+    return (land, sites, np.asarray(area, dtype=np.float64), off, nbr, border, ~land | border,
+            sp.graph(sites, off, nbr))
+
+
+def run(sites, area, cells, is_land, u, settings: TerrainConfig, z0=None):
+    """Run the model; returns ``(z, report)``: z (n,) float64 in metres (0 at sea) and the report dict."""
+    land, sites, area, off, nbr, border, base, g = _model_graph(sites, area, cells, is_land)
     rate = settings.uplift_rate * np.where(base, 0.0, u)
     dt = settings.time_step
     diffusion = None
@@ -192,13 +197,7 @@ def steady_state(sites, area, cells, is_land, u, settings: TerrainConfig, rng: n
     z : (n,) float64, m, 0 at sea
     report : dict
     """
-    land = np.asarray(is_land, dtype=bool)
-    sites = np.asarray(sites, dtype=np.float64)
-    area = np.asarray(area, dtype=np.float64)
-    off, nbr = cells.neighbor_offsets, cells.neighbor_cells
-    border = np.asarray(cells.is_border, dtype=bool)
-    base = ~land | border
-    g = sp.graph(sites, off, nbr)
+    land, sites, area, off, nbr, border, base, g = _model_graph(sites, area, cells, is_land)
     # Land the shape does not raise still rises a little (PLAIN_UPLIFT of the full rate), so
     # coastal plains slope gently to the sea instead of lying flat at its level.
     rate = settings.uplift_rate * np.where(base, 0.0, PLAIN_UPLIFT + (1.0 - PLAIN_UPLIFT) * u ** settings.uplift_contrast)

@@ -271,7 +271,9 @@ def _sweep(sites, size, land, z, evaporation, neighbor_offsets, neighbor_cells, 
         # Saturation humidity falls by e over moisture_scale_height metres of climb (Clausius-
         # Clapeyron at the lapse rate: about 7 % per degree, 2.2 km at 6.5 degrees per km), so a
         # 150 m island casts a weak rain shadow and a 2,000 m one a strong one.
-        capacity = np.exp(-z * settings.metres_per_elevation / settings.moisture_scale_height)
+        with np.errstate(over="ignore"):  # a scale height of micrometres: the air holds nothing
+            per_unit = settings.metres_per_elevation / settings.moisture_scale_height
+        capacity = np.exp(-np.where(z > 0, z * per_unit, 0.0))
     else:
         capacity = 1.0 - settings.orographic_lift * z
     floor = settings.rain_threshold

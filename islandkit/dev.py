@@ -27,7 +27,16 @@ from typing import Callable, Sequence
 
 __all__ = ["main", "BLOCKS", "regenerate_blocks", "attributes_block", "stages_block", "settings_block"]
 
-ROOT = Path(__file__).resolve().parents[1]
+def _checkout(start: Path) -> Path | None:
+    """The islandkit checkout holding ``start`` (a folder with pyproject.toml and islandkit/), or None."""
+    for folder in (start, *start.parents):
+        if (folder / "pyproject.toml").is_file() and (folder / "islandkit").is_dir():
+            return folder
+    return None
+
+
+# The checkout this module was imported from (an editable install), else the one the command runs in.
+ROOT = _checkout(Path(__file__).resolve().parent) or _checkout(Path.cwd()) or Path.cwd()
 _BLOCK = re.compile(r"(<!-- generated: (?P<name>[a-z]+) -->\n)(?P<body>.*?)(<!-- end generated -->)", re.S)
 
 #: The sample exports this command remakes: (output folder, islandkit arguments, files kept).
@@ -93,8 +102,10 @@ def regenerate_blocks(text: str) -> str:
     return _BLOCK.sub(fill, text)
 
 
-def _markdown_files() -> list[Path]:
-    return [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))] if (ROOT / "docs").exists() else [ROOT / "README.md"]
+def _markdown_files(root: Path | None = None) -> list[Path]:
+    """README.md and every Markdown file under docs/ of the checkout ``root`` (default :data:`ROOT`)."""
+    root = ROOT if root is None else root
+    return [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
 
 
 def _write(path: Path, data: bytes) -> None:
@@ -152,6 +163,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     regen.add_argument("--check", action="store_true", help="remake nothing; exit 1 naming what is stale")
     regen.add_argument("--no-samples", action="store_true", help="leave the sample files alone")
     args = parser.parse_args(argv)
+    if _checkout(Path(__file__).resolve().parent) is None:
+        # The exporters write their schemas beside their own files: those must be the checkout's.
+        print("python -m islandkit.dev: needs islandkit installed from a checkout in editable mode "
+              "(pip install -e .)", file=sys.stderr)
+        return 2
     stale = _schemas(args.check) + _blocks(args.check)
     if not args.no_samples:
         stale += _samples(args.check)

@@ -271,7 +271,7 @@ def test_the_attribute_reference_is_the_declared_table():
 def test_generated_doc_blocks_are_current():
     from islandkit.dev import _markdown_files, regenerate_blocks
 
-    for path in _markdown_files():
+    for path in _markdown_files(REPO):  # this checkout's docs, wherever islandkit is installed from
         text = path.read_text(encoding="utf-8")
         assert regenerate_blocks(text) == text, f"{path.name} is stale: run python -m islandkit.dev regenerate"
 

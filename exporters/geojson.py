@@ -270,7 +270,7 @@ def _water_feature(kind: str, description: str, geometry_types: list[str], min_c
 
 
 FORMAT = Format("geojson", (".geojson",), "GeoJSON FeatureCollection, one polygon per cell (local canvas frame)",
-                write, options=(UnitsOptions,), uses=(ROUNDED, COLUMNS))
+                write, options=(UnitsOptions,), uses=(ROUNDED, COLUMNS), order=30)
 
 
 if __name__ == "__main__":  # python -m exporters.geojson: rewrite the shipped schema

@@ -517,4 +517,5 @@ FORMAT = Format(
     "elevation mesh as binary glTF 2.0 with embedded biome texture", write,
     options=(MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, GltfOptions,
              CollisionOptions, TileOptions),
+    order=40,
 )

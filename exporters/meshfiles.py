@@ -49,8 +49,8 @@ _OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, PaletteOptions)
 _TRIMESH = (("trimesh", "trimesh"),)
 _USES = ("mesh",)  # the shared product they read (islandkit.formats.memoized)
 OBJ_FORMAT = Format("obj", (".obj",), "elevation mesh as Wavefront OBJ with vertex colours (through trimesh)",
-                    write_obj, options=_OPTIONS, requires=_TRIMESH, uses=_USES)
+                    write_obj, options=_OPTIONS, requires=_TRIMESH, uses=_USES, order=70)
 STL_FORMAT = Format("stl", (".stl",), "elevation mesh as binary STL (through trimesh)", write_stl,
-                    options=_OPTIONS, requires=_TRIMESH, uses=_USES)
+                    options=_OPTIONS, requires=_TRIMESH, uses=_USES, order=80)
 PLY_FORMAT = Format("ply", (".ply",), "elevation mesh as binary PLY with vertex colours (through trimesh)",
-                    write_ply, options=_OPTIONS, requires=_TRIMESH, uses=_USES)
+                    write_ply, options=_OPTIONS, requires=_TRIMESH, uses=_USES, order=90)

@@ -197,4 +197,5 @@ FORMAT = Format(
     "biome texture, 16-bit heightmap, RGBA biome masks (splat maps) and the water mask", write,
     options=(TextureOptions, PaletteOptions, WaterOptions, HeightOptions, HeightmapOptions, UnitsOptions, TileOptions),
     check=check_tiles,  # tiles must divide the texture and the heightmap: refused before any work
+    order=10,
 )

@@ -317,7 +317,7 @@ def schema() -> dict:
 
 
 FORMAT = Format("json", (".regions.json",), "region list: every cell with polygon, neighbours and attributes",
-                write, options=(UnitsOptions, HeightOptions, HeightmapOptions), uses=(ROUNDED, COLUMNS))
+                write, options=(UnitsOptions, HeightOptions, HeightmapOptions), uses=(ROUNDED, COLUMNS), order=20)
 
 
 if __name__ == "__main__":  # python -m exporters.regions: rewrite the shipped schema

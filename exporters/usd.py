@@ -77,6 +77,6 @@ def _usdz_uses(options) -> tuple[str, ...]:
 
 FORMAT = Format("usd", (".usda", ".usdc", ".texture.png", "/payload.usda", "/geo.usdc", "/mtl.usda", "/texture.png"),
                 "layered USD asset: interface layer with geometry and material payload layers", write,
-                options=_OPTIONS, requires=_PXR, uses=(*_USES, "mesh"))
+                options=_OPTIONS, requires=_PXR, uses=(*_USES, "mesh"), order=50)
 USDZ_FORMAT = Format("usdz", (".usdz",), "the USD asset packed into one .usdz archive", write_usdz,
-                     options=_OPTIONS, requires=_PXR, uses=_usdz_uses)
+                     options=_OPTIONS, requires=_PXR, uses=_usdz_uses, order=60)

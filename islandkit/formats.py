@@ -87,6 +87,8 @@ class Format:
         ``"mesh"``, ``"texture_png"``, ...), or ``uses(options)`` giving them; within an export a
         product is kept only while a format still to run names it. None (the default, for
         formats that do not say) keeps every product until the format has run.
+    order : where it stands in ``islandkit formats``, ``--help`` and ``all`` (ascending; ties by
+        name). islandkit's own formats say 10 to 90; a plug-in that does not say comes after them.
     """
 
     name: str
@@ -97,6 +99,7 @@ class Format:
     requires: tuple[tuple[str, str], ...] = ()
     check: Callable[[Any], None] | None = None
     uses: tuple[str, ...] | Callable[[Any], Iterable[str]] | None = None
+    order: int = 1000
 
     def products(self, options: Any) -> frozenset[str] | None:
         """The names of the shared products this format reads with ``options``; None: unknown (all)."""
@@ -127,9 +130,13 @@ def _discover() -> None:
 
 
 def _entry_point_order(ep) -> tuple:
-    # islandkit's own formats in their documented order, then plug-ins by name.
-    own = ("png", "json", "geojson", "gltf", "usd", "usdz", "obj", "stl", "ply")
-    return (0, own.index(ep.name), "") if ep.name in own else (1, 0, ep.name)
+    # islandkit's own formats in the order their Format declares (loading them costs a few tens of
+    # milliseconds); plug-ins after them by name, not loaded here, so a broken one breaks nothing.
+    if ep.value.startswith("exporters."):
+        fmt = ep.load()
+        if isinstance(fmt, Format):
+            return (0, fmt.order, ep.name)
+    return (1, 0, ep.name)
 
 
 def register_format(fmt: Format) -> None:

@@ -400,3 +400,10 @@ def test_islandkit_stages_prints_the_pipeline_with_its_updates(capsys):
     lines = capsys.readouterr().out.splitlines()
     assert [line.split(":")[0] for line in lines] == list(pipeline.STAGE_NAMES)
     assert "relief: sites, is_land, elevation -> ~elevation [relief]" in lines
+
+
+def test_the_built_in_format_order_is_the_one_each_format_declares():
+    own = {ep.name: ep.load() for ep in _own_entry_points()}
+    listed = [name for name in exporters.available_formats() if name in own]
+    assert listed == sorted(own, key=lambda name: (own[name].order, name))
+    assert len({fmt.order for fmt in own.values()}) == len(own)  # no ties among islandkit's own

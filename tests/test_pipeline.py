@@ -117,9 +117,26 @@ def test_same_config_same_arrays_and_different_seeds_differ():
 
 
 def test_seeds_that_share_a_perlin_base_still_differ():
-    # pnoise2's base has 256 values; seeds are offset into the field as well.
-    masks = {islandkit.generate(seed=s, cells=300, lloyd=3).is_land.tobytes() for s in range(6)}
-    assert len(masks) == 6
+    """pnoise2's base has 256 values, so among a few hundred seeds two draw the same one; the
+    seed-drawn offset into the field still gives them different coasts."""
+    from islandkit.stage import stage_rng
+    from islandkit.terrain import LAND_STAGE, LandConfig, land_mask, noise_offsets
+
+    first_of_base: dict[int, int] = {}
+    for seed in range(2000):
+        offsets = noise_offsets(stage_rng(seed, LAND_STAGE))
+        if offsets[2] in first_of_base:
+            a, b = first_of_base[offsets[2]], seed
+            break
+        first_of_base[offsets[2]] = seed
+    oa, ob = noise_offsets(stage_rng(a, LAND_STAGE)), noise_offsets(stage_rng(b, LAND_STAGE))
+    assert oa[2] == ob[2] and a != b  # the same permutation base
+    sites = np.random.default_rng(0).uniform(0, 1500, (3000, 2))  # the same sites for both
+    settings = LandConfig()
+    assert not np.array_equal(land_mask(sites, 1500.0, settings, oa), land_mask(sites, 1500.0, settings, ob))
+    # Without the offsets the base alone would make them the same island:
+    assert np.array_equal(land_mask(sites, 1500.0, settings, (0.0, 0.0, oa[2])),
+                          land_mask(sites, 1500.0, settings, (0.0, 0.0, ob[2])))
 
 
 def _digest_script(seed: int) -> str:

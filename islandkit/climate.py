@@ -245,8 +245,11 @@ def _sweep(sites, size, land, z, evaporation, neighbor_offsets, neighbor_cells, 
     if settings.moisture_scale_height > 0:
         # Heights in metres: air rains what it can no longer hold as it climbs, and lifted air
         # rains a share of its water per upslope_height metres of climb (0: none).
-        lift_loss = (1.0 - np.exp(-rise * settings.metres_per_elevation / settings.upslope_height)
-                     if settings.upslope_height > 0 else np.zeros(n))
+        lift_loss = np.zeros(n)
+        if settings.upslope_height > 0:
+            with np.errstate(over="ignore", invalid="ignore"):  # a micrometre height: all of it rains
+                per_metre = settings.metres_per_elevation / settings.upslope_height
+                lift_loss = 1.0 - np.exp(-np.where(rise > 0, rise * per_metre, 0.0))
     else:
         lift_loss = 1.0 - np.exp(-upslope_rain * rise)
 
@@ -271,9 +274,9 @@ def _sweep(sites, size, land, z, evaporation, neighbor_offsets, neighbor_cells, 
         # Saturation humidity falls by e over moisture_scale_height metres of climb (Clausius-
         # Clapeyron at the lapse rate: about 7 % per degree, 2.2 km at 6.5 degrees per km), so a
         # 150 m island casts a weak rain shadow and a 2,000 m one a strong one.
-        with np.errstate(over="ignore"):  # a scale height of micrometres: the air holds nothing
+        with np.errstate(over="ignore", invalid="ignore"):  # micrometres: the air holds nothing
             per_unit = settings.metres_per_elevation / settings.moisture_scale_height
-        capacity = np.exp(-np.where(z > 0, z * per_unit, 0.0))
+            capacity = np.exp(-np.where(z > 0, z * per_unit, 0.0))
     else:
         capacity = 1.0 - settings.orographic_lift * z
     floor = settings.rain_threshold

@@ -69,3 +69,8 @@ def test_island_invariants_hold_for_any_allowed_config(overrides):
     assert not (isl.is_freshwater & ~isl.is_land).any()
     assert isl.biome.max() < len(isl.biome_names)
     assert ((isl.biome == 0) == ~isl.is_land).all()
+    for name in ("rainfall", "temperature", "uplift"):  # the optional stages' values, where they ran
+        if name in isl.cell_data:
+            assert np.isfinite(isl.cell_data[name]).all(), name
+    if "rainfall" in isl.cell_data:
+        assert (isl.rainfall >= 0).all()

@@ -104,7 +104,9 @@ def main(argv=None) -> int:
             islands[seed, cells], values[seed, cells] = isl, m
             report = isl.products.get("landscape_report", {})
             print(f"seed {seed:>3} cells {cells:>6} ({time.perf_counter() - start:5.1f} s"
-                  + (f", {report.get('steps')} steps, last max|dz| {report.get('max_change_m', 0):.3g} m" if report else "")
+                  + (f", {report.get('iterations', report.get('steps'))} {'network iterations' if 'iterations' in report else 'steps'}"
+                     f", last max|dz| {report.get('max_change_m', 0):.3g} m, relief {report.get('relief_m', 0):.0f} m"
+                     if report else "")
                   + "): " + " ".join(f"{name}={m[name]:.3g}" for name, _, _ in TARGETS), flush=True)
     print(f"\nmedians over seeds {args.seeds}, preset {args.preset} {' '.join(args.set)}")
     ok_all = True

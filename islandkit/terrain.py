@@ -160,7 +160,8 @@ def _normalised(d: np.ndarray) -> np.ndarray:
     return d / max(float(d.max()), 1e-12)
 
 
-IS_LAND = Attribute("is_land", "bool", "whether the cell is land (falloff plus Perlin noise above the threshold)")
+IS_LAND = Attribute("is_land", "bool", "whether the cell is land (falloff plus Perlin noise above the threshold, "
+                    "or the shape template's outline with [shape] island_shape)")
 ELEVATION = Attribute("elevation", "float", "height: on land the distance to the sea over its maximum (0..1], "
                       "at sea minus the distance to the land over its maximum [-1..0)",
                       minimum=-1.0, maximum=1.0, decimals=6)

@@ -60,3 +60,16 @@ def test_usage_and_config_errors_exit_2_with_one_line(argv, needle, capsys):
 def test_no_command_prints_help_and_exits_2(capsys):
     assert main([]) == 2
     assert "generate" in capsys.readouterr().out
+
+
+def test_a_reader_that_stops_early_gets_no_error_message(monkeypatch, capsys):
+    class ClosedPipe:
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr("sys.stdout", ClosedPipe())
+    assert main(["stages"]) == 141  # SIGPIPE's status, as other command-line tools give
+    assert capsys.readouterr().err == ""  # was "islandkit: error: [Errno 32] Broken pipe"

@@ -1,9 +1,10 @@
-"""Shared fixtures: a few small islands, generated once per test session."""
+"""Shared fixtures: a few small islands, generated once per test session; no batch fault hook leaks into a test."""
 from __future__ import annotations
 
 import pytest
 
 import islandkit
+from helpers import BATCH_TEST_HOOKS
 
 
 @pytest.fixture(scope="session")
@@ -26,3 +27,10 @@ def no_land_island() -> islandkit.Island:
 @pytest.fixture(scope="session")
 def all_land_island() -> islandkit.Island:
     return islandkit.generate(seed=3, cells=200, lloyd=5, threshold=-5.0)
+
+
+@pytest.fixture(autouse=True)
+def _no_batch_hooks(monkeypatch):
+    """The worker's fault-injection variables are set only by the tests that set them."""
+    for var in BATCH_TEST_HOOKS:
+        monkeypatch.delenv(var, raising=False)

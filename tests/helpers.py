@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 
+from islandkit.batch.worker import _HOOK_CRASH, _HOOK_CRASH_ONCE, _HOOK_DELAY, _HOOK_FAIL
+
 if TYPE_CHECKING:  # only for the annotations; pxr and jsonschema are imported when used
     import jsonschema
     from pxr import Sdf, Usd
@@ -455,3 +457,9 @@ def file_content(path: Path):
         return _without_config(layout), views, [
             {k: v for k, v in view.items() if k not in ("byteOffset", "byteLength")} for view in doc.get("bufferViews", [])]
     return hashlib.sha256(data).hexdigest()
+
+
+# -- batch ---------------------------------------------------------------------------------------------
+
+#: The environment variables through which tests make batch workers fail, crash or wait.
+BATCH_TEST_HOOKS = (_HOOK_FAIL, _HOOK_CRASH, _HOOK_CRASH_ONCE, _HOOK_DELAY)

@@ -21,6 +21,7 @@ import pytest
 
 from islandkit import IslandConfig, generate
 from islandkit.batch import CONTACT_SHEET_NAME, MANIFEST_NAME, SUMMARY_NAME, config_hash, run
+from helpers import BATCH_TEST_HOOKS
 from islandkit.cli import main
 from islandkit.formats import get_format
 from islandkit.options import ExportOptions
@@ -33,14 +34,6 @@ FORMATS = ["png", "json"]
 SMALL = ["--cells", "200", "--lloyd", "2", "--texture-size", "64", "--heightmap-size", "33", "-f", "png", "-f", "json"]
 SEEDS = "1-20"
 VOLATILE = ("seconds", "peak_rss_bytes", "worker")
-HOOKS = ("ISLANDKIT_BATCH_FAIL_SEEDS", "ISLANDKIT_BATCH_CRASH_SEEDS", "ISLANDKIT_BATCH_CRASH_ONCE_SEEDS",
-         "ISLANDKIT_BATCH_DELAY_SECONDS")
-
-
-@pytest.fixture(autouse=True)
-def _no_hooks(monkeypatch):
-    for var in HOOKS:
-        monkeypatch.delenv(var, raising=False)
 
 
 def expected_files(name: str) -> set[str]:
@@ -170,7 +163,7 @@ def dask_cluster():
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    for var in HOOKS:
+    for var in BATCH_TEST_HOOKS:
         env.pop(var, None)
     common = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
     procs = [subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port",

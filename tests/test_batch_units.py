@@ -38,14 +38,6 @@ CONFIG = IslandConfig().replace(cells=200, lloyd_iterations=2)
 OPTIONS = ExportOptions(texture_size=64, heightmap_size=33)
 FORMATS = ["png", "json"]
 VOLATILE = ("seconds", "peak_rss_bytes", "worker")
-HOOKS = ("ISLANDKIT_BATCH_FAIL_SEEDS", "ISLANDKIT_BATCH_CRASH_SEEDS", "ISLANDKIT_BATCH_CRASH_ONCE_SEEDS",
-         "ISLANDKIT_BATCH_DELAY_SECONDS")
-
-
-@pytest.fixture(autouse=True)
-def _no_hooks(monkeypatch):
-    for var in HOOKS:
-        monkeypatch.delenv(var, raising=False)
 
 
 # -- the fake engine -----------------------------------------------------------------------------------

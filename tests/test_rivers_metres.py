@@ -11,7 +11,6 @@
 from __future__ import annotations
 
 import functools
-import io
 import json
 from pathlib import Path
 
@@ -22,6 +21,7 @@ from scipy.spatial import cKDTree
 
 import exporters
 import islandkit
+from helpers import file_content
 from islandkit import hydrology as hy
 from islandkit.metrics import drainage_area, flow_forest, sinuosity, uphill_steps
 
@@ -76,14 +76,6 @@ def area_upstream(isl):
 # -- defaults: today's output ----------------------------------------------------------------------
 
 
-def _without_config(value):
-    if isinstance(value, dict):
-        return {k: _without_config(v) for k, v in value.items() if k != "config"}
-    if isinstance(value, list):
-        return [_without_config(v) for v in value]
-    return value
-
-
 def test_defaults_make_the_committed_seed7_content(tmp_path):
     # The committed sample's pixels and records, whatever the recorded config lists: the default
     # settings leave every river, lake and height exactly as they were.
@@ -91,13 +83,8 @@ def test_defaults_make_the_committed_seed7_content(tmp_path):
     island = islandkit.generate(config)
     exporters.export_many(island, ["png", "json"], tmp_path, "seed7",
                           exporters.ExportOptions(texture_size=1024, heightmap_size=513))
-    for name in ("seed7.png", "seed7.height.png", "seed7.water.png"):
-        new = np.asarray(Image.open(tmp_path / name))
-        old = np.asarray(Image.open(io.BytesIO((SAMPLES / "seed7" / name).read_bytes())))
-        assert np.array_equal(new, old), name
-    new = json.loads((tmp_path / "seed7.regions.json").read_text())
-    old = json.loads((SAMPLES / "seed7" / "seed7.regions.json").read_text())
-    assert _without_config(new) == _without_config(old)
+    for name in ("seed7.png", "seed7.height.png", "seed7.water.png", "seed7.regions.json"):
+        assert file_content(tmp_path / name) == file_content(SAMPLES / "seed7" / name), name
 
 
 def test_new_settings_at_their_defaults_change_nothing():

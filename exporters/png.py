@@ -14,10 +14,11 @@ Files, for ``name``:
   option, so they are not among the format's declared suffixes.
 - ``NAME.water.png`` (islands with hydrology): 8-bit grayscale at ``texture_size``, how much of each
   pixel is river or lake (255 wet, 0 dry), for engine water shaders and splat blending.
-- ``NAME.masks0.png``, ``NAME.masks1.png``: 8-bit RGBA at ``texture_size``; file k holds the weights
-  of biomes 4k .. 4k + 3 in its R, G, B, A channels (biome id order: ocean, desert, grassland,
-  temperate forest | alpine, snow, bare rock, unused = 0). At every pixel the weights of all files
-  sum to exactly 255.
+- ``NAME.masks0.png``, ``NAME.masks1.png``, ...: 8-bit RGBA at ``texture_size``; file k holds the
+  weights of biomes 4k .. 4k + 3 of the island's biome table in its R, G, B, A channels (biome id
+  order; channels past the last biome are 0): two files for the seed's 7 biomes (ocean, desert,
+  grassland, temperate forest | alpine, snow, bare rock, unused), six for the 22 of the default
+  island's table with the Whittaker biomes. At every pixel the weights of all files sum to exactly 255.
 
 Every file carries tEXt chunks with the seed, the full config and the islandkit version.
 
@@ -35,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from islandkit import provenance
+from islandkit.biomes import ALL_BIOMES
 from islandkit.formats import Format
 from islandkit.progress import report
 from islandkit.threads import island_executor
@@ -192,8 +194,11 @@ def _write(path: Path, data: bytes) -> Path:
     return path.resolve()
 
 
+#: One RGBA mask file per four biomes of the largest biome table (the seed's and the Whittaker biomes).
+MASK_SUFFIXES = tuple(f".masks{k}.png" for k in range(-(-len(ALL_BIOMES) // 4)))
+
 FORMAT = Format(
-    "png", (".png", ".height.png", ".masks0.png", ".masks1.png", ".water.png"),
+    "png", (".png", ".height.png", *MASK_SUFFIXES, ".water.png"),
     "biome texture, 16-bit heightmap, RGBA biome masks (splat maps) and the water mask", write,
     options=(TextureOptions, PaletteOptions, WaterOptions, HeightOptions, HeightmapOptions, UnitsOptions, TileOptions),
     check=check_tiles,  # tiles must divide the texture and the heightmap: refused before any work

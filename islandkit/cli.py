@@ -19,7 +19,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ._version import __version__
-from .config import PRESET_ALIASES, PRESETS, ConfigError, IslandConfig
+from .config import DEFAULT_PRESET, PRESET_ALIASES, PRESETS, ConfigError, IslandConfig
 
 __all__ = ["main"]
 
@@ -46,10 +46,11 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("island settings (override the config file)")
     g.add_argument("--config", type=Path, metavar="FILE.toml", help="TOML config file (see samples/*.toml)")
     g.add_argument("--preset", choices=sorted([*PRESETS, *PRESET_ALIASES]), metavar="PRESET",
-                   help=f"starting settings: {', '.join(PRESETS)}; "
-                        "reference: the seed report's pipeline (the defaults); large: jittered hexagonal sites "
+                   help=f"settings applied over the config: {', '.join(PRESETS)}; "
+                        f"{DEFAULT_PRESET}: the default island (uplift and stream-power terrain, rivers, lakes and "
+                        "rain in metres); reference: the seed report's pipeline; large: jittered hexagonal sites "
                         f"and {PRESETS['large']['lloyd_iterations']} Lloyd steps, for maps of 100,000+ cells; "
-                        "natural: relief, erosion and the climate stages "
+                        "natural: the seed's elevation with relief, erosion and the climate stages "
                         f"({', '.join(f'{old!r} is the old name of {new!r}' for old, new in PRESET_ALIASES.items())})")
     g.add_argument("--seed", type=int, metavar="N", help=f"random seed (default {defaults.seed})")
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -257,10 +258,12 @@ def _summary(island, seconds: dict[str, float]) -> str:
         f"canvas {island.canvas_size:g} x {island.canvas_size:g}",
         f"land {100 * island.land_fraction:.1f} % of the area, {int(island.is_land.sum())} land cells, "
         f"{int(island.is_freshwater.sum())} freshwater cells",
-        "biomes (share of the area):",
+        "biomes present (share of the area):",
     ]
-    for name, share in zip(island.biome_names, shares):
-        lines.append(f"  {name:<17} {100 * share:5.1f} %")
+    present = [k for k in np.argsort(-shares, kind="stable") if shares[k] > 0]  # 22 in the default table: one screen
+    width = max(len(island.biome_names[k]) for k in present)
+    for k in present:
+        lines.append(f"  {island.biome_names[k]:<{width}} {100 * shares[k]:5.1f} %")
     lines.append("timings: " + ", ".join(f"{k} {v:.3f} s" for k, v in seconds.items()))
     return "\n".join(lines)
 

@@ -88,7 +88,7 @@ class ClimateConfig(Settings):
     group = "climate"
     error = ConfigError
 
-    simulate: bool = setting(False, "run the climate stages: wind, rain and rain shadows, temperature")
+    simulate: bool = setting(True, "run the climate stages: wind, rain and rain shadows, temperature")
     wind_direction: float = setting(0.0, "direction the prevailing wind blows towards (0 = +x, 90 = +y)",
                                     low=0.0, high=360.0, unit="deg")
     ocean_rainfall: float = setting(1500.0, "rainfall of saturated air over the open sea", low=0.0, high=20000.0,
@@ -99,7 +99,7 @@ class ClimateConfig(Settings):
                                           "sizes", low=1e-3, high=100.0)
     orographic_lift: float = setting(0.8, "how much less water air holds at elevation 1 (when "
                                      "moisture_scale_height is 0)", low=0.0, high=1.0)
-    moisture_scale_height: float = setting(0.0, "climb over which the water air can hold falls by e, in metres of "
+    moisture_scale_height: float = setting(2200.0, "climb over which the water air can hold falls by e, in metres of "
                                            "height (about 2200 at 6.5 degC/km); 0: orographic_lift per "
                                            "elevation unit and upslope rain, as before", low=0.0, high=1e5,
                                            unit="m")
@@ -119,19 +119,19 @@ class ClimateConfig(Settings):
                                          low=0.0, high=1.0)
     maritime_distance: float = setting(0.05, "e-folding distance of the sea's moderation, in canvas sizes",
                                        low=1e-3, high=100.0)
-    diffuse_moisture: bool = setting(False, "moisture from rain and water proximity, diffused over the land")
+    diffuse_moisture: bool = setting(True, "moisture from rain and water proximity, diffused over the land")
     moisture_sweeps: int = setting(12, "diffusion sweeps of the moisture", low=0, high=1000)
-    whittaker: bool = setting(False, "Whittaker biomes from temperature and precipitation")
-    upslope_height: float = setting(0.0, "with moisture_scale_height: metres of climb over which lifted air rains "
+    whittaker: bool = setting(True, "Whittaker biomes from temperature and precipitation")
+    upslope_height: float = setting(1000.0, "with moisture_scale_height: metres of climb over which lifted air rains "
                                     "1 - 1/e of its water above the rain threshold, so windward slopes are wetter "
                                     "than the shore (0: only what the air can no longer hold)", low=0.0, high=1e6,
                                     unit="m")
     beach_elevation: float = setting(0.04, "coastal land below this elevation is beach", low=0.0, high=1.0)
-    beach_width: float = setting(0.0, "land below beach_elevation within this distance of the coastline is beach "
+    beach_width: float = setting(25.0, "land below beach_elevation within this distance of the coastline is beach "
                                  "(the same width at any cell count); 0: the land cells on the coast", low=0.0,
                                  high=1e5, unit="m")
     marsh_elevation: float = setting(0.12, "saturated land below this elevation is marsh", low=0.0, high=1.0)
-    marsh_moisture: float = setting(0.85, "moisture above which low land is marsh", low=0.0, high=1.0)
+    marsh_moisture: float = setting(0.95, "moisture above which low land is marsh", low=0.0, high=1.0)
     lake_evaporation: float = setting(0.3, "evaporation over depressions relative to the open sea", low=0.0,
                                       high=1.0)
 

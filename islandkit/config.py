@@ -6,8 +6,10 @@ classes the stages declare (``sites`` in :mod:`islandkit.sampling`, ``land`` in
 :mod:`islandkit.terrain`, ``water`` in :mod:`islandkit.water`, ...); configs load from TOML
 (one table per group) and convert back with :meth:`IslandConfig.to_dict`.
 
-Defaults follow the seed report: 5000 sites in a 1500 x 1500 canvas, 50 Lloyd iterations, land
-where ``falloff + 0.5 * perlin > 0.3``, freshwater from the 0.5 +- 0.1 elevation band at 20 %.
+The canvas and sites follow the seed report (5000 sites in a 1500 x 1500 canvas, 50 Lloyd
+iterations); the land is the uplift terrain (:data:`DEFAULT_PRESET`), and ``--preset reference``
+(:data:`PRESETS`) gives the seed's pipeline. A TOML file may start from a preset with a top-level
+``preset = "reference"``: its tables then change that preset's values.
 """
 from __future__ import annotations
 
@@ -33,27 +35,44 @@ __all__ = [
     "MAX_CELLS",
     "PRESETS",
     "PRESET_ALIASES",
+    "DEFAULT_PRESET",
 ]
 
 SAMPLING_METHODS = ("uniform", "poisson", "hex")
 
-#: Named starting points for a config: ``reference`` is the seed report's pipeline (the defaults);
-#: ``large`` is the fast path for big maps: a jittered hexagonal lattice needs two Lloyd steps to
+#: The seed report's values of the settings whose defaults are the uplift terrain's: applied over
+#: any config, they give the seed's pipeline (distance-to-sea elevation, one radial island, rivers
+#: and lakes counted in cells, no climate stages) bit for bit.
+_SEED_PIPELINE: dict[str, Any] = {
+    "island_shape": "radial", "land_share": 0.35, "landscape": "distance", "lake_basin_depth": 0.0,
+    "simulate": False, "diffuse_moisture": False, "whittaker": False, "moisture_scale_height": 0.0,
+    "upslope_height": 0.0, "beach_width": 0.0, "marsh_moisture": 0.85, "channel_area": 0.0,
+    "width_coefficient": 0.0, "meander_amplitude": 0.0, "min_lake_area": 0.0, "lake_catchment_ratio": 0.0,
+    "monotone_beds": False,
+}
+
+#: Named starting points for a config, each a set of settings applied over it. ``uplift`` is the
+#: default island (elevation from uplift and stream power, :mod:`islandkit.uplift`; rivers, lakes,
+#: beaches and rain in metres): its values are the declared defaults, written out so that
+#: ``--config old.toml --preset uplift`` turns any config into it. ``reference`` is the seed
+#: report's pipeline; ``natural`` is the seed's elevation with relief, erosion
+#: (:mod:`islandkit.erosion`) and the climate stages (:mod:`islandkit.climate`). ``large`` is the
+#: fast path for big maps, with any of them: a jittered hexagonal lattice needs two Lloyd steps to
 #: be as even as 50 steps from uniform points (benchmarks/bench_export.py measures it).
-#: ``natural`` turns on relief, erosion (:mod:`islandkit.erosion`) and the climate stages
-#: (:mod:`islandkit.climate`): wind, rain and rain shadows, temperature, diffused moisture and
-#: Whittaker biomes.
 PRESETS: dict[str, dict[str, Any]] = {
-    "reference": {},
-    "large": {"sampling": "hex", "lloyd_iterations": 2},
     "uplift": {"island_shape": "auto", "land_share": 0.4, "landscape": "uplift", "critical_slope": 90.0,
                "lake_basin_depth": 3.0,
                "simulate": True, "diffuse_moisture": True, "whittaker": True, "moisture_scale_height": 2200.0,
-               "upslope_height": 1000.0, "beach_width": 25.0, "channel_area": 3000.0, "width_coefficient": 8.0, "meander_amplitude": 1.5,
-               "marsh_moisture": 0.95, "min_lake_area": 1000.0, "lake_catchment_ratio": 6.0, "monotone_beds": True},
-    "natural": {"weight": 0.5, "ridged": True, "simulate": True, "erosion_passes": 8, "talus": 0.2,
-                "diffuse_moisture": True, "whittaker": True},
+               "upslope_height": 1000.0, "beach_width": 25.0, "channel_area": 3000.0, "width_coefficient": 8.0,
+               "meander_amplitude": 1.5, "marsh_moisture": 0.95, "min_lake_area": 1000.0,
+               "lake_catchment_ratio": 6.0, "monotone_beds": True},
+    "reference": dict(_SEED_PIPELINE),
+    "large": {"sampling": "hex", "lloyd_iterations": 2},
+    "natural": {**_SEED_PIPELINE, "weight": 0.5, "ridged": True, "simulate": True, "erosion_passes": 8,
+                "talus": 0.2, "diffuse_moisture": True, "whittaker": True},
 }
+#: The preset whose values are the declared defaults: ``IslandConfig()`` is this island.
+DEFAULT_PRESET = "uplift"
 #: Old preset names still accepted, with a deprecation message: ``seed`` read too much like ``--seed``.
 PRESET_ALIASES = {"seed": "reference"}
 
@@ -191,14 +210,24 @@ class IslandConfig:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "config") -> "IslandConfig":
-        """Build from a nested mapping as :meth:`to_dict` returns; unknown keys are errors."""
+        """Build from a nested mapping as :meth:`to_dict` returns; unknown keys are errors.
+
+        A top-level ``preset`` (a name in :data:`PRESETS`) is the starting point the tables change;
+        without it they change the defaults.
+        """
         if not isinstance(data, Mapping):
             raise ConfigError(f"{source}: must be a table of settings, got {type(data).__name__}")
         groups = config_groups()
-        allowed = ["seed", *groups]
+        allowed = ["seed", "preset", *groups]
         unknown = [k for k in data if k not in allowed]
         if unknown:
             raise ConfigError(f"{source}: unknown key {unknown[0]!r}; allowed: {', '.join(allowed)}")
+        base = cls()
+        if "preset" in data:
+            preset = data["preset"]
+            if not isinstance(preset, str) or preset not in PRESETS:
+                raise ConfigError(f"{source}: preset = {preset!r}: must be one of {', '.join(map(repr, PRESETS))}")
+            base = base.with_preset(preset)
         kwargs: dict[str, Any] = {}
         if "seed" in data:
             kwargs["seed"] = data["seed"]
@@ -215,18 +244,19 @@ class IslandConfig:
                     f"{source}: unknown key {group}.{bad[0]!r}; allowed in [{group}]: {', '.join(names)}"
                 )
             try:
-                kwargs[group] = group_cls(**section)
+                kwargs[group] = dataclasses.replace(base.groups[group], **section)
             except ConfigError as exc:
                 raise ConfigError(f"{source}: {exc}") from None
         try:
-            return cls(**kwargs)
+            return cls(**{**base.groups, **kwargs})
         except ConfigError as exc:
             raise ConfigError(f"{source}: {exc}") from None
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "IslandConfig":
-        """Load a TOML file whose top level holds ``seed`` and one table per group (``[canvas]``,
-        ``[sites]``, ``[land]``, ``[water]``, ...). Raises :class:`ConfigError` naming the file on any problem."""
+        """Load a TOML file whose top level holds ``seed``, optionally ``preset``, and one table per group
+        (``[canvas]``, ``[sites]``, ``[land]``, ``[water]``, ...). Raises :class:`ConfigError` naming the file
+        on any problem."""
         path = Path(path)
         try:
             size = path.stat().st_size
@@ -265,7 +295,7 @@ class IslandConfig:
             name = new
         if name not in PRESETS:
             raise ConfigError(f"preset {name!r}: must be one of {', '.join(PRESETS)}")
-        return self.replace(**PRESETS[name]) if PRESETS[name] else self
+        return self.replace(**PRESETS[name])
 
     def replace(self, **overrides: Any) -> "IslandConfig":
         """A copy with fields replaced by their plain names (``cells=2000``, ``threshold=0.4``).

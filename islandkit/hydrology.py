@@ -97,26 +97,26 @@ class HydrologyConfig(Settings):
                                  "carved surface", low=0.0, high=1.0)
     width_scale: float = setting(2.0, "width of a river carrying the input of one mean land cell", low=0.0,
                                  high=1e6, low_open=True, unit="m")
-    channel_area: float = setting(0.0, "a land cell is a river where its upstream drainage area is at least this "
+    channel_area: float = setting(3000.0, "a land cell is a river where its upstream drainage area is at least this "
                                   "(0: river_threshold decides)", low=0.0, high=1e14, unit="m2")
-    width_coefficient: float = setting(0.0, "hydraulic geometry: width = width_coefficient x discharge^"
+    width_coefficient: float = setting(8.0, "hydraulic geometry: width = width_coefficient x discharge^"
                                        "width_exponent, discharge in m3/s (0: width_scale decides)", low=0.0,
                                        high=1e4, unit="m")
     width_exponent: float = setting(0.5, "exponent b of width = a Q^b (0.5 in most rivers, Leopold & Maddock "
                                     "1953)", low=0.0, high=1.0)
     uniform_rainfall: float = setting(1000.0, "rain for the discharge where the island has no rainfall "
                                       "(climate stage off)", low=0.0, high=1e5, unit="mm/yr")
-    meander_amplitude: float = setting(0.0, "river polylines in metres: corner-cut, ending on the shore or the "
+    meander_amplitude: float = setting(1.5, "river polylines in metres: corner-cut, ending on the shore or the "
                                        "confluence, with seeded bends of this amplitude in river widths "
                                        "(0: one point per cell)", low=0.0, high=100.0)
     meander_wavelength: float = setting(11.0, "length of one meander bend, in river widths (real rivers 7-15)",
                                         low=1.0, high=1000.0)
-    min_lake_area: float = setting(0.0, "filled depressions of less area are not lakes (0: min_lake_cells "
+    min_lake_area: float = setting(1000.0, "filled depressions of less area are not lakes (0: min_lake_cells "
                                    "decides)", low=0.0, high=1e14, unit="m2")
-    lake_catchment_ratio: float = setting(0.0, "filled depressions draining less than this many times their own "
+    lake_catchment_ratio: float = setting(6.0, "filled depressions draining less than this many times their own "
                                           "area are not lakes (summit ponds have no catchment to feed them; 0: off)",
                                           low=0.0, high=1e6)
-    monotone_beds: bool = setting(False, "carved surface: small depressions filled, river beds never rising "
+    monotone_beds: bool = setting(True, "carved surface: small depressions filled, river beds never rising "
                                   "downstream and meeting lakes at their level")
 
 

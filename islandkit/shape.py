@@ -74,9 +74,9 @@ class ShapeConfig(Settings):
     group = "shape"
     error = ConfigError
 
-    island_shape: str = setting("radial", "island template (radial: the seed's centred island, this stage off; "
+    island_shape: str = setting("auto", "island template (radial: the seed's centred island, this stage off; "
                                 "auto: one of the others drawn from the seed)", choices=SHAPES)
-    land_share: float = setting(0.35, "share of the canvas that is land (at most the share inside the margin)",
+    land_share: float = setting(0.4, "share of the canvas that is land (at most the share inside the margin)",
                                 low=0.05, high=0.8)
     coast_roughness: float = setting(0.22, "amplitude of the Perlin noise on the land potential, a share of the "
                                      "canvas side the coast moves by (0: the template's smooth coast)",

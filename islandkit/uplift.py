@@ -53,7 +53,7 @@ class TerrainConfig(Settings):
     group = "terrain"
     error = ConfigError
 
-    landscape: str = setting("distance", "how land height is made: distance to the sea (the seed's); uplift: the "
+    landscape: str = setting("uplift", "how land height is made: distance to the sea (the seed's); uplift: the "
                              "steady state of uplift and stream power on the drainage network; transient: the same "
                              "model stepped through time with diffusion", choices=("distance", "uplift", "transient"))
     uplift_rate: float = setting(1e-3, "rock uplift rate where the relative uplift is 1", low=1e-6, high=0.1,
@@ -83,7 +83,7 @@ class TerrainConfig(Settings):
     divide_smoothing: float = setting(0.0, "uplift: length over which hillslope diffusion rounds the steady surface "
                                       "(where basins integrated apart meet at their divides with a step; 0: none)",
                                       low=0.0, high=1e5, unit="m")
-    lake_basin_depth: float = setting(0.0, "uplift: depth the closed depressions of the initial surface keep in "
+    lake_basin_depth: float = setting(3.0, "uplift: depth the closed depressions of the initial surface keep in "
                                       "the lowlands (below half the relief), where lakes then form (0: none)",
                                       low=0.0, high=1e4, unit="m")
     lake_basin_area: float = setting(3000.0, "uplift: the smallest of those depressions kept", low=0.0, high=1e12,

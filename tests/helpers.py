@@ -74,6 +74,19 @@ VALIDATOR_SCRIPT = TOOLS / "validate_gltf.mjs"
 VALIDATOR_PACKAGE = "gltf-validator@2.0.0-dev.3.10"
 
 
+def _npm_install(*packages: str) -> None:
+    """``npm install`` into ``<repo>/.tools/node``, one process at a time: pytest-xdist's workers may
+    all find a tool missing at once, and two npm runs in one prefix corrupt it."""
+    import fcntl
+
+    prefix = REPO / ".tools" / "node"
+    prefix.mkdir(parents=True, exist_ok=True)
+    with open(prefix / ".install.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        subprocess.run(["npm", "install", "--silent", "--no-audit", "--no-fund", "--prefix", str(prefix), *packages],
+                       capture_output=True, timeout=300)
+
+
 def _run_validator(node: str, path: Path) -> subprocess.CompletedProcess:
     return subprocess.run([node, str(VALIDATOR_SCRIPT), str(path)], capture_output=True, text=True, timeout=60)
 
@@ -91,8 +104,7 @@ def gltf_validator_report(path: Path) -> dict:
     run = _run_validator(node, path)
     if run.returncode == 3 and not os.environ.get("GLTF_VALIDATOR_DIR") and shutil.which("npm"):
         # First use on this checkout: install the validator where the script looks for it.
-        subprocess.run(["npm", "install", "--silent", "--no-audit", "--no-fund", "--prefix",
-                        str(REPO / ".tools" / "node"), VALIDATOR_PACKAGE], capture_output=True, timeout=300)
+        _npm_install(VALIDATOR_PACKAGE)
         run = _run_validator(node, path)
     if run.returncode == 3:
         where = os.environ.get("GLTF_VALIDATOR_DIR") or REPO / ".tools" / "node"
@@ -117,8 +129,7 @@ def ajv(*args: str) -> subprocess.CompletedProcess:
         pytest.skip("node is not installed, so ajv cannot run")
     binary = REPO / ".tools" / "node" / "node_modules" / ".bin" / "ajv"
     if not binary.exists() and shutil.which("npm"):
-        subprocess.run(["npm", "install", "--silent", "--no-audit", "--no-fund", "--prefix",
-                        str(REPO / ".tools" / "node"), *AJV_PACKAGES], capture_output=True, timeout=300)
+        _npm_install(*AJV_PACKAGES)
     if not binary.exists():
         pytest.fail(f"ajv-cli is not installed; install it with npm install --prefix {REPO / '.tools' / 'node'} "
                     + " ".join(AJV_PACKAGES))

@@ -38,7 +38,7 @@ VOLATILE = ("seconds", "peak_rss_bytes", "worker")
 
 def expected_files(name: str) -> set[str]:
     """The files ``png`` + ``json`` write for one island, from the formats' own declarations."""
-    return {f"{name}{suffix}" for fmt in FORMATS for suffix in get_format(fmt).suffixes}
+    return {f"{name}{suffix}" for fmt in FORMATS for suffix in get_format(fmt).suffixes}  # the default island: 6 mask files
 
 
 def island_files(out: Path) -> dict[str, bytes]:
@@ -132,8 +132,8 @@ def test_manifest_lists_every_island_once_with_its_files_hashes_and_summary(loca
     regions = json.loads((out / "island_7.regions.json").read_text())["summary"]
     assert row7["summary"]["land_cells"] == regions["land_cells"]
     assert row7["summary"]["freshwater_cells"] == regions["freshwater_cells"]
-    assert [row7["summary"][k] for k in ("cells_ocean", "cells_desert", "cells_grassland", "cells_temperate_forest",
-                                         "cells_alpine", "cells_snow", "cells_bare_rock")] == regions["biome_cells"]
+    columns = ["cells_" + name.replace(" ", "_") for name in island.biome_names]
+    assert [row7["summary"][k] for k in columns] == regions["biome_cells"]
     csv_lines = (out / SUMMARY_NAME).read_text().splitlines()
     assert len(csv_lines) == 21 and csv_lines[0].startswith("seed,name,status")
     assert csv_lines[7].startswith("7,island_7,ok,")

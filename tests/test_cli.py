@@ -21,7 +21,8 @@ def test_help_lists_the_commands(capsys):
 def test_generate_prints_a_summary(capsys):
     assert main(["generate", "--seed", "7", "--cells", "300", "--lloyd", "3"]) == 0
     out = capsys.readouterr().out
-    assert "seed 7, 300 cells" in out and "land" in out and "temperate forest" in out and "lloyd" in out
+    assert "seed 7, 300 cells" in out and "land" in out and "ocean" in out and "lloyd" in out
+    assert " 0.0 %" not in out  # only the biomes the island has
     assert len(out.splitlines()) <= 24, "one screen"
 
 

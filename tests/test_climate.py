@@ -21,7 +21,10 @@ from helpers import geojson_validator, gltf_validator_report, regions_validator
 
 REPO = Path(__file__).resolve().parents[1]
 SIZE = 1500.0
-ON = climate.ClimateConfig(simulate=True)
+#: The rain model in elevation units (no scale heights), which the ridge tests measure; the metre model is
+#: the default and has its own tests.
+UNITLESS = {"moisture_scale_height": 0.0, "upslope_height": 0.0}
+ON = climate.ClimateConfig(simulate=True, **UNITLESS)
 
 
 # -- a mirror-symmetric island with a central north-south ridge --------------------------------------
@@ -53,7 +56,7 @@ def _rain(ridge, **settings):
     topo, land, z, _ = ridge
     model = {k: settings.pop(k) for k in _RAIN_CONSTANTS if k in settings}
     return climate.wind_rain(topo.sites, SIZE, land, z, topo.neighbor_offsets, topo.neighbor_cells,
-                             climate.ClimateConfig(simulate=True, **settings), **model)
+                             climate.ClimateConfig(simulate=True, **{**UNITLESS, **settings}), **model)
 
 
 def test_rain_shadow_leeward_gets_far_less_rain_than_windward(ridge):
@@ -121,7 +124,7 @@ def test_slopes_facing_the_wind_get_more_rain_than_the_slopes_beside_them(ridge)
     args = (topo.sites, SIZE, land, hills, topo.neighbor_offsets, topo.neighbor_cells)
     facing, away = land & (np.cos(phase) > 0.5), land & (np.cos(phase) < -0.5)  # rising, falling towards +x
     # No capacity limit (orographic_lift 0): only the lifting of the air by each slope counts.
-    steady = climate.ClimateConfig(simulate=True, orographic_lift=0.0)
+    steady = climate.ClimateConfig(simulate=True, orographic_lift=0.0, **UNITLESS)
     lifted = climate.wind_rain(*args, steady, wind_spread=0.0)
     flat = climate.wind_rain(*args, steady, wind_spread=0.0, upslope_rain=0.0)
     # Measured 2730 against 1720 mm; without upslope rain 1250 against 1230.
@@ -306,7 +309,7 @@ def test_natural_preset_settings_and_validation():
     assert config.relief.weight == 0.5 and config.relief.ridged and config.erosion.erosion_passes == 8
     assert config.erosion.talus == 0.2 and config.erosion.stream_power == 0.5
     with pytest.raises(ConfigError, match="need climate.simulate"):
-        islandkit.IslandConfig().replace(whittaker=True)
+        islandkit.IslandConfig().replace(simulate=False)
     with pytest.raises(ConfigError, match="climate.wind_direction"):
         islandkit.IslandConfig().replace(wind_direction=400.0)
 
@@ -459,11 +462,13 @@ def test_diffused_moisture_is_normalised_and_wettest_on_water(natural):
 
 
 def test_reference_preset_is_unchanged_and_climate_off_changes_nothing():
-    ref = islandkit.generate(seed=3, cells=800, lloyd=5)
+    reference = islandkit.IslandConfig().with_preset("reference")
+    ref = islandkit.generate(reference, seed=3, cells=800, lloyd=5)
     assert "rainfall" not in ref.cell_data and "temperature" not in ref.cell_data
     assert ref.biome_names == tuple(b.name for b in BIOMES)
     assert np.array_equal(ref.biome, classify(ref.is_land, ref.elevation, ref.moisture))
-    other = islandkit.generate(seed=3, cells=800, lloyd=5, wind_direction=90.0, latitude=-10.0, talus=0.5)
+    other = islandkit.generate(reference, seed=3, cells=800, lloyd=5, wind_direction=90.0, latitude=-10.0,
+                               talus=0.5)
     assert list(other.cell_data) == list(ref.cell_data)
     for name in ref.cell_data:
         assert np.array_equal(ref.cell_data[name], other.cell_data[name]), name

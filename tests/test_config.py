@@ -6,13 +6,54 @@ import math
 import pytest
 
 from islandkit import ConfigError, IslandConfig, LandConfig, SitesConfig, WaterConfig, CanvasConfig
+from islandkit.config import DEFAULT_PRESET, PRESETS, field_groups
 
 
-def test_defaults_are_the_seed_reports():
+def test_canvas_sites_and_noise_defaults_are_the_seed_reports():
     c = IslandConfig()
     assert (c.sites.cells, c.sites.lloyd_iterations, c.canvas.size) == (5000, 50, 1500.0)
     assert (c.land.noise_amplitude, c.land.threshold, c.land.noise_scale, c.land.octaves) == (0.5, 0.3, 300.0, 4)
     assert (c.water.target_elevation, c.water.tolerance, c.water.fraction) == (0.5, 0.1, 0.2)
+
+
+def test_the_default_island_is_the_uplift_preset_and_reference_is_the_seeds_pipeline():
+    assert DEFAULT_PRESET == "uplift"
+    assert IslandConfig().with_preset("uplift") == IslandConfig()
+    c = IslandConfig().with_preset("reference")
+    assert (c.terrain.landscape, c.shape.island_shape, c.climate.simulate, c.hydrology.channel_area) == \
+        ("distance", "radial", False, 0.0)
+    # Presets are settings applied over a config: reference then uplift is the default again.
+    assert c.with_preset("uplift") == IslandConfig()
+
+
+def test_the_reference_preset_resets_every_setting_whose_default_is_the_uplift_terrains():
+    # Every setting the uplift preset names is either left at its declared default by reference
+    # (critical_slope is 90 in both) or set back by it, so no seed-pipeline value is forgotten.
+    default = IslandConfig()
+    for name in PRESETS["uplift"]:
+        group = field_groups()[name]
+        if name not in PRESETS["reference"]:
+            assert getattr(default.groups[group], name) == PRESETS["uplift"][name], name
+    assert set(PRESETS["reference"]) <= set(PRESETS["uplift"])
+
+
+def test_a_toml_preset_is_the_starting_point_its_tables_change(tmp_path):
+    path = tmp_path / "island.toml"
+    path.write_text('seed = 3\npreset = "reference"\n[land]\nthreshold = 0.4\n')
+    c = IslandConfig.from_toml(path)
+    assert c == IslandConfig(seed=3).with_preset("reference").replace(threshold=0.4)
+    path.write_text('[land]\nthreshold = 0.4\n')
+    assert IslandConfig.from_toml(path) == IslandConfig().replace(threshold=0.4)
+
+
+@pytest.mark.parametrize("value", ['"dome"', "3", "true", '["reference"]'])
+def test_a_bad_toml_preset_is_named_with_the_presets_allowed(tmp_path, value):
+    path = tmp_path / "island.toml"
+    path.write_text(f"preset = {value}\n")
+    with pytest.raises(ConfigError) as err:
+        IslandConfig.from_toml(path)
+    message = str(err.value)
+    assert str(path) in message and "preset" in message and "'reference'" in message and "\n" not in message
 
 
 @pytest.mark.parametrize(

@@ -284,9 +284,21 @@ def test_quantized_gltf_is_valid_and_decodes_to_the_mesh(small_island, tmp_path,
     assert attrs["_CELL_ID"]["componentType"] == 5126
 
 
-def test_quantized_gltf_meets_the_size_target_and_is_deterministic(small_island, tmp_path):
+@pytest.fixture(scope="module", params=["reference", "uplift"])
+def island_for_size(request):
+    """The reference island at 600 cells and the default one at 3000: at 600 cells every coarse land
+    cell of the default island is a river (cells of 23,000 m² against a 3,000 m² channel head), and
+    uncompressed river ribbons would dominate a file that is about the terrain's encoding."""
+    import islandkit
+
+    cells = 600 if request.param == "reference" else 3000
+    return islandkit.generate(islandkit.IslandConfig().with_preset(request.param), seed=7, cells=cells, lloyd=10)
+
+
+def test_quantized_gltf_meets_the_size_target_and_is_deterministic(island_for_size, tmp_path):
     """The issue's target, at the test island's scale: with tiles and collision at most 40 % of the
     plain file (README: 32.7 % at 1,000,000 cells)."""
+    small_island = island_for_size
     plain = exporters.export(small_island, "gltf", tmp_path / "p", "x", texture_size=32)[0].stat().st_size
     a = exporters.export(small_island, "gltf", tmp_path / "a", "x", texture_size=32, gltf_quantize=True)[0]
     b = exporters.export(small_island, "gltf", tmp_path / "b", "x", texture_size=32, gltf_quantize=True)[0]

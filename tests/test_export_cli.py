@@ -20,7 +20,8 @@ def test_export_writes_the_named_files_and_prints_them(tmp_path, capsys):
     assert main(["export", "--format", "json", "--format", "png", "--out", str(out), *SMALL]) == 0
     printed = capsys.readouterr().out.split()
     assert sorted(Path(p).name for p in printed) == sorted(
-        ["island_7.regions.json", "island_7.png", "island_7.height.png", "island_7.masks0.png", "island_7.masks1.png",
+        ["island_7.regions.json", "island_7.png", "island_7.height.png",
+         *[f"island_7.masks{k}.png" for k in range(6)],  # 22 biomes in the default island's table
          "island_7.water.png"]
     )
     assert all(Path(p).is_file() for p in printed)

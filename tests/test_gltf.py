@@ -154,7 +154,15 @@ def _expected_bounds(island, variant: str) -> np.ndarray:
 @pytest.mark.parametrize("variant", list(IMPORTED))
 def test_blender_imports_it_flat_and_textured(exported, small_island, variant):
     summary = blender_summary(exported[variant][0])
-    (lo_x, lo_y, lo_z), (hi_x, hi_y, hi_z) = _expected_bounds(small_island, variant)
+    terrain = _expected_bounds(small_island, variant)
+    # The scene's box holds the water too: river ribbons lie a few centimetres above their beds,
+    # and on the default island's 600 coarse cells a river runs from the summit.
+    doc, _ = read_glb(exported[variant][0])
+    boxes = [doc["accessors"][p["attributes"]["POSITION"]] for m in doc["meshes"] for p in m["primitives"]]
+    assert all(not node.get("translation") and not node.get("scale") for node in doc["nodes"])
+    (lo_x, lo_y, lo_z), (hi_x, hi_y, hi_z) = np.min([b["min"] for b in boxes], axis=0), np.max([b["max"] for b in boxes], axis=0)
+    np.testing.assert_allclose([lo_x, lo_z, hi_x, hi_z], terrain[:, [0, 2]].ravel(), rtol=1e-6)
+    assert lo_y == pytest.approx(terrain[0, 1]) and terrain[1, 1] <= hi_y <= terrain[1, 1] + 0.5
     # Blender is Z-up: a +Y-up glTF island arrives flat on XY, base below and summit above along +Z.
     bbox = summary["bbox"]
     np.testing.assert_allclose(bbox["dimensions"], [hi_x - lo_x, hi_z - lo_z, hi_y - lo_y], rtol=1e-6)

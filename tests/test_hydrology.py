@@ -1,6 +1,7 @@
 """Specification of islandkit.hydrology: MST filling equals the heapq Priority-Flood, and the drainage invariants."""
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import numpy as np
@@ -15,6 +16,15 @@ import islandkit
 from islandkit import hydrology as hy
 from islandkit.flow.fill import _to_key
 from islandkit.config import ConfigError
+
+#: The seed report's pipeline, whose stages these tests measure (the default island is the uplift terrain).
+REFERENCE = islandkit.IslandConfig().with_preset("reference")
+
+
+def seed_hydrology(**settings) -> "hy.HydrologyConfig":
+    """The reference preset's hydrology settings (rivers and lakes counted in cells) with ``settings`` changed."""
+    return dataclasses.replace(REFERENCE.hydrology, **settings)
+
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -45,7 +55,7 @@ def random_graph(seed: int, n: int, sea_fraction: float, levels: int):
 
 @functools.lru_cache(maxsize=None)
 def island(seed: int, cells: int = 800):
-    return islandkit.generate(seed=seed, cells=cells, lloyd=5)
+    return islandkit.generate(REFERENCE, seed=seed, cells=cells, lloyd=5)
 
 
 def island_inputs(seed: int, cells: int = 800, noise: float = 0.0, noise_seed: int = 0):
@@ -268,7 +278,7 @@ def test_unreachable_land_is_an_error():
 # -- drainage invariants ---------------------------------------------------------------------------
 
 configs = st.builds(
-    hy.HydrologyConfig,
+    seed_hydrology,
     river_threshold=st.sampled_from([0.002, 0.01, 0.05, 1.0]),
     min_lake_cells=st.integers(1, 6),
     spring_flow=st.sampled_from([0.0, 1.0, 5.0]),
@@ -297,7 +307,7 @@ def test_drainage_invariants_on_real_islands(seed, noise, noise_seed, config):
 def test_real_island_has_rivers_lakes_and_confluences():
     inp = island_inputs(2, 2000, noise=0.05, noise_seed=1)
     isl = island(2, 2000)
-    config = hy.HydrologyConfig(river_threshold=0.005, min_lake_cells=2)
+    config = seed_hydrology(river_threshold=0.005, min_lake_cells=2)
     d = run(inp, config, edge_cells=isl.edge_cells, edge_corners=isl.edge_corners, corners=isl.corners)
     check_drainage(d, inp, config)
     assert len(d.rivers) > 3 and len(d.lakes) > 0
@@ -307,8 +317,8 @@ def test_real_island_has_rivers_lakes_and_confluences():
 
 def test_smoothing_moves_inner_points_only():
     inp = island_inputs(3, 2000)
-    straight = run(inp, hy.HydrologyConfig(meander_smoothing=0.0))
-    smooth = run(inp, hy.HydrologyConfig(meander_smoothing=1.0))
+    straight = run(inp, seed_hydrology(meander_smoothing=0.0))
+    smooth = run(inp, seed_hydrology(meander_smoothing=1.0))
     sites = inp["sites"]
     for r in straight.rivers:
         np.testing.assert_array_equal(r.points, sites[r.cells])
@@ -324,10 +334,10 @@ def test_smoothing_moves_inner_points_only():
 def test_rainfall_and_springs_feed_flow():
     inp = island_inputs(1)
     land = inp["is_land"]
-    base = run(inp, hy.HydrologyConfig(spring_flow=0.0))
-    wet = run(inp, hy.HydrologyConfig(spring_flow=0.0), rainfall=np.full(land.size, 3.0))
+    base = run(inp, seed_hydrology(spring_flow=0.0))
+    wet = run(inp, seed_hydrology(spring_flow=0.0), rainfall=np.full(land.size, 3.0))
     np.testing.assert_allclose(wet.flow, 3.0 * base.flow, rtol=1e-12)
-    springs = run(inp, hy.HydrologyConfig(spring_flow=2.0))
+    springs = run(inp, seed_hydrology(spring_flow=2.0))
     mean_cell = inp["area"][land].mean()
     extra = springs.inflow - base.inflow
     np.testing.assert_allclose(extra[land & inp["is_freshwater"]], 2.0 * mean_cell)
@@ -340,7 +350,7 @@ def test_route_gives_the_first_steps_of_drain():
     # depth by which every cell's downslope neighbour is one step nearer its outlet.
     inp = island_inputs(2, noise=0.05)
     rain = np.linspace(0.5, 2.0, inp["is_land"].size)
-    full = run(inp, hy.HydrologyConfig(spring_flow=1.5), rainfall=rain)
+    full = run(inp, seed_hydrology(spring_flow=1.5), rainfall=rain)
     r = hy.route(inp["sites"], inp["area"], inp["is_land"], inp["elevation"], inp["is_freshwater"],
                  inp["neighbor_offsets"], inp["neighbor_cells"], inp["is_border"], 1.5, rain)
     for name in ("filled", "filled_eps", "downslope", "inflow", "flow"):
@@ -382,7 +392,7 @@ def test_no_land():
 
 @pytest.mark.parametrize("flat", [False, True])
 def test_all_land_drains_off_the_border(flat):
-    isl = islandkit.generate(seed=3, cells=300, lloyd=5, threshold=-5.0)
+    isl = islandkit.generate(REFERENCE, seed=3, cells=300, lloyd=5, threshold=-5.0)
     inp = island_inputs(1)
     inp.update(sites=isl.sites, area=isl.area, is_land=np.array(isl.is_land), elevation=np.array(isl.elevation),
                is_freshwater=isl.is_freshwater, neighbor_offsets=isl.neighbor_offsets,
@@ -390,7 +400,7 @@ def test_all_land_drains_off_the_border(flat):
     assert inp["is_land"].all()
     if flat:
         inp["elevation"] = np.full(inp["elevation"].size, 0.25)
-    config = hy.HydrologyConfig()
+    config = seed_hydrology()
     d = run(inp, config)
     check_drainage(d, inp, config)
     assert np.all(inp["is_border"][d.outlets])
@@ -404,20 +414,20 @@ def test_one_land_cell():
     land[interior] = True
     inp["is_land"] = land
     inp["elevation"] = np.where(land, 0.3, -0.3)
-    config = hy.HydrologyConfig()
+    config = seed_hydrology()
     d = run(inp, config)
     check_drainage(d, inp, config)
     assert d.downslope[interior] >= 0 and not land[d.downslope[interior]]
     assert d.flow[d.downslope[interior]] == pytest.approx(d.total_input)
     assert d.river[interior] and len(d.rivers) == 1 and d.rivers[0].mouth == "sea"
     # All the water passes the one cell, so it is a river even at threshold 1 (flow >= threshold).
-    assert run(inp, hy.HydrologyConfig(river_threshold=1.0)).river[interior]
+    assert run(inp, seed_hydrology(river_threshold=1.0)).river[interior]
 
 
 def test_flat_island():
     inp = island_inputs(2)
     inp["elevation"] = np.where(inp["is_land"], 0.5, -0.5)
-    config = hy.HydrologyConfig()
+    config = seed_hydrology()
     d = run(inp, config)
     check_drainage(d, inp, config)
     assert np.all(d.lake == -1)  # a flat is not a depression
@@ -425,7 +435,7 @@ def test_flat_island():
 
 def test_no_river_above_threshold():
     inp = island_inputs(1)
-    config = hy.HydrologyConfig(river_threshold=1.0)
+    config = seed_hydrology(river_threshold=1.0)
     d = run(inp, config)
     assert d.outlets.size > 1  # so no single cell can carry all the water
     check_drainage(d, inp, config)
@@ -434,7 +444,7 @@ def test_no_river_above_threshold():
 
 def test_disabled():
     inp = island_inputs(1)
-    d = run(inp, hy.HydrologyConfig(enabled=False))
+    d = run(inp, seed_hydrology(enabled=False))
     assert not d.river.any() and np.all(d.downslope == -1) and d.rivers == ()
 
 
@@ -455,13 +465,13 @@ def test_disabled():
 ])
 def test_config_errors(kwargs, message):
     with pytest.raises(ConfigError) as info:
-        hy.HydrologyConfig(**kwargs)
+        seed_hydrology(**kwargs)
     assert str(info.value) == message
     assert "\n" not in str(info.value)
 
 
 def test_config_defaults():
-    c = hy.HydrologyConfig()
+    c = seed_hydrology()
     assert (c.enabled, c.river_threshold, c.min_lake_cells, c.spring_flow, c.meander_smoothing, c.carve_depth) == (
         True, 0.01, 3, 1.0, 0.5, 0.05)
     with pytest.raises(Exception):
@@ -478,7 +488,7 @@ def test_bad_rainfall_is_rejected():
 
 def test_carving_lowers_the_widest_river_most():
     inp = island_inputs(2, 2000)
-    d = run(inp, hy.HydrologyConfig(carve_depth=0.05))
+    d = run(inp, seed_hydrology(carve_depth=0.05))
     z = inp["elevation"]
     cut = z - d.carved
     widest = np.argmax(d.river_width)

@@ -44,8 +44,14 @@ def test_attributes_are_in_range_and_consistent(default_island):
     assert isl.elevation.max() == 1.0 and isl.elevation.min() == -1.0
     assert (isl.moisture >= 0).all() and (isl.moisture <= 1).all() and (isl.moisture[~isl.is_land] == 0).all()
     assert not (isl.is_freshwater & ~isl.is_land).any()
-    assert (isl.moisture[isl.is_freshwater] == 1.0).all()
     assert (isl.biome[~isl.is_land] == 0).all() and (isl.biome[isl.is_land] > 0).all()
+
+
+def test_the_seeds_moisture_is_one_on_freshwater():
+    # The seed's moisture falls off with distance to freshwater; the default island's is rain diffused
+    # over the land, where a lake is as wet as its shore.
+    isl = islandkit.generate(islandkit.IslandConfig().with_preset("reference"), seed=7, cells=2000)
+    assert isl.is_freshwater.any() and (isl.moisture[isl.is_freshwater] == 1.0).all()
 
 
 def test_default_island_has_one_dominant_landmass(default_island):
@@ -93,10 +99,11 @@ def test_degenerate_configs_give_valid_islands(overrides):
 
 def test_one_land_cell():
     # Land stages do not change the sites, so pick a threshold between the two sites nearest the centre.
-    sites = islandkit.generate(seed=5, cells=400, lloyd=5).sites
+    reference = islandkit.IslandConfig().with_preset("reference")
+    sites = islandkit.generate(reference, seed=5, cells=400, lloyd=5).sites
     d = np.sort(np.hypot(*(sites - 750.0).T)) / 750.0
     threshold = 1.0 - 0.5 * (d[0] + d[1])
-    isl = islandkit.generate(seed=5, cells=400, lloyd=5, threshold=threshold, noise_amplitude=0.0)
+    isl = islandkit.generate(reference, seed=5, cells=400, lloyd=5, threshold=threshold, noise_amplitude=0.0)
     assert isl.is_land.sum() == 1
     assert isl.elevation[isl.is_land].tolist() == [1.0]
 

@@ -45,18 +45,22 @@ def _palette(island) -> np.ndarray:
 # -- files ------------------------------------------------------------------------------------------
 
 
-def test_write_returns_texture_heightmap_two_mask_files_and_the_water_mask(written, small_island):
-    assert [p.name for p in written] == ["isl.png", "isl.height.png", "isl.masks0.png", "isl.masks1.png",
-                                         "isl.water.png"]
+def mask_names(island, name: str = "isl") -> list[str]:
+    """The splat-map files of an island: its biomes in RGBA files of 4 channels."""
+    return [f"{name}.masks{k}.png" for k in range(-(-len(island.biome_names) // 4))]
+
+
+def test_write_returns_texture_heightmap_the_mask_files_and_the_water_mask(written, small_island):
+    assert [p.name for p in written] == ["isl.png", "isl.height.png", *mask_names(small_island), "isl.water.png"]
     assert all(p.is_absolute() and p.is_file() for p in written)
-    # 7 biomes in RGBA files of 4: two files.
-    assert len(small_island.biome_names) == 7
+    # The default island's Whittaker biomes need more than one RGBA file.
+    assert len(mask_names(small_island)) >= 2
 
 
 def test_registry_exports_the_same_files(small_island, tmp_path):
     paths = export(small_island, "png", tmp_path, name="isl", texture_size=64, heightmap_size=33)
-    assert sorted(p.name for p in paths) == ["isl.height.png", "isl.masks0.png", "isl.masks1.png", "isl.png",
-                                             "isl.water.png"]
+    assert sorted(p.name for p in paths) == sorted(["isl.height.png", *mask_names(small_island), "isl.png",
+                                                    "isl.water.png"])
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths)
 
 
@@ -188,7 +192,7 @@ def test_heightmap_is_16_bit_gray_of_the_asked_size_spanning_the_range(written):
 def test_heightmap_text_records_the_mapping_to_metres(written, small_island):
     text = Image.open(written[1]).text
     lo, hi = float(text["islandkit:height_min_m"]), float(text["islandkit:height_max_m"])
-    metres = elevation_to_metres(small_island.elevation, SMALL)
+    metres = elevation_to_metres(heightmap.surface_elevation(small_island), SMALL)  # the carved surface
     assert lo == metres.min() < 0 < hi == metres.max()
     # Decoded with the rule the file states (value * metres_per_value + height_min_m): 65535 is the
     # highest cell, and the sea level value is the 16-bit value nearest 0 m.
@@ -251,20 +255,27 @@ def test_heightmap_corner_pixels_are_the_canvas_corners(small_island):
 # -- masks ------------------------------------------------------------------------------------------
 
 
-def test_masks_are_rgba_weights_summing_to_255_at_every_pixel(written):
-    masks = [np.array(Image.open(p)) for p in written[2:4]]
-    assert all(Image.open(p).mode == "RGBA" for p in written[2:4])
+def mask_files(written) -> list:
+    return [p for p in written if ".masks" in p.name]
+
+
+def test_masks_are_rgba_weights_summing_to_255_at_every_pixel(written, small_island):
+    masks = [np.array(Image.open(p)) for p in mask_files(written)]
+    assert all(Image.open(p).mode == "RGBA" for p in mask_files(written))
     assert all(m.shape == (256, 256, 4) and m.dtype == np.uint8 for m in masks)
     total = sum(m.astype(int).sum(axis=2) for m in masks)
     assert np.all(total == 255)
-    assert np.all(masks[1][..., 3] == 0)  # 7 biomes: the 8th channel is unused
+    channels = np.concatenate(masks, axis=2)
+    assert np.all(channels[..., len(small_island.biome_names):] == 0)  # the channels past the last biome
 
 
 def test_mask_channels_are_biomes_in_id_order(written, small_island):
-    assert Image.open(written[2]).text["islandkit:mask_channels"] == (
-        "R=ocean G=desert B=grassland A=temperate forest")
-    assert Image.open(written[3]).text["islandkit:mask_channels"] == "R=alpine G=snow B=bare rock A=unused"
-    weights = np.concatenate([np.array(Image.open(p)) for p in written[2:4]], axis=2)[..., :7]
+    names = [*small_island.biome_names, "unused", "unused", "unused"]
+    for k, path in enumerate(mask_files(written)):
+        expected = " ".join(f"{c}={n}" for c, n in zip("RGBA", names[4 * k : 4 * k + 4]))
+        assert Image.open(path).text["islandkit:mask_channels"] == expected
+    n = len(small_island.biome_names)
+    weights = np.concatenate([np.array(Image.open(p)) for p in mask_files(written)], axis=2)[..., :n]
     row, col = _site_pixels(small_island, 256)
     dominant = weights[row, col].argmax(axis=1)
     wrong = np.flatnonzero(dominant != small_island.biome)
@@ -272,7 +283,8 @@ def test_mask_channels_are_biomes_in_id_order(written, small_island):
 
 
 def test_masks_are_one_hot_inside_a_biome_and_soft_at_its_border(written, small_island):
-    weights = np.concatenate([np.array(Image.open(p)) for p in written[2:4]], axis=2)[..., :7]
+    n = len(small_island.biome_names)
+    weights = np.concatenate([np.array(Image.open(p)) for p in mask_files(written)], axis=2)[..., :n]
     biome_px = small_island.biome[cell_of_pixel(small_island, 256)]
     same = np.ones(biome_px.shape, dtype=bool)
     padded = np.pad(biome_px, 2, mode="edge")

@@ -21,8 +21,9 @@ def test_generate_and_export_report_every_stage_to_the_callback(tmp_path):
                           progress=lambda *a: exported.append(a))
     # The region list reports the cells it has written, the png writer its images, then each
     # format reports itself done.
-    assert exported == [("export json", 300, 300), ("export json", 1, 1), *[("export png", k, 5) for k in (1, 2, 3, 4)],
-                        ("export png", 1, 1)]
+    steps = 3 + -(-len(island.biome_names) // 4)  # texture, heightmap, the mask files, the water mask
+    assert exported == [("export json", 300, 300), ("export json", 1, 1),
+                        *[("export png", k, steps) for k in range(1, steps)], ("export png", 1, 1)]
 
 
 class FakeTerminal(io.StringIO):

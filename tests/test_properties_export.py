@@ -26,6 +26,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 island_settings = st.fixed_dictionaries(
     {
+        # The default island and the seed's pipeline, which the land and water settings below shape most.
+        "preset": st.sampled_from(["uplift", "reference"]),
         "seed": st.integers(0, islandkit.config.MAX_SEED),
         "cells": st.integers(islandkit.config.MIN_CELLS, 400),
         "lloyd": st.integers(0, 10),
@@ -57,9 +59,16 @@ export_options = st.fixed_dictionaries(
 )
 
 
+def generate(settings: dict):
+    """The island of one drawn ``settings``: its preset, then the rest as plain setting names."""
+    rest = dict(settings)
+    return islandkit.generate(islandkit.IslandConfig().with_preset(rest.pop("preset")), **rest)
+
+
 def check_2d(paths: dict[str, Path], island) -> None:
     regions_validator().validate(json.loads(paths["regions.json"].read_text()))
-    masks = sum(np.asarray(Image.open(paths[f"masks{k}.png"]), dtype=np.int64).sum(axis=2) for k in (0, 1))
+    files = [paths[f"masks{k}.png"] for k in range(-(-len(island.biome_names) // 4))]
+    masks = sum(np.asarray(Image.open(path), dtype=np.int64).sum(axis=2) for path in files)
     assert (masks == 255).all()
     height = np.asarray(Image.open(paths["height.png"]))
     assert height.dtype == np.uint16
@@ -77,7 +86,7 @@ def export_all(island, out: Path, options: dict) -> dict[str, Path]:
 # The smallest corner of every range, always tried. The one failure hypothesis has found here so
 # far (sampling = "hex" missing from the schema's enum) is kept as its own regression test,
 # test_schema_knows_the_same_sampling_methods_as_the_config in test_regions.py.
-@example(settings={"seed": 0, "cells": 16, "lloyd": 0, "sampling": "hex", "size": 1.0, "threshold": -2.0,
+@example(settings={"preset": "uplift", "seed": 0, "cells": 16, "lloyd": 0, "sampling": "hex", "size": 1.0, "threshold": -2.0,
                    "noise_amplitude": 0.0, "fraction": 1.0, "weight": 0.95, "relief_scale": 1.0, "enabled": True,
                    "river_threshold": 1e-4, "min_lake_cells": 1},
          options={"texture_size": 16, "heightmap_size": 33, "outline": True, "show_freshwater": True,
@@ -86,7 +95,7 @@ def export_all(island, out: Path, options: dict) -> dict[str, Path]:
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(settings=island_settings, options=export_options)
 def test_every_format_exports_valid_files(settings, options, tmp_path_factory):
-    island = islandkit.generate(**settings)
+    island = generate(settings)
     out = tmp_path_factory.mktemp("prop")
     paths = export_all(island, out, options)
     check_2d(paths, island)
@@ -99,7 +108,7 @@ def test_every_format_exports_valid_files(settings, options, tmp_path_factory):
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(settings=island_settings, options=export_options)
 def test_3d_formats_pass_the_real_validators(settings, options, tmp_path_factory):
-    island = islandkit.generate(**settings)
+    island = generate(settings)
     out = tmp_path_factory.mktemp("prop3d")
     written = exporters.export_many(island, ["gltf", "usd"], out, "v", exporters.ExportOptions(**options))
     report = gltf_validator_report(out / "v.glb")
@@ -126,7 +135,7 @@ def test_every_format_is_byte_identical_across_processes(seed, style, tmp_path):
     first = _digests(args, tmp_path / "a")
     second = _digests(args, tmp_path / "b")
     assert first == second
-    assert len(first) == 17
+    assert len(first) == 21  # the seed's island had 17: the default's 22 biomes take 6 mask files, not 2
     other = _digests([*args[:1], str(seed + 100), *args[2:]], tmp_path / "c")
     assert all(other[k] != first[k] for k in first if k.endswith((".json", ".glb", ".usdc", ".png")))
 
@@ -151,7 +160,7 @@ engine_options = st.fixed_dictionaries(
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(settings=island_settings, options=engine_options)
 def test_engine_options_together_with_the_old_ones_give_valid_files(settings, options, tmp_path_factory):
-    island = islandkit.generate(**settings)
+    island = generate(settings)
     out = tmp_path_factory.mktemp("engine")
     written = exporters.export_many(island, ["png", "gltf", "usd"], out, "e", exporters.ExportOptions(**options))
     names = {p.name for p in written}

@@ -125,7 +125,9 @@ def test_header_records_how_the_file_was_made(exported, small_island):
         "meters_per_unit": 2.5, "x_axis": "right", "y_axis": "down",
         "winding": "counter-clockwise in (x, y): positive shoelace area",
     }
-    assert doc["biomes"] == [{"id": b.id, "name": b.name, "color": b.color} for b in islandkit.BIOMES]
+    assert doc["biomes"] == [{"id": k, "name": name, "color": color}
+                             for k, (name, color) in enumerate(zip(small_island.biome_names, small_island.biome_colors))]
+    assert [b["name"] for b in doc["biomes"]][:7] == [b.name for b in islandkit.BIOMES]  # the seed's first
     # 1e-3 units on the 1500-unit canvas; 6 significant digits of area for the smallest cell (~1000 units^2).
     assert small_island.area.min() >= 1000
     assert doc["precision"] == {"coordinate_decimals": 3, "area_decimals": 2, "attribute_decimals": 6}
@@ -134,7 +136,7 @@ def test_header_records_how_the_file_was_made(exported, small_island):
 def test_summary_matches_the_island(exported, small_island):
     s = exported[1]["summary"]
     # Per biome, counted and summed cell by cell (regions.summary uses np.bincount).
-    in_biome = [small_island.biome == b.id for b in islandkit.BIOMES]
+    in_biome = [small_island.biome == k for k in range(len(small_island.biome_names))]
     counts = [int(mask.sum()) for mask in in_biome]
     areas = [float(small_island.area[mask].sum()) for mask in in_biome]
     assert s["n_cells"] == small_island.n_cells == len(exported[1]["regions"])

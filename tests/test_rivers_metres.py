@@ -1,4 +1,4 @@
-"""Specification of rivers and lakes in metres (islandkit.hydrology, all off by default):
+"""Specification of rivers and lakes in metres (islandkit.hydrology; the default island's, off in the reference preset):
 
 * channel heads by drainage area (``channel_area``, m2) and widths from discharge
   (``width_coefficient`` x Q^``width_exponent``, Q in m3/s) give the same rivers at any cell count;
@@ -6,9 +6,11 @@
   mouth or exactly on a point of the river they join, and stay among their own cells;
 * lakes by area (``min_lake_area``) and catchment (``lake_catchment_ratio``), and carved river
   beds that never climb (``monotone_beds``);
-* with every new setting at its default the output is what it was.
+* with every metre setting at 0 (the reference preset) the output is the seed's, cell-counted.
 """
 from __future__ import annotations
+
+import dataclasses
 
 import functools
 import json
@@ -31,6 +33,13 @@ SAMPLES = Path(__file__).resolve().parents[1] / "samples"
 METRES = dict(channel_area=5000.0, width_coefficient=8.0, meander_amplitude=1.5, min_lake_area=1000.0,
               lake_catchment_ratio=6.0, monotone_beds=True)
 HEIGHT_SCALE = 150.0  # the exporters' default metres per elevation unit
+#: The reference preset: the seed's island, its rivers and lakes counted in cells (the default island's are in metres).
+REFERENCE = islandkit.IslandConfig().with_preset("reference")
+
+
+def cell_counted(**settings) -> "hy.HydrologyConfig":
+    """The reference preset's hydrology settings with ``settings`` changed."""
+    return dataclasses.replace(REFERENCE.hydrology, **settings)
 
 
 @functools.lru_cache(maxsize=None)
@@ -41,7 +50,7 @@ def natural(cells: int, seed: int = 1, metres: bool = True):
 
 @functools.lru_cache(maxsize=None)
 def plain(seed: int = 3, cells: int = 2000):
-    return islandkit.generate(seed=seed, cells=cells, lloyd=5)
+    return islandkit.generate(REFERENCE, seed=seed, cells=cells, lloyd=5)
 
 
 def inputs(isl):
@@ -52,6 +61,7 @@ def inputs(isl):
 
 def run(isl, config=None, inp=None, **kw):
     inp = inp or inputs(isl)
+    config = cell_counted() if config is None else config
     return hy.drain(inp["sites"], inp["area"], inp["is_land"], inp["elevation"], inp["is_freshwater"],
                     inp["neighbor_offsets"], inp["neighbor_cells"], inp["is_border"], config,
                     edge_cells=isl.edge_cells, edge_corners=isl.edge_corners, corners=isl.corners, **kw)
@@ -90,7 +100,7 @@ def test_defaults_make_the_committed_seed7_content(tmp_path):
 def test_new_settings_at_their_defaults_change_nothing():
     isl = plain()
     before = run(isl)
-    explicit = hy.HydrologyConfig(channel_area=0.0, width_coefficient=0.0, meander_amplitude=0.0,
+    explicit = cell_counted(channel_area=0.0, width_coefficient=0.0, meander_amplitude=0.0,
                                   min_lake_area=0.0, lake_catchment_ratio=0.0, monotone_beds=False)
     after = run(isl, explicit, rng=np.random.default_rng(123))
     for f in ("filled", "downslope", "flow", "lake", "river", "river_width", "strahler", "carved"):
@@ -115,7 +125,7 @@ def test_channel_heads_by_drainage_area():
 def test_widths_follow_discharge():
     isl = plain()
     inp = inputs(isl)
-    config = hy.HydrologyConfig(channel_area=4000.0, width_coefficient=5.0, width_exponent=0.4,
+    config = cell_counted(channel_area=4000.0, width_coefficient=5.0, width_exponent=0.4,
                                 uniform_rainfall=1200.0)
     d = run(isl, config, inp)
     land = inp["is_land"]
@@ -156,7 +166,7 @@ def test_a_one_cell_river_is_two_points_ending_on_the_coast_edge():
     land = np.zeros_like(inp["is_land"])
     land[cell] = True
     inp.update(is_land=land, elevation=np.where(land, 0.3, -0.3))
-    d = run(isl, hy.HydrologyConfig(meander_amplitude=2.0), inp)
+    d = run(isl, cell_counted(meander_amplitude=2.0), inp)
     (r,) = d.rivers
     assert r.cells.tolist() == [cell] and r.mouth == "sea"
     assert r.points.shape == (2, 2) and r.width.shape == r.flow.shape == (2,)
@@ -209,7 +219,7 @@ def test_points_stay_among_their_cells_and_on_the_canvas():
 
 def test_meanders_are_seeded():
     isl = plain()
-    config = hy.HydrologyConfig(meander_amplitude=3.0, meander_wavelength=10.0)
+    config = cell_counted(meander_amplitude=3.0, meander_wavelength=10.0)
     a = run(isl, config, rng=np.random.default_rng(1))
     b = run(isl, config, rng=np.random.default_rng(1))
     c = run(isl, config, rng=np.random.default_rng(2))

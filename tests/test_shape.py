@@ -12,6 +12,9 @@ from islandkit import ConfigError, IslandConfig
 from islandkit.metrics import land_iou
 from islandkit.shape import TEMPLATES, ShapeConfig, shape
 
+#: The seed report's pipeline, whose stages these tests measure (the default island is the uplift terrain).
+REFERENCE = islandkit.IslandConfig().with_preset("reference")
+
 CELLS = 8000
 SEEDS = range(1, 9)
 _CACHE: dict = {}
@@ -20,7 +23,7 @@ _CACHE: dict = {}
 def island(seed: int, island_shape: str = "auto", cells: int = CELLS, **settings):
     key = (seed, island_shape, cells, tuple(sorted(settings.items())))
     if key not in _CACHE:
-        _CACHE[key] = islandkit.generate(IslandConfig(seed=seed).replace(island_shape=island_shape, cells=cells,
+        _CACHE[key] = islandkit.generate(IslandConfig(seed=seed).with_preset("reference").replace(island_shape=island_shape, cells=cells,
                                                                          **settings))
     return _CACHE[key]
 
@@ -78,7 +81,7 @@ def test_uplift_rises_inland_from_the_coast():
 
 
 def test_the_same_config_makes_the_same_island_bit_for_bit():
-    config = IslandConfig(seed=11).replace(island_shape="auto", cells=3000)
+    config = IslandConfig(seed=11).with_preset("reference").replace(island_shape="auto", cells=3000)
     a, b = islandkit.generate(config), islandkit.generate(config)
     assert np.array_equal(a.is_land, b.is_land)
     assert a.uplift.tobytes() == b.uplift.tobytes()
@@ -91,7 +94,7 @@ def test_shape_is_a_pure_function_of_sites_settings_and_stream():
     one = shape(sites, 1500.0, settings, np.random.default_rng(5))
     two = shape(sites, 1500.0, settings, np.random.default_rng(5))
     assert np.array_equal(one[0], two[0]) and np.array_equal(one[1], two[1])
-    assert shape(sites, 1500.0, ShapeConfig(), np.random.default_rng(5)) is None
+    assert shape(sites, 1500.0, ShapeConfig(island_shape="radial"), np.random.default_rng(5)) is None
 
 
 def test_auto_draws_different_templates_for_different_seeds():
@@ -133,9 +136,9 @@ def test_an_atoll_keeps_its_lagoon_as_sea():
 
 
 def test_radial_leaves_the_seeds_island_exactly_as_it_was():
-    plain = islandkit.generate(seed=5, cells=3000)
-    radial = islandkit.generate(IslandConfig(seed=5).replace(island_shape="radial", cells=3000))
-    assert IslandConfig().shape.island_shape == "radial"
+    plain = islandkit.generate(REFERENCE, seed=5, cells=3000)
+    radial = islandkit.generate(IslandConfig(seed=5).with_preset("reference").replace(island_shape="radial", cells=3000))
+    assert REFERENCE.shape.island_shape == "radial" and IslandConfig().shape.island_shape == "auto"
     for name in ("is_land", "elevation", "moisture", "biome"):
         assert getattr(plain, name).tobytes() == getattr(radial, name).tobytes(), name
     assert "uplift" not in radial.cell_data
@@ -164,7 +167,7 @@ def test_a_template_leaves_the_other_stages_streams_alone():
 )
 def test_bad_shape_settings_are_refused_in_one_line_naming_them(overrides, field):
     with pytest.raises(ConfigError) as err:
-        IslandConfig().replace(**overrides)
+        IslandConfig().with_preset("reference").replace(**overrides)
     assert str(err.value).startswith(field + " = ") and "\n" not in str(err.value)
 
 

@@ -4,8 +4,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import islandkit
+
 from islandkit import biomes, terrain, water
 from islandkit import LandConfig, WaterConfig
+
+#: The seed report's pipeline, whose stages these tests measure (the default island is the uplift terrain).
+REFERENCE = islandkit.IslandConfig().with_preset("reference")
 
 
 def test_land_without_noise_is_the_radial_falloff_disc():
@@ -116,7 +121,7 @@ def test_elevation_searches_only_the_coast_and_finds_the_same_distances():
     import islandkit
     from islandkit.terrain import coastal
 
-    island = islandkit.generate(seed=11, cells=3000, lloyd=3, noise_amplitude=1.5)  # ragged coasts, islets
+    island = islandkit.generate(REFERENCE, seed=11, cells=3000, lloyd=3, noise_amplitude=1.5)  # ragged coasts, islets
     sites, land = island.sites, island.is_land
     everywhere = terrain.elevation(sites, island.canvas_size, land)
     coast = terrain.elevation(sites, island.canvas_size, land, island.neighbor_offsets, island.neighbor_cells)

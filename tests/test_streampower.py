@@ -18,10 +18,13 @@ import islandkit
 from islandkit import streampower as sp
 from islandkit.uplift import TerrainConfig, run
 
+#: The seed report's pipeline, whose stages these tests measure (the default island is the uplift terrain).
+REFERENCE = islandkit.IslandConfig().with_preset("reference")
+
 
 @pytest.fixture(scope="module")
 def island():
-    return islandkit.generate(seed=3, cells=3000, lloyd=20)
+    return islandkit.generate(REFERENCE, seed=3, cells=3000, lloyd=20)
 
 
 @pytest.fixture(scope="module")

@@ -7,14 +7,19 @@ import pytest
 import islandkit
 from islandkit import pipeline, stages, uplift
 from islandkit.uplift import TerrainConfig
+from islandkit.config import PRESETS, field_groups
+
+#: The seed report's pipeline: the transient tests grow its radial island (the default island is the
+#: uplift terrain, measured at the end of this file).
+REFERENCE = islandkit.IslandConfig().with_preset("reference")
 
 SEED, CELLS = 5, 2500
 
 
 @pytest.fixture(scope="module")
 def pair():
-    base = islandkit.generate(seed=SEED, cells=CELLS, lloyd=20)
-    grown = islandkit.generate(seed=SEED, cells=CELLS, lloyd=20, landscape="transient")
+    base = islandkit.generate(REFERENCE, seed=SEED, cells=CELLS, lloyd=20)
+    grown = islandkit.generate(REFERENCE, seed=SEED, cells=CELLS, lloyd=20, landscape="transient")
     return base, grown
 
 
@@ -24,12 +29,14 @@ def test_stage_runs_after_relief_and_before_climate_and_erosion():
     assert names.index("landscape") < names.index("rainfall") < names.index("erosion")
 
 
-def test_distance_is_the_default_and_bit_identical_to_the_pipeline_without_the_stage(monkeypatch):
-    assert TerrainConfig().landscape == "distance"
-    with_stage = islandkit.generate(seed=SEED, cells=CELLS, lloyd=20)
+def test_uplift_is_the_default_and_distance_is_bit_identical_to_the_pipeline_without_the_stage(monkeypatch):
+    assert TerrainConfig().landscape == "uplift" and REFERENCE.terrain.landscape == "distance"
+    with_stage = islandkit.generate(REFERENCE, seed=SEED, cells=CELLS, lloyd=20)
     assert "landscape_report" not in with_stage.products
     monkeypatch.setattr(stages, "STAGES", tuple(s for s in stages.STAGES if s.name != "landscape"))
-    without = pipeline.generate(islandkit.IslandConfig().replace(seed=SEED, cells=CELLS, lloyd=20))
+    # The reference preset's values of the settings that remain without the stage's [terrain] group.
+    reference = {k: v for k, v in PRESETS["reference"].items() if k in field_groups()}
+    without = pipeline.generate(islandkit.IslandConfig().replace(seed=SEED, cells=CELLS, lloyd=20, **reference))
     assert list(with_stage.cell_data) == list(without.cell_data)
     for name in without.cell_data:
         np.testing.assert_array_equal(with_stage.cell_data[name], without.cell_data[name], err_msg=name)
@@ -46,7 +53,7 @@ def test_sea_keeps_its_elevation_and_land_is_in_0_1(pair):
 
 def test_deterministic(pair):
     _, grown = pair
-    again = islandkit.generate(seed=SEED, cells=CELLS, lloyd=20, landscape="transient")
+    again = islandkit.generate(REFERENCE, seed=SEED, cells=CELLS, lloyd=20, landscape="transient")
     np.testing.assert_array_equal(again.elevation, grown.elevation)
     assert again.products["landscape_report"] == grown.products["landscape_report"]
 
@@ -87,8 +94,8 @@ def test_a_given_uplift_field_is_used_and_the_derived_one_is_zero_at_sea_and_coa
 
 def test_more_uplift_means_more_relief_but_the_same_shape():
     """The model is linear in z for a given drainage: uplift_rate scales the metres, not the map."""
-    a = islandkit.generate(seed=2, cells=2000, lloyd=10, landscape="transient", critical_slope=90.0)
-    b = islandkit.generate(seed=2, cells=2000, lloyd=10, landscape="transient", critical_slope=90.0, uplift_rate=2e-3)
+    a = islandkit.generate(REFERENCE, seed=2, cells=2000, lloyd=10, landscape="transient", critical_slope=90.0)
+    b = islandkit.generate(REFERENCE, seed=2, cells=2000, lloyd=10, landscape="transient", critical_slope=90.0, uplift_rate=2e-3)
     ra, rb = a.products["landscape_report"], b.products["landscape_report"]
     assert rb["relief_m"] == pytest.approx(2 * ra["relief_m"], rel=1e-6)
     np.testing.assert_allclose(a.elevation, b.elevation, atol=1e-9)

@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 
 pxr = pytest.importorskip("pxr", reason="usd-core is not installed (pip install usd-core)")
-from pxr import Sdf, Usd, UsdGeom, UsdShade  # noqa: E402
+from pxr import Sdf, Tf, Usd, UsdGeom, UsdShade  # noqa: E402
+
+from islandkit.biomes import BIOME_COLORS  # noqa: E402
 
 import exporters  # noqa: E402
 from exporters import ExportError  # noqa: E402
@@ -239,15 +241,21 @@ def test_biome_subsets_partition_the_faces_and_carry_the_biome_materials(layered
     assert len(subsets) >= len(present) - 1  # freshwater may take every cell of one biome
 
 
-def test_materials_use_preview_surface_with_sdr_types_and_the_relative_texture(layered):
+def test_materials_use_preview_surface_with_sdr_types_and_the_relative_texture(layered, small_island):
     stage, ref = usd_referenced(layered / f"{NAME}.usda")
     looks = stage.GetPrimAtPath(ref.GetPath().AppendChild("Looks"))
-    grass = UsdShade.Shader(looks.GetChild("grassland").GetChild("PreviewSurface"))
+    # The land biome with the most cells: its material's colour is that biome's, linearised.
+    land = small_island.biome[small_island.is_land]
+    biome = small_island.biome_names[int(np.bincount(land).argmax())]
+    grass = UsdShade.Shader(looks.GetChild(Tf.MakeValidIdentifier(biome)).GetChild("PreviewSurface"))
     assert grass.GetIdAttr().Get() == "UsdPreviewSurface"
     diffuse = grass.GetInput("diffuseColor")
     assert diffuse.GetTypeName() == Sdf.ValueTypeNames.Color3f
-    # the authored colour is the linearised biome colour #9ccc65; the connection reads the texture
-    np.testing.assert_allclose(diffuse.Get(), [0.3325, 0.6038, 0.1301], atol=1e-3)
+    # The authored colour is the linearised biome colour (the sRGB transfer function, IEC 61966-2-1);
+    # the connection reads the texture.
+    srgb = np.array([int(BIOME_COLORS[biome][k : k + 2], 16) for k in (1, 3, 5)]) / 255.0
+    linear = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+    np.testing.assert_allclose(diffuse.Get(), linear, atol=1e-3)
     assert grass.GetInput("roughness").GetTypeName() == Sdf.ValueTypeNames.Float
     assert grass.GetInput("metallic").GetTypeName() == Sdf.ValueTypeNames.Float
     tex = UsdShade.Shader(looks.GetChild("Textured").GetChild("BiomeTexture"))

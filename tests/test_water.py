@@ -14,11 +14,14 @@ from exporters.heights import elevation_to_metres
 from exporters.mesh.water import WATER_OFFSET, build_water
 from helpers import gltf_validator_report, read_glb, usd_validate
 
+#: The seed report's pipeline, whose stages these tests measure (the default island is the uplift terrain).
+REFERENCE = islandkit.IslandConfig().with_preset("reference")
+
 
 @pytest.fixture(scope="module")
 def wet_island():
     """Hills and hollows (relief) so there are lakes as well as rivers."""
-    island = islandkit.generate(seed=7, cells=1500, lloyd=5, weight=0.7, relief_scale=90.0)
+    island = islandkit.generate(REFERENCE, seed=7, cells=1500, lloyd=5, weight=0.7, relief_scale=90.0)
     assert island.rivers and island.lakes
     return island
 
@@ -154,7 +157,7 @@ def test_geojson_lakes_are_valid_polygons_gdal_reads(wet_island, tmp_path):
 
 
 def test_no_hydrology_gives_the_islands_of_before(tmp_path):
-    dry = islandkit.generate(seed=7, cells=600, lloyd=10, enabled=False)
+    dry = islandkit.generate(REFERENCE, seed=7, cells=600, lloyd=10, enabled=False)
     assert "river" not in dry.cell_data and not dry.products
     paths = exporters.export_many(dry, ["png", "json", "gltf"], tmp_path, "d", ExportOptions(texture_size=64))
     assert not any(p.name.endswith(".water.png") for p in paths)

@@ -58,8 +58,10 @@ __all__ = ["ShapeConfig", "TEMPLATES", "SHAPES", "LATTICE", "shape", "shape_stag
 TEMPLATES = ("volcano", "ridge", "massif", "crescent", "atoll", "satellites", "archipelago")
 #: Every value of ``island_shape``.
 SHAPES = ("radial", "auto", *TEMPLATES)
-#: Points per side of the fixed lattice the land threshold is chosen on.
-LATTICE = 256
+#: Points per side of the fixed lattice the land threshold is chosen on. Its four Perlin calls a
+#: point were the stage's cost (0.55 s at 256); at 128 the land of seeds 1-8 (8000 cells) is the
+#: same to a land IoU of 0.996-0.9998 against 256, the land share within 0.002 of the asked.
+LATTICE = 128
 
 # Potential within the border margin: far below any threshold the lattice can choose.
 _FLOOR = -10.0

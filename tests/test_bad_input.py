@@ -129,7 +129,8 @@ def test_unwritable_output_folder_exits_1_and_leaves_nothing(tmp_path, capsys, m
     monkeypatch.setattr(tempfile, "mkdtemp", refuse)
     out = tmp_path / "out"
     out.mkdir()
-    assert main(["export", "-f", "json", "--cells", "200", "--lloyd", "1", "--out", str(out)]) == 1
+    # -q: a slow stage on a busy machine may print its progress line, which is not the point here.
+    assert main(["export", "-f", "json", "--cells", "200", "--lloyd", "1", "-q", "--out", str(out)]) == 1
     err = capsys.readouterr().err
     assert "cannot write to output folder" in err and "Permission denied" in err and err.count("\n") == 1
     assert list(out.iterdir()) == []

@@ -21,10 +21,13 @@ _CACHE: dict = {}
 
 
 def island(seed: int, island_shape: str = "auto", cells: int = CELLS, **settings):
+    """A shape template on the seed's distance-to-sea elevation, with 5 Lloyd steps: the outline is a
+    function of the sites' positions only, and evenly spread sites are all it needs."""
     key = (seed, island_shape, cells, tuple(sorted(settings.items())))
     if key not in _CACHE:
-        _CACHE[key] = islandkit.generate(IslandConfig(seed=seed).with_preset("reference").replace(island_shape=island_shape, cells=cells,
-                                                                         **settings))
+        config = IslandConfig(seed=seed).with_preset("reference").replace(island_shape=island_shape, cells=cells,
+                                                                          lloyd_iterations=5, **settings)
+        _CACHE[key] = islandkit.generate(config)
     return _CACHE[key]
 
 

@@ -350,17 +350,20 @@ def test_missing_usd_core_gives_a_clear_message(monkeypatch, small_island, tmp_p
 def test_blender_imports_the_island_upright_with_its_texture(small_island, tmp_path):
     export(small_island, tmp_path, texture_size=256)
     got = bpy_summary(tmp_path / f"{NAME}.usda")
-    assert [m["object"] for m in got["meshes"]] == ["Terrain"]
+    # The lakes are one flat mesh; Blender's USD importer leaves the rivers' BasisCurves out of its meshes.
+    assert small_island.products.get("lakes")
+    assert sorted(m["object"] for m in got["meshes"]) == ["Lakes", "Terrain"]
     lo, hi = build_mesh(small_island, ExportOptions(texture_size=256)).bounds  # +Y up
     side = small_island.canvas_size * ExportOptions().meters_per_unit
     # Blender is Z-up: the Y-up stage arrives as a square footprint on XY, height along +Z.
     np.testing.assert_allclose(got["bbox"]["dimensions"], [side, side, hi[1] - lo[1]], atol=0.01)
     np.testing.assert_allclose([got["bbox"]["min"][2], got["bbox"]["max"][2]], [lo[1], hi[1]], atol=0.01)
-    (terrain,) = got["meshes"]
+    (terrain,) = [m for m in got["meshes"] if m["object"] == "Terrain"]
     assert "displayColor" in terrain["color_attributes"] and terrain["uv_layers"] == ["st"]
     assert [i["size"] for i in got["images"] if i["name"] == "texture.png"] == [[256, 256]]
     materials = {m["name"]: m for m in got["materials"]}
-    assert "grassland" in terrain["materials"]
+    land = small_island.biome[small_island.is_land]
+    assert Tf.MakeValidIdentifier(small_island.biome_names[int(np.bincount(land).argmax())]) in terrain["materials"]
     assert {materials[name]["base_color_image"] for name in terrain["materials"]} == {"texture.png"}
 
 

@@ -217,6 +217,14 @@ def build_parser() -> argparse.ArgumentParser:
         out.add_argument("--quiet", "-q", action="store_true", help="no progress on stderr")
         out.add_argument("--verbose", "-v", action="store_true",
                          help="a line per island" if name == "batch" else "print per-stage timings at the end")
+    view = sub.add_parser("view", help="serve a folder on 127.0.0.1 and open its page (NAME.html, index.html) "
+                          "in the browser", description="serve the folder of an islandkit page (NAME.html, a "
+                          "batch's index.html) on 127.0.0.1 on a free port, print the page's URL and open it in "
+                          "the browser, until Ctrl-C; pages whose mesh lies beside them need this, since a page "
+                          "opened from a file cannot read other files")
+    view.add_argument("path", metavar="DIR_OR_FILE", help="a page, or a folder (its index.html or its only page)")
+    view.add_argument("--no-open", dest="open_browser", action="store_false", help="only serve and print the URL")
+    view.add_argument("--port", type=int, default=0, metavar="N", help="port to listen on (default: a free one)")
     sub.add_parser("formats", help="list the formats: files written, options read, packages needed",
                    description="list the formats: files written, options read, packages needed")
     sub.add_parser("attributes", help="list the cell attributes the stages make (a Markdown table)",
@@ -275,6 +283,15 @@ def _run(args: argparse.Namespace) -> int:
 
         print("\n".join(describe(stage) for stage in STAGES))
         return EXIT_OK
+    if args.command == "view":
+        from .view import ViewError, serve
+
+        if not 0 <= args.port <= 65535:
+            raise UsageError(f"--port {args.port}: must be from 0 (a free port) to 65535")
+        try:
+            return serve(args.path, open_browser=args.open_browser, port=args.port)
+        except ViewError as exc:
+            raise UsageError(str(exc)) from None
     if args.command == "attributes":
         from .attributes import markdown_table
         from .pipeline import declared_attributes

@@ -13,6 +13,8 @@ The folder it fills:
   end of every run). Lines are appended by the submitting process only, each as one ``write`` of
   the whole line followed by ``fsync``, as each island finishes;
 - ``summary.csv``: one row per island of the manifest, rewritten atomically at the end;
+- ``index.html``: the same rows as a page, each with a thumbnail, sortable by any column, linking
+  to the island's ``NAME.html`` when ``html`` is a format (:mod:`~islandkit.batch.index`);
 - ``contact_sheet.png`` (``contact_sheet=True``): a thumbnail of every ok island, labelled with its seed.
 
 Resume: an island whose manifest row is ``ok``, carries the same ``config_hash`` (island config,
@@ -35,6 +37,7 @@ The package, by what each module computes (each imports only the ones above it):
 - :mod:`~islandkit.batch.engines`: the :class:`Engine` protocol, the local pool and Dask;
 - :mod:`~islandkit.batch.scheduler`: the run loop (:class:`Scheduler`) and the progress display;
 - :mod:`~islandkit.batch.outputs`: ``summary.csv`` and the contact sheet;
+- :mod:`~islandkit.batch.index`: ``index.html``;
 - :mod:`~islandkit.batch.runner`: :func:`run`;
 - :mod:`~islandkit.batch.cli`: the ``islandkit batch`` command.
 
@@ -46,7 +49,7 @@ from __future__ import annotations
 
 from .cli import add_arguments, cli_run
 from .engines import DaskEngine, Engine, LocalEngine
-from .errors import (CONTACT_SHEET_NAME, MANIFEST_NAME, MAX_SEEDS, SUMMARY_NAME, BatchError, BatchUsageError,
+from .errors import (CONTACT_SHEET_NAME, INDEX_NAME, MANIFEST_NAME, MAX_SEEDS, SUMMARY_NAME, BatchError, BatchUsageError,
                      PoolBroken, WorkerDied)
 from .manifest import config_hash, read_manifest
 from .names import Keep, name_function, parse_keep
@@ -69,6 +72,7 @@ __all__ = [
     "MANIFEST_NAME",
     "SUMMARY_NAME",
     "CONTACT_SHEET_NAME",
+    "INDEX_NAME",
     "Keep",
     "Engine",
     "LocalEngine",

@@ -16,6 +16,7 @@ __all__ = [
     "MANIFEST_NAME",
     "SUMMARY_NAME",
     "CONTACT_SHEET_NAME",
+    "INDEX_NAME",
     "LOCK_NAME",
     "THUMBS_DIR",
     "THUMB_PX",
@@ -28,8 +29,9 @@ MAX_SEEDS = 10_000_000
 MANIFEST_NAME = "manifest.jsonl"
 SUMMARY_NAME = "summary.csv"
 CONTACT_SHEET_NAME = "contact_sheet.png"
+INDEX_NAME = "index.html"
 #: Hidden files of the batch itself: a lock so two batches do not fill one folder at once, and the
-#: thumbnails of islands when ``png`` is not among the formats (for the contact sheet on resume).
+#: thumbnails of islands when ``png`` is not among the formats (for index.html and the contact sheet).
 LOCK_NAME = ".islandkit-batch.lock"
 THUMBS_DIR = ".islandkit-thumbs"
 THUMB_PX = 128

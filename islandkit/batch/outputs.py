@@ -12,24 +12,34 @@ from pathlib import Path
 from .errors import CONTACT_SHEET_MAX, CONTACT_SHEET_NAME, SUMMARY_NAME, THUMB_PX, THUMBS_DIR
 from .manifest import _write_atomic
 
-__all__ = ["_write_summary_csv", "_write_contact_sheet"]
+__all__ = ["_summary_table", "_write_summary_csv", "_write_contact_sheet"]
 
 
-def _write_summary_csv(out: Path, rows: dict[tuple[int, str], dict]) -> None:
+def _summary_table(rows: dict[tuple[int, str], dict]) -> tuple[list[str], list[list]]:
+    """The header and the rows of ``summary.csv`` (and of ``index.html``): one row per island, by
+    seed and name; the summary fields are every field any island has, in first-seen order."""
     fields: dict[str, None] = {}
     for key in sorted(rows):
         for field in (rows[key].get("summary") or {}):
             fields.setdefault(field)
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["seed", "name", "status", "error", "reason", "seconds", "peak_rss_bytes", "files", *fields])
+    header = ["seed", "name", "status", "error", "reason", "seconds", "peak_rss_bytes", "files", *fields]
+    body = []
     for key in sorted(rows):
         row = rows[key]
         summ = row.get("summary") or {}
-        writer.writerow([row["seed"], row["name"], row["status"], row.get("error") or "", row.get("reason") or "",
-                         "" if row.get("seconds") is None else row["seconds"],
-                         "" if row.get("peak_rss_bytes") is None else row["peak_rss_bytes"],
-                         len(row.get("files") or []), *("" if summ.get(f) is None else summ[f] for f in fields)])
+        body.append([row["seed"], row["name"], row["status"], row.get("error") or "", row.get("reason") or "",
+                     "" if row.get("seconds") is None else row["seconds"],
+                     "" if row.get("peak_rss_bytes") is None else row["peak_rss_bytes"],
+                     len(row.get("files") or []), *("" if summ.get(f) is None else summ[f] for f in fields)])
+    return header, body
+
+
+def _write_summary_csv(out: Path, rows: dict[tuple[int, str], dict]) -> None:
+    header, body = _summary_table(rows)
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(body)
     _write_atomic(out / SUMMARY_NAME, buf.getvalue().encode("utf-8"))
 
 

@@ -2,7 +2,7 @@
 
 Arguments are refused before anything is written; the scheduler is reached before the folder is
 created; the folder's lock is held for the whole run; the manifest is compacted at the start and
-at the end; ``summary.csv`` and the contact sheet are written last.
+at the end; ``summary.csv``, ``index.html`` and the contact sheet are written last.
 """
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from .engines import DaskEngine, LocalEngine
 from .errors import BatchError, BatchUsageError
 from .manifest import _batch_lock, _Manifest
 from .names import _check_names, name_function, parse_keep
+from .index import _write_index_html
 from .outputs import _write_contact_sheet, _write_summary_csv
 from .scheduler import Display, Scheduler
 from .seeds import _as_seeds
@@ -118,7 +119,7 @@ def run(
             finished = False
             try:
                 Scheduler(engine, manifest, display, seed_set, name_of, config, options, names, rules, retries,
-                          out_abs, bool(contact_sheet)).run()
+                          out_abs, thumbs=True).run()  # index.html shows a thumbnail of every island
                 finished = True
             finally:
                 engine.close(kill=not finished)
@@ -131,6 +132,7 @@ def run(
             rows = [manifest.rows[(seed, name_of(seed))] for seed in seed_set
                     if (seed, name_of(seed)) in manifest.rows]
             _write_summary_csv(out_abs, manifest.rows)
+            _write_index_html(out_abs, manifest.rows, names)
             if contact_sheet:
                 _write_contact_sheet(out_abs, rows, "png" in names)
             return rows

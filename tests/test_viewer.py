@@ -48,7 +48,9 @@ def pages(island, tmp_path_factory) -> dict[str, Path]:
     """The island's page embedded (the default) and with its mesh beside it (html_embed_limit 0)."""
     embedded = tmp_path_factory.mktemp("embedded")
     beside = tmp_path_factory.mktemp("beside")
-    exporters.export(island, "html", embedded, "isle", texture_size=512)
+    # Terraced here (every cell a flat prism, so the test can trace which cell a ray hits), the
+    # default style beside.
+    exporters.export(island, "html", embedded, "isle", texture_size=512, mesh_style="terraced")
     exporters.export(island, "html", beside, "big isle", texture_size=512, html_embed_limit=0)
     return {"embedded": embedded / "isle.html", "beside": beside / "big isle.html"}
 
@@ -83,7 +85,7 @@ def test_the_page_is_one_offline_file_and_the_same_bytes_every_time(island, page
     assert meta["source"] == {"embedded": True} and meta["n_cells"] == island.n_cells
     assert [layer["key"] for layer in meta["layers"]] == ["biome", "height", "rainfall", "temperature", "moisture",
                                                          "watershed", "flow"]
-    again = exporters.export(island, "html", tmp_path, "isle", texture_size=512)
+    again = exporters.export(island, "html", tmp_path, "isle", texture_size=512, mesh_style="terraced")
     assert [p.read_bytes() for p in again] == [pages["embedded"].read_bytes()]
 
 
@@ -166,8 +168,33 @@ def _island_drawn(shot: np.ndarray) -> float:
     return float((np.abs(centre - BACKGROUND).max(axis=2) > 24).mean())
 
 
-def _check_pick(page, island) -> int:
-    """Click the canvas centre like a user; the panel names a cell of this island near its centre."""
+def _cell_under_the_centre(page, island) -> tuple[int, np.ndarray]:
+    """The cell the ray through the screen's centre meets first on the terraced solid, and where.
+
+    Traced here from the page's camera alone: the solid is every cell's Voronoi polygon raised to
+    its height in metres (elevation_to_metres, the default scales), so the ray is marched in
+    steps of a few centimetres and the first point below its cell's top is the hit.
+    """
+    from scipy.spatial import cKDTree
+
+    from exporters.heights import HeightOptions, elevation_to_metres
+
+    view = page.evaluate("window.islandViewer.view()")
+    eye, target = np.array(view["eye"]), np.array(view["target"])
+    length = np.linalg.norm(target - eye)
+    points = eye + np.linspace(0.0, 1.5, 60_000)[:, None] * (target - eye)
+    xy = points[:, [0, 2]] + island.canvas_size / 2  # metres per unit 1: canvas units
+    inside = (xy >= 0).all(axis=1) & (xy <= island.canvas_size).all(axis=1)
+    cells = cKDTree(island.sites).query(xy)[1]
+    tops = elevation_to_metres(island.elevation, HeightOptions())[cells]
+    hit = np.flatnonzero(inside & (points[:, 1] <= tops))
+    assert hit.size, f"the centre ray ({length:.0f} m long) misses the island"
+    return int(cells[hit[0]]), xy[hit[0]]
+
+
+def _check_pick(page, island, traced: bool) -> int:
+    """Click the canvas centre like a user; the panel names the cell there (``traced``: the one
+    :func:`_cell_under_the_centre` finds, or one it touches; else one near the canvas centre)."""
     page.evaluate("window.islandViewer.picked = null")
     page.click(WIDTH / 2, HEIGHT / 2)
     cell = page.wait_for("window.islandViewer.picked !== null && document.getElementById('cell').dataset.cell", 20)
@@ -177,8 +204,13 @@ def _check_pick(page, island) -> int:
     values = page.evaluate(f"window.islandViewer.cellValues({cid})")
     assert values["elevation"] == pytest.approx(float(island.elevation[cid]), abs=1e-6)
     assert values["biome"] == int(island.biome[cid]) and values["watershed"] == int(island.watershed[cid])
-    # The camera looks at the canvas centre: the ray through the screen's centre meets the terrain
-    # near it, so the cell picked lies near the middle of the canvas (not a random id).
+    if traced:
+        expected, point = _cell_under_the_centre(page, island)
+        # The click lands on a pixel's corner, a metre or two from the exact ray: at a border
+        # between two cells either is right (their sites lie equally far from the point).
+        gap = np.hypot(*(island.sites[cid] - point)) - np.hypot(*(island.sites[expected] - point))
+        assert cid == expected or gap < 5.0, f"picked cell {cid}, the ray meets cell {expected} at {point}"
+    # The camera looks at the canvas centre, so the cell picked lies near it.
     offset = np.hypot(*(island.sites[cid] - island.canvas_size / 2)) / island.canvas_size
     assert offset < 0.25, f"cell {cid} at {island.sites[cid]} is far from the canvas centre"
     return cid
@@ -201,7 +233,7 @@ def test_the_page_from_a_file_draws_the_island_switches_layers_and_shows_a_click
     changed = (np.abs(height.astype(int) - biome.astype(int)).max(axis=2) > 30).mean()
     assert changed > 0.1, f"switching to the height layer changed only {changed:.1%} of the pixels"
 
-    _check_pick(page, island)
+    _check_pick(page, island, traced=True)
     assert page.errors == []
 
 
@@ -218,7 +250,7 @@ def test_a_page_with_its_mesh_beside_it_loads_through_islandkit_view_and_explain
         page.wait_for(READY)
         assert page.evaluate("window.islandViewer.error") is None
         assert _island_drawn(page.screenshot()) > 0.6
-        _check_pick(page, island)
+        _check_pick(page, island, traced=False)
     assert page.errors == []
 
 

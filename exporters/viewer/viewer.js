@@ -11,7 +11,7 @@
  * so every cell shows exactly one colour, as in the biome texture; a click renders the cell ids into an
  * offscreen buffer and reads the pixel under the pointer.
  * window.islandViewer exposes the state (ready, error, layer, picked, frames) and setLayer(key),
- * pickAt(x, y) and cellValues(id) for scripts and tests.
+ * pickAt(x, y), cellValues(id) and view() (the camera's eye and target in metres) for scripts and tests.
  */
 (function () {
   'use strict';
@@ -650,7 +650,8 @@ void main() {
     }, { passive: false });
     window.addEventListener('resize', requestRender);
 
-    Object.assign(state, { setLayer, pickAt, cellValues, showCell, render: requestRender });
+    const view = () => ({ eye: camera().eye, target: [...cam.target], relief });
+    Object.assign(state, { setLayer, pickAt, cellValues, showCell, view, render: requestRender });
     setLayer(meta.layers[0].key);
     showStatus('');
     state.ready = true;

@@ -162,10 +162,14 @@ def test_view_serves_the_folder_on_the_loopback_address(pages):
 
 
 def _island_drawn(shot: np.ndarray) -> float:
-    """Share of the central half of the screenshot that is not the page's background."""
+    """Share of the central half of the screenshot that is land: not the page's background and
+    not the blue of sea and lakes (the biome layer's greens and sands are redder than blue)."""
     h, w, _ = shot.shape
     centre = shot[h // 4 : 3 * h // 4, w // 4 : 3 * w // 4].astype(int)
-    return float((np.abs(centre - BACKGROUND).max(axis=2) > 24).mean())
+    drawn = np.abs(centre - BACKGROUND).max(axis=2) > 24
+    blue = centre[..., 2] > centre[..., 0] + 20
+    assert drawn.mean() > 0.75, f"only {drawn.mean():.0%} of the middle of the view is drawn"
+    return float((drawn & ~blue).mean())
 
 
 def _cell_under_the_centre(page, island) -> tuple[int, np.ndarray]:
@@ -223,7 +227,7 @@ def test_the_page_from_a_file_draws_the_island_switches_layers_and_shows_a_click
     assert page.evaluate("window.islandViewer.error") is None and page.errors == []
     biome = page.screenshot()
     assert biome.shape[:2] == (HEIGHT, WIDTH)
-    assert _island_drawn(biome) > 0.6, "the island fills the middle of the view"
+    assert _island_drawn(biome) > 0.25, "land fills a good part of the middle of the view"
 
     frames = page.evaluate("window.islandViewer.frames")
     page.evaluate("document.querySelector('#layers button[data-layer=\"height\"]').click()")
@@ -249,7 +253,7 @@ def test_a_page_with_its_mesh_beside_it_loads_through_islandkit_view_and_explain
         page.navigate(server.url)
         page.wait_for(READY)
         assert page.evaluate("window.islandViewer.error") is None
-        assert _island_drawn(page.screenshot()) > 0.6
+        assert _island_drawn(page.screenshot()) > 0.25
         _check_pick(page, island, traced=False)
     assert page.errors == []
 

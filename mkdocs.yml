@@ -78,6 +78,7 @@ nav:
       - glTF: formats/gltf.md
       - USD and usdz: formats/usd.md
       - OBJ, STL, PLY: formats/meshfiles.md
+      - 3D viewer page (html): formats/viewer.md
   - Engines:
       - Targets and recipes: engines/index.md
       - Engine outputs: engines/outputs.md

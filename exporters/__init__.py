@@ -12,6 +12,8 @@ another):
   shared product ``"usd terrain"``) and the prim authoring (:mod:`exporters._usdauthor`); the usdz
   archive is :mod:`exporters.usdzip`
 - ``obj``, ``stl`` and ``ply``: :mod:`exporters.meshfiles`
+- ``html``: :mod:`exporters.html` (the offline 3D viewer page; its JavaScript in ``exporters/viewer/``,
+  its mesh the ``gltf`` format's glb, reached through the registry)
 
 Shared products (neutral modules, no format; what several formats compute for each other is built
 once per export through :func:`islandkit.formats.memoized` / :func:`islandkit.formats.shared`):

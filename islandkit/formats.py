@@ -88,7 +88,7 @@ class Format:
         product is kept only while a format still to run names it. None (the default, for
         formats that do not say) keeps every product until the format has run.
     order : where it stands in ``islandkit formats``, ``--help`` and ``all`` (ascending; ties by
-        name). islandkit's own formats say 10 to 90; a plug-in that does not say comes after them.
+        name). islandkit's own formats say 10 to 95; a plug-in that does not say comes after them.
     """
 
     name: str

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from islandkit import IslandConfig, generate
-from islandkit.batch import CONTACT_SHEET_NAME, MANIFEST_NAME, SUMMARY_NAME, config_hash, run
+from islandkit.batch import CONTACT_SHEET_NAME, INDEX_NAME, MANIFEST_NAME, SUMMARY_NAME, config_hash, run
 from helpers import BATCH_TEST_HOOKS
 from islandkit.cli import main
 from islandkit.formats import get_format
@@ -42,8 +42,8 @@ def expected_files(name: str) -> set[str]:
 
 
 def island_files(out: Path) -> dict[str, bytes]:
-    """Every published island file (not the manifest, the csv, the sheet or hidden files)."""
-    skip = {MANIFEST_NAME, SUMMARY_NAME, CONTACT_SHEET_NAME}
+    """Every published island file (not the manifest, the csv, the index page, the sheet or hidden files)."""
+    skip = {MANIFEST_NAME, SUMMARY_NAME, INDEX_NAME, CONTACT_SHEET_NAME}
     return {p.name: p.read_bytes() for p in sorted(out.iterdir())
             if p.is_file() and p.name not in skip and not p.name.startswith(".")}
 
@@ -137,6 +137,10 @@ def test_manifest_lists_every_island_once_with_its_files_hashes_and_summary(loca
     csv_lines = (out / SUMMARY_NAME).read_text().splitlines()
     assert len(csv_lines) == 21 and csv_lines[0].startswith("seed,name,status")
     assert csv_lines[7].startswith("7,island_7,ok,")
+    # index.html: the csv's rows, each with the island's png as its thumbnail; no html format, no links.
+    index = (out / INDEX_NAME).read_text()
+    assert index.count("<tr class=") == 20 and index.count('<img src="island_') == 20
+    assert 'src="island_7.png"' in index and "<a href=" not in index
 
 
 def test_contact_sheet_without_png_renders_thumbnails_itself(tmp_path):

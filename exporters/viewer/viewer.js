@@ -10,6 +10,7 @@
  * Layers other than biome are drawn from a per-cell colour texture looked up by each vertex's cell id,
  * so every cell shows exactly one colour, as in the biome texture; a click renders the cell ids into an
  * offscreen buffer and reads the pixel under the pointer.
+ * The address's fragment may choose the first view: #layer=height&relief=2&cell=123.
  * window.islandViewer exposes the state (ready, error, layer, picked, frames) and setLayer(key),
  * pickAt(x, y), cellValues(id) and view() (the camera's eye and target in metres) for scripts and tests.
  */
@@ -320,16 +321,19 @@ void main() {
       }
       legend = { lo, hi, stops: [...[1, 0.5, 0].map((t) => SEA(t)), ...[0, 0.25, 0.5, 0.75, 1].map((t) => LAND(t))] };
     } else {
+      // Flow spans orders of magnitude (a hillslope cell's own rain to a river mouth): a log
+      // scale over the positive values, from the smallest to the largest; none is the lightest.
       const log = layer.scheme === 'flow';
-      const f = log ? (v) => Math.log10(1 + Math.max(0, v)) : (v) => v;
+      const f = log ? (v) => (v > 0 ? Math.log10(v) : NaN) : (v) => v;
       const [lo, hi] = finiteRange(Array.from(values, f));
       const colour = SCHEMES[layer.scheme] || SCHEMES.wet;
       for (let i = 0; i < n; i++) {
-        const v = values[i];
-        put(i, Number.isFinite(v) ? colour(hi > lo ? (f(v) - lo) / (hi - lo) : 0.5) : missing);
+        const v = values[i], t = f(v);
+        if (!Number.isFinite(v)) put(i, missing);
+        else put(i, colour(!Number.isFinite(t) ? 0 : hi > lo ? (t - lo) / (hi - lo) : 0.5));
       }
-      const [vlo, vhi] = finiteRange(values);
-      legend = { lo: vlo, hi: vhi, log, stops: [0, 0.25, 0.5, 0.75, 1].map(colour) };
+      legend = log ? { lo: 10 ** lo, hi: 10 ** hi, log, stops: [0, 0.25, 0.5, 0.75, 1].map(colour) }
+        : { lo, hi, log, stops: [0, 0.25, 0.5, 0.75, 1].map(colour) };
     }
     return { rgb, legend };
   }
@@ -388,7 +392,7 @@ void main() {
 
     const top = t0.translation[1] + Math.abs(t0.scale[1]);
     const radius = Math.hypot(half[0], half[1]);
-    const home = { yaw: -0.55, pitch: 0.72, dist: radius * 1.9, target: [cx, 0, cz] };
+    const home = { yaw: -0.55, pitch: 0.72, dist: radius * 1.75, target: [cx, 0, cz] };
     const cam = { ...home, target: [...home.target] };
     let relief = 1;
     let showWater = true;
@@ -574,7 +578,7 @@ void main() {
       const labels = document.createElement('div');
       labels.className = 'bar-labels';
       const unit = layer.unit ? ` ${layer.unit}` : '';
-      const fmt = (v) => Math.abs(v) >= 100 ? v.toFixed(0) : v.toPrecision(3);
+      const fmt = (v) => Math.abs(v) >= 1e6 ? v.toExponential(2) : Math.abs(v) >= 100 ? v.toFixed(0) : v.toPrecision(3);
       labels.append(Object.assign(document.createElement('span'), { textContent: fmt(legend.lo) + unit }),
         Object.assign(document.createElement('span'), { textContent: (legend.log ? 'log scale, ' : '') + fmt(legend.hi) + unit }));
       box.append(bar, labels);
@@ -652,7 +656,17 @@ void main() {
 
     const view = () => ({ eye: camera().eye, target: [...cam.target], relief });
     Object.assign(state, { setLayer, pickAt, cellValues, showCell, view, render: requestRender });
-    setLayer(meta.layers[0].key);
+    // A link may say what to show first: NAME.html#layer=height&relief=2&cell=123.
+    const asked = new URLSearchParams(location.hash.slice(1));
+    const askedRelief = asked.get('relief');
+    if (askedRelief && $('relief').querySelector(`option[value="${CSS.escape(askedRelief)}"]`)) {
+      $('relief').value = askedRelief;
+      relief = Number(askedRelief);
+    }
+    const askedLayer = asked.get('layer');
+    setLayer(meta.layers.some((l) => l.key === askedLayer) ? askedLayer : meta.layers[0].key);
+    const askedCell = Number(asked.get('cell'));
+    if (asked.has('cell') && Number.isInteger(askedCell) && askedCell >= 0 && askedCell < n) showCell(askedCell);
     showStatus('');
     state.ready = true;
   }

@@ -128,8 +128,19 @@ class Page:
         elif method == "Log.entryAdded" and params.get("entry", {}).get("level") == "error":
             self.errors.append(f"log: {params['entry'].get('text')} ({params['entry'].get('url', '')})")
 
-    def navigate(self, url: str) -> None:
+    def navigate(self, url: str, timeout: float = 60.0) -> None:
+        """Open ``url`` and return once its load event has fired (so no later check reads the old page)."""
+        seen = len(self.events)
         self.call("Page.navigate", url=url)
+        deadline = time.monotonic() + timeout
+        while not any(e.get("method") == "Page.loadEventFired" for e in self.events[seen:]):
+            if time.monotonic() > deadline:
+                raise AssertionError(f"{url} did not finish loading within {timeout:g} s; errors: {self.errors}")
+            self.ws.settimeout(max(0.1, deadline - time.monotonic()))
+            try:
+                self._event(json.loads(self.ws.recv()))
+            finally:
+                self.ws.settimeout(60)
 
     def evaluate(self, expression: str, await_promise: bool = False):
         result = self.call("Runtime.evaluate", expression=expression, returnByValue=True, awaitPromise=await_promise)

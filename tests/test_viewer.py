@@ -127,6 +127,23 @@ def test_view_of_a_missing_path_is_one_line_and_exit_2(tmp_path, capsys):
     assert err.count("\n") == 1 and "no such file or folder" in err
 
 
+def test_view_prints_the_url_and_opens_it_in_the_browser(tmp_path, monkeypatch, capsys):
+    import islandkit.view as view
+
+    opened = []
+    monkeypatch.setattr(view.webbrowser, "open", opened.append)
+
+    class Once(view.ThreadingHTTPServer):
+        def serve_forever(self, poll_interval=0.5):  # Ctrl-C at once: the command's normal end
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(view, "make_server", lambda folder, port=0: Once((view.HOST, port), view._Handler))
+    (tmp_path / "my isle.html").write_text("<p>isle</p>")
+    assert islandkit.cli.main(["view", str(tmp_path)]) == 0
+    url = capsys.readouterr().out.strip()
+    assert re.fullmatch(r"http://127\.0\.0\.1:\d+/my%20isle\.html", url) and opened == [url]
+
+
 class _Server:
     """``islandkit view FOLDER --no-open`` in a subprocess: its URL, stopped by its own pid at the end."""
 

@@ -99,9 +99,10 @@ def test_above_the_embed_limit_the_mesh_and_values_lie_beside_the_page(island, p
     assert (folder / "big isle.viewer.glb").read_bytes()[:4] == b"glTF"
 
 
-def test_the_embed_limit_is_an_option_with_a_range():
-    code = islandkit.cli.main(["export", "-f", "html", "--html-embed-limit", "-1", "--out", "/nonexistent"])
-    assert code == 2
+def test_the_embed_limit_is_an_option_with_a_range(tmp_path, capsys):
+    code = islandkit.cli.main(["export", "-f", "html", "--html-embed-limit", "-1", "--out", str(tmp_path / "o")])
+    assert code == 2 and not (tmp_path / "o").exists()
+    assert "html_embed_limit = -1: must be an integer from 0 to 4096" in capsys.readouterr().err
 
 
 # -- islandkit view ---------------------------------------------------------------------------------------
@@ -306,4 +307,16 @@ def test_the_batch_index_loads_sorts_and_links_to_every_page(page, tmp_path):
     page.navigate(sorted(links)[0])
     page.wait_for(READY)
     assert page.evaluate("window.islandViewer.error") is None
+
+    # Through islandkit view: the folder opens its index, whose links and thumbnails the server answers.
+    with _Server(tmp_path) as server:
+        assert server.url.endswith("/index.html")
+        page.navigate(server.url)
+        page.wait_for("window.islandIndex && window.islandIndex.ready")
+        assert page.evaluate(seeds) == [1, 2, 3]
+        assert page.wait_for("Array.from(document.images).every(i => i.complete && i.naturalWidth > 0) "
+                             "&& document.images.length") == 3
+        for link in page.evaluate("Array.from(document.links).map(a => a.href)"):
+            with urllib.request.urlopen(link, timeout=10) as r:
+                assert r.status == 200 and b"island-meta" in r.read()
     assert page.errors == []

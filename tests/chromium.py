@@ -5,9 +5,11 @@ chose to ``DevToolsActivePort`` in its profile folder), and one page target is d
 websocket with ``websocket-client``. Every JavaScript exception (``Runtime.exceptionThrown``),
 ``console.error`` and browser log entry of level error is collected in :attr:`Page.errors`.
 
-Software GL: ``--use-angle=swiftshader --enable-unsafe-swiftshader`` gives WebGL2 without a GPU
-(Chromium 120+ no longer falls back to SwiftShader for WebGL unless told it may); ``--no-sandbox``
-because the tests may run as root.
+Software GL: ``--use-angle=swiftshader --enable-unsafe-swiftshader`` asks for SwiftShader's WebGL2
+without a GPU. Debian's chromium 156 headless picked SwiftShader here with or without them (its
+WEBGL_debug_renderer_info said "ANGLE (Google, Vulkan 1.3.0 (SwiftShader Device (Subzero)) ...")
+for both); they are passed so that a build which no longer falls back to it by itself still does.
+``--no-sandbox`` because the tests may run as root.
 """
 from __future__ import annotations
 

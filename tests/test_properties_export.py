@@ -135,9 +135,9 @@ def test_every_format_is_byte_identical_across_processes(seed, style, tmp_path):
     first = _digests(args, tmp_path / "a")
     second = _digests(args, tmp_path / "b")
     assert first == second
-    assert len(first) == 21  # the seed's island had 17: the default's 22 biomes take 6 mask files, not 2
+    assert len(first) == 22  # the seed's island had 17: the default's 22 biomes take 6 mask files, not 2; d.html
     other = _digests([*args[:1], str(seed + 100), *args[2:]], tmp_path / "c")
-    assert all(other[k] != first[k] for k in first if k.endswith((".json", ".glb", ".usdc", ".png")))
+    assert all(other[k] != first[k] for k in first if k.endswith((".json", ".glb", ".usdc", ".png", ".html")))
 
 
 engine_options = st.fixed_dictionaries(

@@ -31,8 +31,13 @@ def exported(small_island, tmp_path_factory):
 # -- validators ----------------------------------------------------------------------------------
 
 
-def test_export_validates_against_the_shipped_geojson_schema(exported):
-    errors = list(geojson_validator().iter_errors(exported[1]))
+#: jsonschema-rs validates the suite's files; jsonschema, the reference implementation, must agree.
+VALIDATORS = pytest.mark.parametrize("reference", [False, True], ids=["jsonschema-rs", "jsonschema"])
+
+
+@VALIDATORS
+def test_export_validates_against_the_shipped_geojson_schema(exported, reference):
+    errors = list(geojson_validator(reference).iter_errors(exported[1]))
     assert errors == [], errors[:3]
 
 
@@ -51,13 +56,14 @@ BREAKAGES = {
 }
 
 
+@VALIDATORS
 @pytest.mark.parametrize("breakage", list(BREAKAGES))
-def test_schema_rejects_broken_documents(exported, breakage):
+def test_schema_rejects_broken_documents(exported, breakage, reference):
     doc = copy.deepcopy(exported[1])
     doc["features"] = doc["features"][:16]
-    assert geojson_validator().is_valid(doc)
+    assert geojson_validator(reference).is_valid(doc)
     BREAKAGES[breakage](doc)
-    assert not geojson_validator().is_valid(doc)
+    assert not geojson_validator(reference).is_valid(doc)
 
 
 def test_geojson_package_says_valid_and_catches_an_open_ring(exported):

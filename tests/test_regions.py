@@ -39,9 +39,14 @@ def half_step(decimals: int) -> float:
 # -- the schema --------------------------------------------------------------------------------------
 
 
-def test_export_validates_against_the_shipped_schema(exported):
+#: jsonschema-rs validates the suite's files; jsonschema, the reference implementation, must agree.
+VALIDATORS = pytest.mark.parametrize("reference", [False, True], ids=["jsonschema-rs", "jsonschema"])
+
+
+@VALIDATORS
+def test_export_validates_against_the_shipped_schema(exported, reference):
     _, doc = exported
-    errors = list(regions_validator().iter_errors(doc))
+    errors = list(regions_validator(reference).iter_errors(doc))
     assert errors == [], errors[:3]
 
 
@@ -102,13 +107,15 @@ def short_doc(exported):
     return doc
 
 
-def test_short_document_is_valid_so_each_breakage_below_is_what_fails(short_doc):
-    assert regions_validator().is_valid(short_doc)
+@VALIDATORS
+def test_short_document_is_valid_so_each_breakage_below_is_what_fails(short_doc, reference):
+    assert regions_validator(reference).is_valid(short_doc)
 
 
+@VALIDATORS
 @pytest.mark.parametrize("breakage", list(BREAKAGES))
-def test_schema_rejects_broken_documents(short_doc, breakage):
-    assert not regions_validator().is_valid(_broken(short_doc, BREAKAGES[breakage]))
+def test_schema_rejects_broken_documents(short_doc, breakage, reference):
+    assert not regions_validator(reference).is_valid(_broken(short_doc, BREAKAGES[breakage]))
 
 
 # -- header ------------------------------------------------------------------------------------------

@@ -282,7 +282,9 @@ def test_every_format_exports_and_validates_the_metre_rivers(tmp_path):
     config = islandkit.IslandConfig().with_preset("natural").replace(seed=2, cells=3000, **METRES)
     isl = islandkit.generate(config)
     assert isl.rivers and any(len(r.points) > 2 * len(r.cells) for r in isl.rivers)
-    written = exporters.export(isl, "all", tmp_path, "m", texture_size=256, heightmap_size=129)
+    # The formats that carry river polylines or strokes (test_uplift exports the default island in all).
+    written = exporters.export_many(isl, ["json", "geojson", "png", "gltf", "usd"], tmp_path, "m",
+                                    exporters.ExportOptions(texture_size=256, heightmap_size=129))
     names = {p.name: p for p in written}
     doc = json.loads(names["m.regions.json"].read_text(encoding="utf-8"))
     assert list(regions_validator().iter_errors(doc)) == []

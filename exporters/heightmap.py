@@ -19,7 +19,7 @@ from islandkit.options import OptionSpec, option
 from .heights import HeightOptions, elevation_to_metres
 from .trigrid import linear_on_delaunay, linear_on_triangles
 
-__all__ = ["HeightmapOptions", "HEIGHTMAP_SIZES", "surface_elevation", "heightmap_points", "heightmap_axis", "heightmap_metres", "heightmap",
+__all__ = ["HeightmapOptions", "HEIGHTMAP_SIZES", "surface_elevation", "heightmap_points", "surface_triangulation", "SurfaceTriangulation", "heightmap_axis", "heightmap_metres", "heightmap",
            "heightmap_mapping", "heightmap_values", "heightmap_formats", "heightmap_file_suffixes", "HEIGHTMAP_FORMATS", "UNITY_HEIGHTMAP_SIZES",
            "UNREAL_HEIGHTMAP_SIZES", "MAX_VALUE"]
 
@@ -112,6 +112,56 @@ def heightmap_points(island, options) -> tuple[np.ndarray, np.ndarray, np.ndarra
     canvas = float(island.canvas_size)
     points, source = covering_points(sites, canvas)
     return points, np.concatenate([metres, metres[source]]), metres, canvas
+
+
+@dataclass(frozen=True, eq=False)
+class SurfaceTriangulation:
+    """The heightmap's surface as triangles: what :func:`heightmap_metres` interpolates over.
+
+    Attributes
+    ----------
+    points : (p, 2) float64, the n sites first, then their mirror images
+    values : (p,) float64, metres at each point
+    point_cell : (p,) int64, the cell each point is (a mirror image: its site's cell)
+    simplices : (t, 3) int, triangles over ``points``
+    """
+
+    points: np.ndarray
+    values: np.ndarray
+    point_cell: np.ndarray
+    simplices: np.ndarray
+
+    def weights(self, xs: np.ndarray, ys: np.ndarray):
+        """The triangle and barycentric weights of every grid point (:func:`exporters.trigrid.triangle_weights`);
+        a point outside every triangle (rounding on the canvas edge) takes its nearest point's value."""
+        from .trigrid import triangle_weights
+
+        w = triangle_weights(self.points, self.simplices, xs, ys)
+        if not w.inside.all():
+            from scipy.spatial import cKDTree
+
+            # Each such pixel gets a degenerate triangle (its nearest point three times), appended.
+            rows, cols = np.nonzero(~w.inside)
+            _, idx = cKDTree(self.points).query(np.column_stack([xs[cols], ys[rows]]))
+            w.which[rows, cols] = len(w.triangles) + np.arange(len(idx))
+            w.triangles = np.concatenate([w.triangles, np.repeat(idx[:, None], 3, axis=1)])
+            w.l1[rows, cols] = w.l2[rows, cols] = 0.0
+        return w
+
+
+def surface_triangulation(island, options) -> SurfaceTriangulation:
+    """The sites and mirror images of :func:`heightmap_points`, their cells and their Delaunay
+    triangles (the cell stage's own when it triangulated these very points)."""
+    points, values, _, canvas = heightmap_points(island, options)
+    _, source = covering_points(np.asarray(island.sites, dtype=np.float64), canvas)
+    point_cell = np.concatenate([np.arange(island.n_cells), np.asarray(source, dtype=np.int64)])
+    cells = island.cells
+    known = getattr(cells, "triangulation_points", None)
+    if known is not None and known.shape == points.shape and np.array_equal(known, points):
+        simplices = cells.triangulation_simplices
+    else:
+        simplices = Delaunay(points).simplices
+    return SurfaceTriangulation(points, values, point_cell, simplices)
 
 
 def heightmap_axis(canvas: float, size: int) -> np.ndarray:

@@ -123,7 +123,7 @@ def _texture_png(island, options) -> bytes:
     return png_bytes(painted, text)
 
 
-def png_bytes(image: np.ndarray, text: dict[str, str] | None = None) -> bytes:
+def png_bytes(image: np.ndarray, text: dict[str, str] | None = None, *, compress_level: int = 6) -> bytes:
     """Encode an array as PNG, deterministically (no timestamps), with optional tEXt chunks.
 
     ``image`` is (h, w, 3|4) uint8, (h, w) uint8, or (h, w) uint16 (16-bit grayscale).
@@ -139,7 +139,7 @@ def png_bytes(image: np.ndarray, text: dict[str, str] | None = None) -> bytes:
     for key, value in (text or {}).items():
         info.add_text(key, value)
     buf = io.BytesIO()
-    pil.save(buf, format="PNG", pnginfo=info, optimize=False, compress_level=6)
+    pil.save(buf, format="PNG", pnginfo=info, optimize=False, compress_level=compress_level)
     return buf.getvalue()
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["linear_on_triangles", "linear_on_delaunay"]
+__all__ = ["linear_on_triangles", "linear_on_delaunay", "triangle_weights", "TriangleWeights"]
 
 #: Barycentric tolerance: a grid point counts as inside a triangle when every barycentric
 #: coordinate is >= -_EPS (scipy.spatial.Delaunay.find_simplex uses the same 100 * DBL_EPSILON).
@@ -100,23 +100,31 @@ def linear_on_triangles(points, values, triangles, xs, ys) -> np.ndarray:
     return grid
 
 
-def _rasterise(pts, vals, tri, xs, ys, margin, out) -> None:
-    """Write the value of every grid pixel inside one of ``tri`` into ``out`` (the flat grid, a view)."""
+def _rasterise(pts, vals, tri, xs, ys, margin, out, bary=None, first_id: int = 0) -> None:
+    """Write the value of every grid pixel inside one of ``tri`` into ``out`` (the flat grid, a view).
+
+    With ``bary = (tri_out, l1_out, l2_out)`` (flat grids) it writes, instead of a value, the index
+    of the pixel's triangle (``first_id`` + its row in ``tri``) and its barycentric l1, l2."""
     # Per-triangle affine maps, vertex 0 as origin: barycentric l1 = a1*dx + b1*dy,
     # l2 = a2*dx + b2*dy with (dx, dy) = p - p0; value = v0 + l1*(v1 - v0) + l2*(v2 - v0).
     p0, p1, p2 = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
     e1, e2 = p1 - p0, p2 - p0
     det = e1[:, 0] * e2[:, 1] - e2[:, 0] * e1[:, 1]
     ok = (det != 0.0) & np.isfinite(det)
+    ids = np.arange(first_id, first_id + len(tri))
     if not ok.all():
+        ids = ids[ok]
         tri, p0, p1, p2, e1, e2, det = tri[ok], p0[ok], p1[ok], p2[ok], e1[ok], e2[ok], det[ok]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         inv = 1.0 / det
     a1, b1 = e2[:, 1] * inv, -e2[:, 0] * inv
     a2, b2 = -e1[:, 1] * inv, e1[:, 0] * inv
-    v0 = vals[tri[:, 0]]
-    dv1 = vals[tri[:, 1]] - v0
-    dv2 = vals[tri[:, 2]] - v0
+    if vals is None:  # weights only (triangle_weights): no value to carry
+        v0 = dv1 = dv2 = np.zeros(len(tri))
+    else:
+        v0 = vals[tri[:, 0]]
+        dv1 = vals[tri[:, 1]] - v0
+        dv2 = vals[tri[:, 2]] - v0
 
     tx = np.stack([p0[:, 0], p1[:, 0], p2[:, 0]], axis=1)
     ty = np.stack([p0[:, 1], p1[:, 1], p2[:, 1]], axis=1)
@@ -166,6 +174,15 @@ def _rasterise(pts, vals, tri, xs, ys, margin, out) -> None:
             l2 = np.repeat(pair_a2[q], w) * dx
             l2 += np.repeat(pair_l2[q], w)
             inside = (l1 >= -_EPS) & (l2 >= -_EPS)
+            if bary is not None:
+                inside &= l1 + l2 <= 1.0 + _EPS
+                flat = step
+                flat += np.repeat(pair_flat[q] - first, w)
+                at = flat[inside]
+                bary[0][at] = np.repeat(ids[pair_t[q]], w)[inside]
+                bary[1][at] = l1[inside]
+                bary[2][at] = l2[inside]
+                continue
             l1 += l2
             inside &= l1 <= 1.0 + _EPS
             value = np.repeat(pair_slope[q], w) * dx
@@ -173,6 +190,60 @@ def _rasterise(pts, vals, tri, xs, ys, margin, out) -> None:
             flat = step
             flat += np.repeat(pair_flat[q] - first, w)
             out[flat[inside]] = value[inside]
+
+
+class TriangleWeights:
+    """Which triangle every grid pixel lies in and its barycentric weights: the rasterisation of
+    :func:`linear_on_triangles` computed once, for many values over the same triangles.
+
+    Attributes
+    ----------
+    triangles : (t, 3) int64, the triangles (vertex indices)
+    which : (ny, nx) int64, the pixel's triangle, -1 outside every triangle
+    l1, l2 : (ny, nx) float64, its barycentric weights of vertices 1 and 2 (vertex 0 has the rest)
+    """
+
+    def __init__(self, triangles: np.ndarray, which: np.ndarray, l1: np.ndarray, l2: np.ndarray) -> None:
+        self.triangles, self.which, self.l1, self.l2 = triangles, which, l1, l2
+
+    @property
+    def inside(self) -> np.ndarray:
+        """(ny, nx) bool: the pixels inside some triangle."""
+        return self.which >= 0
+
+    def interpolate(self, values: np.ndarray) -> np.ndarray:
+        """``values`` (p,) at the vertices, linear across the triangles: (ny, nx) float64 (NaN
+        outside), the arithmetic of :func:`linear_on_triangles` (v0 + l1 (v1 - v0) + l2 (v2 - v0))."""
+        v = np.asarray(values, dtype=np.float64)[self.triangles]  # (t, 3)
+        v0 = np.append(v[:, 0], np.nan)  # index -1: outside
+        d1 = np.append(v[:, 1] - v[:, 0], np.nan)
+        d2 = np.append(v[:, 2] - v[:, 0], np.nan)
+        out = d1[self.which]
+        out *= self.l1
+        out += v0[self.which]
+        out += d2[self.which] * self.l2
+        return out
+
+
+def triangle_weights(points, triangles, xs, ys) -> TriangleWeights:
+    """The triangle and barycentric weights of every grid point ``(xs[j], ys[i])``
+    (:class:`TriangleWeights`), by the same rasteriser, tolerance and tie rule as
+    :func:`linear_on_triangles`, so ``weights.interpolate(values)`` equals it to rounding."""
+    pts = np.asarray(points, dtype=np.float64)
+    tri = np.asarray(triangles).reshape(-1, 3).astype(np.int64)
+    xs = np.asarray(xs, dtype=np.float64)
+    ys = np.asarray(ys, dtype=np.float64)
+    n = len(xs) * len(ys)
+    which = np.full(n, -1, dtype=np.int64)
+    l1 = np.zeros(n)
+    l2 = np.zeros(n)
+    if len(tri) and n:
+        scale = max(float(np.abs(pts).max(initial=0.0)), float(np.abs(xs).max()), float(np.abs(ys).max()), 1e-300)
+        margin = 1e-9 * scale
+        for lo in range(0, len(tri), _TRIANGLE_CHUNK):
+            _rasterise(pts, None, tri[lo : lo + _TRIANGLE_CHUNK], xs, ys, margin, None, (which, l1, l2), lo)
+    shape = (len(ys), len(xs))
+    return TriangleWeights(tri, which.reshape(shape), l1.reshape(shape), l2.reshape(shape))
 
 
 def linear_on_delaunay(tri, values, xs, ys) -> np.ndarray:

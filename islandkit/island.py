@@ -148,5 +148,23 @@ class Island:
         """Share of the canvas area that is land."""
         return float(self.area[self.is_land].sum() / self.area.sum())
 
+    def _repr_png_(self) -> bytes:
+        """The island's shaded map (the ``preview`` format at 512 px), for notebooks (IPython
+        shows an object's ``_repr_png_``).
+
+        The format is looked up in the registry and written into a temporary folder, as
+        ``islandkit export -f preview`` would write it: islandkit itself does not import the
+        exporters (they are plug-ins behind the ``islandkit.formats`` entry points), and the
+        lookup happens only when a notebook asks for the picture.
+        """
+        import tempfile
+        from pathlib import Path
+
+        from .formats import export
+
+        with tempfile.TemporaryDirectory(prefix="islandkit-repr-") as tmp:
+            (path,) = export(self, "preview", tmp, "island", preview_size=512)
+            return Path(path).read_bytes()
+
     def __repr__(self) -> str:
         return f"Island(seed={self.seed}, n_cells={self.n_cells}, land_fraction={self.land_fraction:.3f})"

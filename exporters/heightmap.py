@@ -149,12 +149,18 @@ class SurfaceTriangulation:
         return w
 
 
-def surface_triangulation(island, options) -> SurfaceTriangulation:
+def surface_triangulation(island, options=None) -> SurfaceTriangulation:
     """The sites and mirror images of :func:`heightmap_points`, their cells and their Delaunay
-    triangles (the cell stage's own when it triangulated these very points)."""
-    points, values, _, canvas = heightmap_points(island, options)
-    _, source = covering_points(np.asarray(island.sites, dtype=np.float64), canvas)
+    triangles (the cell stage's own when it triangulated these very points); ``values`` are the
+    metres when ``options`` are given, else zeros (for colours and other per-cell values)."""
+    sites = np.asarray(island.sites, dtype=np.float64)
+    canvas = float(island.canvas_size)
+    points, source = covering_points(sites, canvas)
     point_cell = np.concatenate([np.arange(island.n_cells), np.asarray(source, dtype=np.int64)])
+    if options is not None:
+        values = elevation_to_metres(surface_elevation(island), options.spec(HeightOptions))[point_cell]
+    else:
+        values = np.zeros(len(points))
     cells = island.cells
     known = getattr(cells, "triangulation_points", None)
     if known is not None and known.shape == points.shape and np.array_equal(known, points):

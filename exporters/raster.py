@@ -28,6 +28,9 @@ class TextureOptions(OptionSpec):
     texture_size: int = option(2048, "side of the biome texture and masks in pixels",
                                low=MIN_TEXTURE_SIZE, high=MAX_TEXTURE_SIZE, metavar="PX")
     outline: bool = option(False, "draw thin cell borders on the texture")
+    texture_blend: float = option(3.0, "blend biome colours (and lakes) across cell borders over this many pixels "
+                                  "of a 2048 px texture, scaled with texture_size; 0: one exact colour per cell",
+                                  low=0.0, high=64.0, metavar="PX")
     shallow_water: float = option(0.0, "paint sea cells within this distance of the coast (canvas units) "
                                   "in a lighter blue, fading to the ocean's; 0: off", low=0.0, high=1e7,
                                   metavar="DIST")

@@ -19,11 +19,11 @@ from islandkit.options import OptionSpec, option
 from .heights import UnitsOptions
 from .raster import (MAX_TEXTURE_SIZE, MIN_TEXTURE_SIZE, TextureOptions, cell_of_pixel, cell_of_pixel_bruteforce,
                      pixel_centres, texture_cells)
-from .water import WaterOptions, paint_water
+from .water import WaterOptions, lake_colors, paint_water
 
 __all__ = ["TextureOptions", "PaletteOptions", "pixel_centres", "cell_of_pixel", "cell_of_pixel_bruteforce",
            "texture_cells", "cell_colors", "biome_texture", "texture_png", "png_bytes", "biome_masks",
-           "mask_channel_names", "shallow_sea", "SHALLOW_COLOR", "MASK_KERNEL", "MIN_TEXTURE_SIZE", "MAX_TEXTURE_SIZE"]
+           "mask_channel_names", "shallow_sea", "blend_cell_borders", "blend_width", "SHALLOW_COLOR", "MASK_KERNEL", "MIN_TEXTURE_SIZE", "MAX_TEXTURE_SIZE"]
 
 
 #: The colour of the shallowest sea (at the coast) in the ``shallow_water`` band; it fades to the
@@ -89,13 +89,18 @@ def biome_texture(island, size: int, *, outline: bool = False, show_freshwater: 
         colors = shallow_sea(island, shallow_water, colors)
     rgb = colors[cells]
     if outline:
-        # A pixel whose right or lower neighbour is another cell is on a border: one pixel wide,
-        # darkened rather than black so the borders stay quiet (the seed asks that edges not dominate).
-        border = np.zeros(cells.shape, dtype=bool)
-        border[:, :-1] |= cells[:, :-1] != cells[:, 1:]
-        border[:-1, :] |= cells[:-1, :] != cells[1:, :]
-        rgb[border] = (rgb[border].astype(np.uint16) * 3 // 4).astype(np.uint8)
+        _darken_borders(rgb, cells)
     return rgb
+
+
+def _darken_borders(rgb: np.ndarray, cells: np.ndarray) -> None:
+    """Darken, in place, every pixel whose right or lower neighbour is another cell."""
+    # One pixel wide, darkened rather than black so the borders stay quiet (the seed asks that
+    # edges not dominate).
+    border = np.zeros(cells.shape, dtype=bool)
+    border[:, :-1] |= cells[:, :-1] != cells[:, 1:]
+    border[:-1, :] |= cells[:-1, :] != cells[1:, :]
+    rgb[border] = (rgb[border].astype(np.uint16) * 3 // 4).astype(np.uint8)
 
 
 def texture_png(island, options) -> bytes:
@@ -108,18 +113,113 @@ def texture_png(island, options) -> bytes:
                   (TextureOptions, PaletteOptions, WaterOptions, UnitsOptions))
 
 
+def blend_width(texture_size: int, texture_blend: float) -> float:
+    """The blend's half-width in pixels of a ``texture_size`` texture: ``texture_blend`` is given
+    for a 2048 px texture, so the blend covers the same share of the canvas at every size."""
+    return float(texture_blend) * texture_size / 2048.0
+
+
+def blend_cell_borders(island, rgb: np.ndarray, cells: np.ndarray, colors: np.ndarray, width: float) -> np.ndarray:
+    """The one-colour-per-cell texture ``rgb`` with its colours blended across cell borders.
+
+    Every pixel mixes its cell's colour with the colours of the cell sites linear across their
+    Delaunay triangles (each site carries its cell's colour, mapgen4's smooth colouring):
+    ``(1 - t) * own + t * linear``, where ``t`` is 1 on a cell border and falls to 0 at ``width``
+    pixels from it (the distance transform of the border pixels). The linear colours are
+    continuous and ``t`` is 1 on both sides of every border, so no polygon edge is left; the
+    width is capped per cell at the distance from its site to its border, so the pixel of every
+    site keeps the cell's exact colour. Only borders between different colours count: inside one
+    colour there is nothing to blend.
+
+    Parameters
+    ----------
+    rgb : (size, size, 3) uint8, ``colors[cells]`` (outline and all)
+    cells : (size, size) int32, :func:`cell_of_pixel`
+    colors : (n, 3) uint8, the colour of every cell
+    width : blend half-width in pixels, > 0
+
+    Returns
+    -------
+    rgb : (size, size, 3) uint8, a new array
+    """
+    from scipy.ndimage import distance_transform_edt
+
+    from .heightmap import surface_triangulation
+
+    size = cells.shape[0]
+    # Borders between cells of different colours: a border inside one colour has nothing to
+    # blend (and blending it with a third cell's colour would draw the polygon, not hide it).
+    key = _colour_key(np.asarray(colors))[cells]
+    border = np.zeros(cells.shape, dtype=bool)
+    across = key[:, :-1] != key[:, 1:]
+    border[:, :-1] |= across
+    border[:, 1:] |= across
+    across = key[:-1, :] != key[1:, :]
+    border[:-1, :] |= across
+    border[1:, :] |= across
+    if not border.any():
+        return rgb.copy()
+    distance = distance_transform_edt(~border)
+    # Cap each cell's width at its site pixel's distance to the border: t = 0 there.
+    site_px = np.clip((np.asarray(island.sites, dtype=np.float64) * (size / island.canvas_size)).astype(np.int64),
+                      0, size - 1)
+    own = cells[site_px[:, 1], site_px[:, 0]] == np.arange(island.n_cells)
+    cap = np.full(island.n_cells, float(width))
+    cap[own] = np.minimum(cap[own], distance[site_px[own, 1], site_px[own, 0]])
+    cap = np.maximum(cap, 1e-9)
+    t = np.clip(1.0 - distance / cap[cells], 0.0, 1.0)
+    near = np.nonzero(t > 0.0)  # only pixels near a border change
+    out = rgb.copy()
+    axis = (np.arange(size) + 0.5) * (island.canvas_size / size)
+    surface = surface_triangulation(island)
+    weights = surface.weights(axis, axis)
+    which, l1, l2 = weights.which[near], weights.l1[near], weights.l2[near]
+    tri = weights.triangles[which]
+    site_colors = np.asarray(colors, dtype=np.float64)[surface.point_cell]
+    tn = t[near][:, None]
+    linear = (site_colors[tri[:, 0]] * (1.0 - l1 - l2)[:, None] + site_colors[tri[:, 1]] * l1[:, None]
+              + site_colors[tri[:, 2]] * l2[:, None])
+    mixed = rgb[near].astype(np.float64) * (1.0 - tn) + linear * tn
+    out[near] = np.clip(np.rint(mixed), 0, 255).astype(np.uint8)
+    return out
+
+
+def _colour_key(colors: np.ndarray) -> np.ndarray:
+    """(n,) int64: one integer per distinct (r, g, b) of ``colors`` ((n, 3) uint8)."""
+    c = colors.astype(np.int64)
+    return (c[:, 0] << 16) | (c[:, 1] << 8) | c[:, 2]
+
+
 def _texture_png(island, options) -> bytes:
     texture, colours = options.spec(TextureOptions), options.spec(PaletteOptions)
     size = texture.texture_size
-    rgb = biome_texture(island, size, outline=texture.outline, show_freshwater=colours.show_freshwater,
-                        cells=texture_cells(island, texture), shallow_water=texture.shallow_water)
-    painted = paint_water(rgb, island, options)  # the same array when there is no water to paint
+    cells = texture_cells(island, texture)
+    width = blend_width(size, texture.texture_blend)
+    if width > 0.0:
+        # Lakes are cells too: blended with their shores like any other colour, so only the
+        # rivers are painted over afterwards.
+        base = cell_colors(island, colours.show_freshwater)
+        if texture.shallow_water > 0.0:
+            base = shallow_sea(island, texture.shallow_water, base)
+        colors = lake_colors(island, base, options)
+        rgb = colors[cells]
+        if texture.outline:
+            _darken_borders(rgb, cells)
+        rgb = blend_cell_borders(island, rgb, cells, colors, width)
+        painted = paint_water(rgb, island, options, lakes=False)
+        water = painted is not rgb or colors is not base
+    else:
+        rgb = biome_texture(island, size, outline=texture.outline, show_freshwater=colours.show_freshwater,
+                            cells=cells, shallow_water=texture.shallow_water)
+        painted = paint_water(rgb, island, options)  # the same array when there is no water to paint
+        water = painted is not rgb
     text = {**provenance.text_chunks(island),
             "islandkit:image": "biome texture; pixel (0, 0) = canvas (0, 0), x right, y down",
             "islandkit:outline": str(texture.outline).lower(),
             "islandkit:show_freshwater": str(colours.show_freshwater).lower(),
             **({"islandkit:shallow_water": f"{texture.shallow_water:g}"} if texture.shallow_water > 0 else {}),
-            **({"islandkit:water": "rivers and lakes painted"} if painted is not rgb else {})}
+            **({"islandkit:texture_blend_px": f"{width:g}"} if width > 0 else {}),
+            **({"islandkit:water": "rivers and lakes painted"} if water else {})}
     return png_bytes(painted, text)
 
 

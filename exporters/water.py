@@ -22,7 +22,7 @@ from islandkit.options import OptionSpec, option
 from .heights import UnitsOptions
 from .raster import TextureOptions, texture_cells
 
-__all__ = ["WaterOptions", "RiverPath", "river_paths", "water_coverage", "paint_water", "RIVER_COLOR", "LAKE_COLOR",
+__all__ = ["WaterOptions", "RiverPath", "river_paths", "water_coverage", "paint_water", "lake_colors", "RIVER_COLOR", "LAKE_COLOR",
            "SUPERSAMPLE"]
 
 #: sRGB colours of rivers and lakes on the texture (one each, whatever the biome beneath).
@@ -146,19 +146,37 @@ def _river_strokes(rivers, size: int, canvas: float, meters_per_unit: float) -> 
     return coverage
 
 
-def paint_water(rgb: np.ndarray, island, options) -> np.ndarray:
-    """The texture with lakes filled in :data:`LAKE_COLOR` and rivers blended in :data:`RIVER_COLOR`
-    by their coverage (unless ``options.rivers`` is off): (size, size, 3) uint8, a new array, or
-    ``rgb`` itself when nothing is painted (so callers can tell)."""
+def lake_colors(island, colors: np.ndarray, options) -> np.ndarray:
+    """``colors`` ((n, 3) uint8 per cell) with lake cells in :data:`LAKE_COLOR` (unless
+    ``options.rivers`` is off): a new array, or ``colors`` itself when there is no lake to paint."""
+    from islandkit.biomes import hex_to_rgb
+
+    if not options.spec(WaterOptions).rivers or "lake" not in island.cell_data:
+        return colors
+    lake = np.asarray(island.cell_data["lake"]) >= 0
+    if not lake.any():
+        return colors
+    out = colors.copy()
+    out[lake] = hex_to_rgb(LAKE_COLOR)
+    return out
+
+
+def paint_water(rgb: np.ndarray, island, options, *, lakes: bool = True) -> np.ndarray:
+    """The texture with lakes filled in :data:`LAKE_COLOR` (unless ``lakes`` is False: a blended
+    texture has them among its cell colours, :func:`lake_colors`) and rivers blended in
+    :data:`RIVER_COLOR` by their coverage (unless ``options.rivers`` is off): (size, size, 3)
+    uint8, a new array, or ``rgb`` itself when nothing is painted (so callers can tell)."""
     from islandkit.biomes import hex_to_rgb
 
     if not options.spec(WaterOptions).rivers:
         return rgb
-    rivers, lakes = water_coverage(island, options)
-    if not lakes.any() and not rivers.any():
+    rivers, lake_px = water_coverage(island, options)
+    if not lakes:
+        lake_px = np.zeros_like(lake_px)
+    if not lake_px.any() and not rivers.any():
         return rgb
     out = rgb.copy()
-    out[lakes] = hex_to_rgb(LAKE_COLOR)
+    out[lake_px] = hex_to_rgb(LAKE_COLOR)
     wet = np.nonzero(rivers)  # blend only where a river is: a few per cent of the pixels
     alpha = rivers[wet].astype(np.uint32)[:, None]
     river = np.array(hex_to_rgb(RIVER_COLOR), dtype=np.uint32)

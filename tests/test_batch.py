@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from islandkit import IslandConfig, generate
@@ -145,6 +146,29 @@ def test_contact_sheet_without_png_renders_thumbnails_itself(tmp_path):
     assert all(r["status"] == "ok" for r in rows)
     assert (out / CONTACT_SHEET_NAME).stat().st_size > 1000
     assert not list(out.glob("island_*.png")), "the thumbnails are rendered aside, not published"
+    # Each thumbnail is the island's shaded map (the preview format at 128 px), not the flat texture.
+    from PIL import Image
+    from exporters.preview import render_preview
+
+    with Image.open(out / ".islandkit-thumbs" / "island_2.png") as thumb:
+        pixels = np.asarray(thumb.convert("RGB"))
+    expected, _ = render_preview(generate(CONFIG.replace(seed=2)), OPTIONS.replace(preview_size=128))
+    assert np.abs(pixels.astype(int) - expected.astype(int)).max() <= 2
+
+
+def test_contact_sheet_from_the_published_previews(tmp_path):
+    """With the preview format asked for, the sheet is made of the published NAME.preview.png files."""
+    from PIL import Image
+
+    out = tmp_path / "out"
+    rows = run("1-2", ["preview"], out, config=CONFIG, options=OPTIONS.replace(preview_size=256), workers=1,
+               contact_sheet=True)
+    assert all(r["status"] == "ok" for r in rows)
+    assert not (out / ".islandkit-thumbs").exists(), "nothing rendered twice"
+    with Image.open(out / "island_1.preview.png") as big:
+        small = np.asarray(big.convert("RGB").resize((128, 128), Image.Resampling.LANCZOS))
+    with Image.open(out / CONTACT_SHEET_NAME) as sheet:
+        assert np.array_equal(np.asarray(sheet.convert("RGB"))[2:130, 2:130], small)
 
 
 # -- a real Dask cluster ---------------------------------------------------------------------------------------

@@ -29,10 +29,13 @@ MANIFEST_NAME = "manifest.jsonl"
 SUMMARY_NAME = "summary.csv"
 CONTACT_SHEET_NAME = "contact_sheet.png"
 #: Hidden files of the batch itself: a lock so two batches do not fill one folder at once, and the
-#: thumbnails of islands when ``png`` is not among the formats (for the contact sheet on resume).
+#: thumbnails of islands when ``preview`` is not among the formats (for the contact sheet on resume).
 LOCK_NAME = ".islandkit-batch.lock"
 THUMBS_DIR = ".islandkit-thumbs"
 THUMB_PX = 128
+#: The format whose file the thumbnails are made from (the shaded map), and that file's suffix.
+THUMB_FORMAT = "preview"
+THUMB_SUFFIX = ".preview.png"
 #: The contact sheet shows at most this many islands (the first by seed).
 CONTACT_SHEET_MAX = 4096
 #: Environment that makes BLAS libraries start with one thread; set for spawned workers.

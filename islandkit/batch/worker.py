@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from ..options import ExportOptions
-from .errors import BLAS_ENV, THUMB_PX, _one_line
+from .errors import BLAS_ENV, THUMB_FORMAT, THUMB_PX, THUMB_SUFFIX, _one_line
 from .manifest import _file_record
 from .names import _kept
 
@@ -127,8 +127,9 @@ def _peak_rss_bytes() -> int | None:
 
 
 def _thumbnail(island: Any, out: Path, name: str, formats: list[str], options: ExportOptions) -> bytes:
-    """A THUMB_PX-wide PNG of the island's biome texture: from the published NAME.png when png is a
-    format, else rendered through export_many(..., ["png"]) into a temporary folder."""
+    """A THUMB_PX-wide PNG of the island's shaded map (the ``preview`` format): from the published
+    NAME.preview.png when preview is a format, else rendered at THUMB_PX through
+    export_many(..., ["preview"]) into a temporary folder (too small for labels, so it has none)."""
     from PIL import Image
 
     def shrink(path: Path) -> bytes:
@@ -138,14 +139,14 @@ def _thumbnail(island: Any, out: Path, name: str, formats: list[str], options: E
         small.save(buf, format="PNG")
         return buf.getvalue()
 
-    if "png" in formats:
-        return shrink(out / f"{name}.png")
+    if THUMB_FORMAT in formats:
+        return shrink(out / f"{name}{THUMB_SUFFIX}")
     from ..formats import export_many
 
-    small = options.replace(texture_size=max(THUMB_PX, 16), heightmap_size=33)
+    small = options.replace(preview_size=THUMB_PX)
     with tempfile.TemporaryDirectory(prefix="islandkit-thumb-") as tmp:
-        export_many(island, ["png"], tmp, name, small)
-        return shrink(Path(tmp) / f"{name}.png")
+        export_many(island, [THUMB_FORMAT], tmp, name, small)
+        return shrink(Path(tmp) / f"{name}{THUMB_SUFFIX}")
 
 
 def _work(task: dict) -> dict:

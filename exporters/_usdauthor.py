@@ -143,7 +143,7 @@ def author_mesh(stage: Usd.Stage, path: str, arrays: dict) -> UsdGeom.Mesh:
 
 
 def author_looks(stage: Usd.Stage, island, options, geometry: TerrainGeometry, groups: LookGroups,
-                 texture: str) -> None:
+                 texture: str, normal: str | None = None) -> None:
     """Materials under /Island/Looks and their bindings (overs in the layered mtl layer).
 
     Every look reads the texture, so the island looks the same (outlines and freshwater
@@ -152,8 +152,8 @@ def author_looks(stage: Usd.Stage, island, options, geometry: TerrainGeometry, g
     ``fallback``, and its slot is where an artist plugs in a real grass or rock shader.
     """
     UsdGeom.Scope.Define(stage, LOOKS)
-    textured = _textured_material(stage, TEXTURED, texture, None)
-    looks = {g: _textured_material(stage, f"{LOOKS}/{groups.prim(g)}", texture, groups.color(g))
+    textured = _textured_material(stage, TEXTURED, texture, None, normal)
+    looks = {g: _textured_material(stage, f"{LOOKS}/{groups.prim(g)}", texture, groups.color(g), normal)
              for g in groups.present}
     for prim in geometry.prims:
         UsdShade.MaterialBindingAPI.Apply(stage.OverridePrim(prim.path)).Bind(textured)
@@ -190,8 +190,11 @@ def _surface(stage: Usd.Stage, material: UsdShade.Material, roughness: float) ->
     return shader
 
 
-def _textured_material(stage: Usd.Stage, path: str, texture: str, hex_color: str | None) -> UsdShade.Material:
-    """UsdPreviewSurface whose diffuseColor reads ``texture`` through primvars:st."""
+def _textured_material(stage: Usd.Stage, path: str, texture: str, hex_color: str | None,
+                       normal: str | None = None) -> UsdShade.Material:
+    """UsdPreviewSurface whose diffuseColor reads ``texture`` through primvars:st (and, with
+    ``normal``, whose ``normal`` reads that normal map: raw values scaled by 2 and biased by -1
+    into tangent space, as the UsdPreviewSurface spec asks)."""
     material = UsdShade.Material.Define(stage, path)
     shader = _surface(stage, material, TERRAIN_ROUGHNESS)
     reader = UsdShade.Shader.Define(stage, f"{path}/stReader")
@@ -213,4 +216,16 @@ def _textured_material(stage: Usd.Stage, path: str, texture: str, hex_color: str
         tex.CreateInput("fallback", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(color[0], color[1], color[2], 1.0))
         material.GetPrim().SetCustomDataByKey("islandkit:srgb", hex_color)
     diffuse.ConnectToSource(tex.ConnectableAPI(), "rgb")
+    if normal is not None:
+        ntex = UsdShade.Shader.Define(stage, f"{path}/NormalTexture")
+        ntex.CreateIdAttr("UsdUVTexture")
+        ntex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(normal))
+        ntex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("raw")
+        ntex.CreateInput("wrapS", Sdf.ValueTypeNames.Token).Set("clamp")
+        ntex.CreateInput("wrapT", Sdf.ValueTypeNames.Token).Set("clamp")
+        ntex.CreateInput("scale", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(2.0, 2.0, 2.0, 1.0))
+        ntex.CreateInput("bias", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(-1.0, -1.0, -1.0, 0.0))
+        ntex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
+        ntex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
+        shader.CreateInput("normal", Sdf.ValueTypeNames.Normal3f).ConnectToSource(ntex.ConnectableAPI(), "rgb")
     return material

@@ -179,10 +179,12 @@ def terrain_geometry(island, options) -> TerrainGeometry:
     from .heights import HeightOptions, UnitsOptions
     from .mesh.terrain import MeshOptions
     from .texture import PaletteOptions
+    from .normalmap import NormalTextureOptions
     from .tiles import TileOptions
 
     return shared(island, PRODUCT, _build_geometry, options,
-                  (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions, TileOptions), options.up_axis)
+                  (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions, TileOptions, NormalTextureOptions),
+                  options.up_axis)
 
 
 #: Per-face primvar value of faces that belong to no cell (the bottom cap), by kind.
@@ -201,6 +203,10 @@ def _build_geometry(island, options, up_axis: str) -> TerrainGeometry:
 
     points = lambda rows: _stage_points(rows, up_axis)  # noqa: E731
     terrain = build_mesh(island, options)
+    if getattr(options, "normal_texture", False):  # the normal map carries the top's shading
+        from .normalmap import up_normals
+
+        terrain = up_normals(terrain)
     lo, hi = _stage_bounds(terrain.vertices, up_axis)
     n_faces = len(terrain.faces)
     cell_of_face = np.asarray(terrain.cell_of_face)

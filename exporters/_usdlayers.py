@@ -41,7 +41,11 @@ from islandkit.progress import report
 
 from ._usdauthor import author_geometry, author_interface, author_looks
 from ._usdgeometry import PRODUCT, ROOT, LookGroups, TerrainGeometry, terrain_geometry
+from .normalmap import texture_normal_png
 from .texture import texture_png
+
+#: The normal map beside a single-layer ``NAME.usdc`` (``normal_texture``; NAME.normal.png is the png format's).
+USD_NORMAL_SUFFIX = ".texture_normal.png"
 
 __all__ = ["write", "write_usdz", "terrain_geometry", "TerrainGeometry", "UsdContent", "ROOT", "PRODUCT"]
 
@@ -56,9 +60,13 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     folder = Path(folder)
     content = UsdContent.of(island, options)
     if options.usd_layout == "single":
-        texture = f"{name}.texture.png"
+        texture, normal = f"{name}.texture.png", f"{name}{USD_NORMAL_SUFFIX}"
         (folder / texture).write_bytes(content.png)
-        single_layer(content, name, f"./{texture}", f"./{name}.usdc").Export(str(folder / f"{name}.usdc"))
+        single_layer(content, name, f"./{texture}", f"./{name}.usdc",
+                     f"./{normal}" if content.normal else None).Export(str(folder / f"{name}.usdc"))
+        if content.normal:
+            (folder / normal).write_bytes(content.normal)
+            return [folder / f"{name}.usdc", folder / texture, folder / normal]
         return [folder / f"{name}.usdc", folder / texture]
 
     sub = folder / name
@@ -67,7 +75,7 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     report("export usd", 1, 8)
     layers = (
         (sub / "geo.usdc", lambda: geo_layer(content)),
-        (sub / "mtl.usda", lambda: mtl_layer(content, "./texture.png")),
+        (sub / "mtl.usda", lambda: mtl_layer(content, "./texture.png", "./normal.png" if content.normal else None)),
         (sub / "payload.usda", lambda: payload_layer(content)),
         (folder / f"{name}.usda", lambda: interface_layer(content, name, f"./{name}/payload.usda")),
     )
@@ -75,8 +83,12 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
         build().Export(str(path))  # the layer is dropped here, before the next one is built
         report("export usd", 2 + k, 8)
     (sub / "texture.png").write_bytes(content.png)
+    files = ["payload.usda", "geo.usdc", "mtl.usda", "texture.png"]
+    if content.normal:
+        (sub / "normal.png").write_bytes(content.normal)
+        files.append("normal.png")
     report("export usd", 7, 8)  # 8: export_many reports the last step
-    return [folder / f"{name}.usda", *(sub / f for f in ("payload.usda", "geo.usdc", "mtl.usda", "texture.png"))]
+    return [folder / f"{name}.usda", *(sub / f for f in files)]
 
 
 def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
@@ -93,11 +105,16 @@ def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
     target = folder / f"{name}.usdz"
     report("export usdz", 1, 4)
     with tempfile.TemporaryDirectory(prefix=".usdz-", dir=folder) as tmp:
-        root, tex = Path(tmp) / f"{name}.usdc", Path(tmp) / "texture.png"
-        single_layer(content, name, "./texture.png", f"./{name}.usdz").Export(str(root))
+        root, tex, nrm = Path(tmp) / f"{name}.usdc", Path(tmp) / "texture.png", Path(tmp) / "normal.png"
+        single_layer(content, name, "./texture.png", f"./{name}.usdz",
+                     "./normal.png" if content.normal else None).Export(str(root))
         report("export usdz", 2, 4)
         tex.write_bytes(content.png)
-        pack(target, [(root, root.name), (tex, tex.name)])
+        files = [(root, root.name), (tex, tex.name)]
+        if content.normal:
+            nrm.write_bytes(content.normal)
+            files.append((nrm, nrm.name))
+        pack(target, files)
     report("export usdz", 3, 4)
     return [target]
 
@@ -119,6 +136,7 @@ class UsdContent:
     geometry: TerrainGeometry
     png: bytes
     groups: LookGroups
+    normal: bytes | None = None
 
     @classmethod
     def of(cls, island, options) -> "UsdContent":
@@ -126,7 +144,8 @@ class UsdContent:
         # run reads it (Format.uses), and a second format of the export finds it built.
         geometry = terrain_geometry(island, options)
         png = texture_png(island, options)
-        return cls(island, options, geometry, png, LookGroups.of(island, geometry))
+        normal = texture_normal_png(island, options) if getattr(options, "normal_texture", False) else None
+        return cls(island, options, geometry, png, LookGroups.of(island, geometry), normal)
 
 
 def _new_layer(content: UsdContent) -> tuple[Sdf.Layer, Usd.Stage]:
@@ -148,10 +167,10 @@ def geo_layer(content: UsdContent) -> Sdf.Layer:
     return layer
 
 
-def mtl_layer(content: UsdContent, texture: str) -> Sdf.Layer:
-    """The materials layer: the looks reading ``texture``, bound by overs on the geometry's prims."""
+def mtl_layer(content: UsdContent, texture: str, normal: str | None = None) -> Sdf.Layer:
+    """The materials layer: the looks reading ``texture`` (and ``normal``), bound by overs on the geometry's prims."""
     layer, stage = _new_layer(content)
-    author_looks(stage, content.island, content.options, content.geometry, content.groups, texture)
+    author_looks(stage, content.island, content.options, content.geometry, content.groups, texture, normal)
     return layer
 
 
@@ -172,10 +191,10 @@ def interface_layer(content: UsdContent, name: str, payload: str) -> Sdf.Layer:
     return layer
 
 
-def single_layer(content: UsdContent, name: str, texture: str, identifier: str) -> Sdf.Layer:
+def single_layer(content: UsdContent, name: str, texture: str, identifier: str, normal: str | None = None) -> Sdf.Layer:
     """Interface, geometry and looks in one layer (``usd_layout = "single"`` and usdz)."""
     layer, stage = _new_layer(content)
     author_interface(stage.GetPrimAtPath(ROOT), content.island, name, identifier, content.geometry.bounds)
     author_geometry(stage, content.island, content.options, content.geometry, content.groups)
-    author_looks(stage, content.island, content.options, content.geometry, content.groups, texture)
+    author_looks(stage, content.island, content.options, content.geometry, content.groups, texture, normal)
     return layer

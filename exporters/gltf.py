@@ -66,6 +66,8 @@ from .mesh.sea import SEA_ALPHA, SEA_COLOR, build_sea_surface
 from .mesh.shared import build_shared_mesh
 from .mesh.terrain import MeshOptions, build_mesh
 from .mesh.water import WATER_ALPHA, WATER_COLOR, build_water
+from .heightmap import HeightmapOptions
+from .normalmap import NormalTextureOptions, texture_normal_png, up_normals, vertex_tangents
 from .texture import PaletteOptions, TextureOptions, texture_png
 from .tiles import TileOptions, tile_meshes, tile_name
 from .water import WaterOptions
@@ -88,6 +90,9 @@ class GltfOptions(OptionSpec):
                                  "terrain without normals, its vertices shared)")
 
 CELL_ID_ATTRIBUTE = "_CELL_ID"
+#: The normal map beside a separate ``.gltf`` (``normal_texture``): not NAME.normal.png, which the
+#: png format writes, so both formats can share a folder.
+GLTF_NORMAL_SUFFIX = ".normalmap.png"
 KHR_MESH_QUANTIZATION = "KHR_mesh_quantization"
 #: The collision mesh's node (``collision``): Godot's "-colonly" suffix makes it a static collider.
 COLLISION_NODE = "Island-colonly"
@@ -112,14 +117,19 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
         with open(path, "wb") as fh:
             document.write_glb(fh)
         return [path]
-    bin_name, png_name = f"{name}.bin", f"{name}.basecolor.png"
-    document = gltf_document(island, options, buffer_uri=file_uri(bin_name), image_uri=file_uri(png_name))
+    bin_name, png_name, normal_name = f"{name}.bin", f"{name}.basecolor.png", f"{name}{GLTF_NORMAL_SUFFIX}"
+    document = gltf_document(island, options, buffer_uri=file_uri(bin_name), image_uri=file_uri(png_name),
+                             normal_uri=file_uri(normal_name))
     gltf_path, bin_path, png_path = folder / f"{name}.gltf", folder / bin_name, folder / png_name
     gltf_path.write_text(json_text(document.json), encoding="utf-8")
     with open(bin_path, "wb") as fh:
         document.buffer.write_to(fh)
     png_path.write_bytes(document.png)
-    return [gltf_path, bin_path, png_path]
+    paths = [gltf_path, bin_path, png_path]
+    if document.normal is not None:
+        (folder / normal_name).write_bytes(document.normal)
+        paths.append(folder / normal_name)
+    return paths
 
 
 def file_uri(file_name: str) -> str:
@@ -145,6 +155,7 @@ class GltfDocument:
     json: dict
     buffer: GltfBuffer
     png: bytes
+    normal: bytes | None = None
 
     @property
     def embedded(self) -> bool:
@@ -159,7 +170,8 @@ class GltfDocument:
         return glb_bytes(self.json, self.buffer)
 
 
-def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: str | None = None) -> GltfDocument:
+def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: str | None = None,
+                  normal_uri: str | None = None) -> GltfDocument:
     """The glTF asset of ``island`` (:class:`GltfDocument`): the JSON, its binary buffer, the texture.
 
     With ``buffer_uri`` / ``image_uri`` unset the texture is embedded in the buffer (for GLB); with
@@ -169,8 +181,11 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     """
     quantize = getattr(options, "gltf_quantize", False)
     # Quantized, the terraced mesh shares its vertices and leaves NORMAL out (exporters.mesh.shared).
-    shared = quantize and options.mesh_style == "terraced"
+    shared = quantize and options.mesh_style == "terraced" and not options.normal_texture
     terrain = build_shared_mesh(island, options) if shared else build_mesh(island, options)
+    normal = texture_normal_png(island, options) if options.normal_texture else None
+    if normal is not None and not shared:  # the shared mesh has no normals: readers make flat ones, up on tops
+        terrain = up_normals(terrain)
     png = texture_png(island, options)
     buf = GltfBuffer()
     doc = _skeleton(island, options, quantize)
@@ -181,9 +196,11 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     if getattr(options, "collision", False):
         _add_collision(doc, buf, island, options, quantize, render_triangles=len(terrain.faces))
     _add_texture(doc, buf, png, image_uri)
+    if normal is not None:
+        _add_normal_texture(doc, buf, normal, normal_uri)
     doc["buffers"].append({"byteLength": len(buf)} if buffer_uri is None
                           else {"byteLength": len(buf), "uri": buffer_uri})
-    return GltfDocument(doc, buf, png)
+    return GltfDocument(doc, buf, png, normal)
 
 
 def _skeleton(island, options, quantize: bool) -> dict:
@@ -239,7 +256,8 @@ def _add_terrain(doc: dict, buf: GltfBuffer, island, terrain, options, quantize:
     if k == 1:
         doc["meshes"].append(_mesh_entry(doc, buf, "Island", terrain, material=0, full=True,
                                           vertex_colors=options.vertex_colors, cell_id=options.cell_id,
-                                          node=doc["nodes"][0] if quantize else None, colour_table=colours))
+                                          node=doc["nodes"][0] if quantize else None, colour_table=colours,
+                                          tangents=options.normal_texture and not shared))
         return
     # One node per tile under "Island" (which then has no mesh of its own), each face in the
     # tile its centroid falls in (exporters.tiles.face_tiles), so engines can cull and stream them.
@@ -250,7 +268,8 @@ def _add_terrain(doc: dict, buf: GltfBuffer, island, terrain, options, quantize:
         node = {"name": tile_name(i, j), "mesh": len(doc["meshes"]), "extras": {"tile": [i, j], "tiles": k}}
         doc["meshes"].append(_mesh_entry(doc, buf, tile_name(i, j), part, material=0, full=True,
                                           vertex_colors=options.vertex_colors, cell_id=options.cell_id,
-                                          node=node if quantize else None, colour_table=colours))
+                                          node=node if quantize else None, colour_table=colours,
+                                          tangents=options.normal_texture and not shared))
         island_node["children"].append(len(doc["nodes"]))
         doc["nodes"].append(node)
 
@@ -312,6 +331,15 @@ def _add_collision(doc: dict, buf: GltfBuffer, island, options, quantize: bool, 
                           "extras": {"collision": True, "triangles": int(len(shape.faces)), "grid_side": shape.side}})
 
 
+def _add_normal_texture(doc: dict, buf: GltfBuffer, png: bytes, uri: str | None) -> None:
+    """The normal map (``normal_texture``) as image and texture 1, the terrain material's normalTexture."""
+    image = {"name": "normal map", "mimeType": "image/png"}
+    image.update({"bufferView": buf.view(doc, png)} if uri is None else {"uri": uri})
+    doc["images"].append(image)
+    doc["textures"].append({"sampler": 0, "source": len(doc["images"]) - 1})
+    doc["materials"][0]["normalTexture"] = {"index": len(doc["textures"]) - 1, "texCoord": 0}
+
+
 def _add_texture(doc: dict, buf: GltfBuffer, png: bytes, image_uri: str | None) -> None:
     """The biome texture: a bufferView of the PNG (``image_uri`` None) or a reference to the file."""
     if image_uri is None:
@@ -353,7 +381,8 @@ def _colours16(rows: np.ndarray) -> np.ndarray:
 
 
 def _quantized_mesh(doc: dict, buf: GltfBuffer, name: str, mesh, material: int, node: dict, full: bool,
-                    vertex_colors: bool, cell_id: bool, colour_table: np.ndarray | None = None) -> dict:
+                    vertex_colors: bool, cell_id: bool, colour_table: np.ndarray | None = None,
+                    tangents: bool = False) -> dict:
     """One mesh under KHR_mesh_quantization; sets ``node``'s translation and scale.
 
     POSITION: normalised int16 (padded to 8 bytes a vertex) of ``(p - centre) / half``, where the
@@ -384,6 +413,9 @@ def _quantized_mesh(doc: dict, buf: GltfBuffer, name: str, mesh, material: int, 
     if normals is not None:
         columns.append(("NORMAL", quantized_rows(normals, 4, np.int8, lambda rows: snorm(unit_rows(rows), 8)),
                         BYTE, "VEC3", 4, True))
+        if tangents:
+            columns.append(("TANGENT", quantized_rows(vertex_tangents(mesh.vertex_normals), 4, np.int8,
+                                                      lambda rows: snorm(rows, 8)), BYTE, "VEC4", 4, True))
     if full:
         columns.append(("TEXCOORD_0", quantized_rows(mesh.uv, 2, np.uint16, lambda rows: unorm(rows, 16)),
                         UNSIGNED_SHORT, "VEC2", 4, True))
@@ -478,7 +510,7 @@ def _index16_pieces(mesh) -> list[tuple[int, int, int, int]] | None:
 
 def _mesh_entry(doc: dict, buf: GltfBuffer, name: str, mesh: IslandMesh, material: int, full: bool,
                 vertex_colors: bool = True, cell_id: bool = True, node: dict | None = None,
-                colour_table: np.ndarray | None = None) -> dict:
+                colour_table: np.ndarray | None = None, tangents: bool = False) -> dict:
     """Accessors for one IslandMesh and the glTF mesh that draws it with ``material``.
 
     The attributes reference the mesh's own arrays and are converted to float32 / uint32 chunk
@@ -490,13 +522,16 @@ def _mesh_entry(doc: dict, buf: GltfBuffer, name: str, mesh: IslandMesh, materia
     from .mesh.islandmesh import _stored
 
     if node is not None:
-        return _quantized_mesh(doc, buf, name, mesh, material, node, full, vertex_colors, cell_id, colour_table)
+        return _quantized_mesh(doc, buf, name, mesh, material, node, full, vertex_colors, cell_id, colour_table,
+                               tangents)
 
     attributes = {
         "POSITION": buf.accessor(doc, mesh.vertices, FLOAT, "VEC3", ARRAY_BUFFER, bounds=True),
         "NORMAL": buf.accessor(doc, _stored(mesh, "vertex_normals"), FLOAT, "VEC3", ARRAY_BUFFER,
                                transform=unit_rows),
     }
+    if tangents:  # the material has a normalTexture: the tangent frame it is read in
+        attributes["TANGENT"] = buf.accessor(doc, vertex_tangents(mesh.vertex_normals), FLOAT, "VEC4", ARRAY_BUFFER)
     if full:
         attributes["TEXCOORD_0"] = buf.accessor(doc, mesh.uv, FLOAT, "VEC2", ARRAY_BUFFER)
         if vertex_colors:
@@ -513,9 +548,9 @@ def _mesh_entry(doc: dict, buf: GltfBuffer, name: str, mesh: IslandMesh, materia
 
 
 FORMAT = Format(
-    "gltf", (".glb", ".gltf", ".bin", ".basecolor.png"),
+    "gltf", (".glb", ".gltf", ".bin", ".basecolor.png", GLTF_NORMAL_SUFFIX),
     "elevation mesh as binary glTF 2.0 with embedded biome texture", write,
     options=(MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, GltfOptions,
-             CollisionOptions, TileOptions),
+             CollisionOptions, TileOptions, NormalTextureOptions, HeightmapOptions),
     order=40,
 )

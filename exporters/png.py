@@ -12,6 +12,9 @@ Files, for ``name``:
   (the same values as little-endian 16-bit RAW) and ``NAME.height.exr`` (32-bit float metres),
   described by ``NAME.height.json`` (:mod:`exporters.heightfiles`). These files depend on the
   option, so they are not among the format's declared suffixes.
+- ``NAME.normal.png``: 16-bit RGB at ``heightmap_size``, the normal of the heightmap surface at
+  every heightmap pixel, OpenGL convention (+Y green up the image; flip G for DirectX engines), as
+  :mod:`exporters.normalmap` defines it.
 - ``NAME.water.png`` (islands with hydrology): 8-bit grayscale at ``texture_size``, how much of each
   pixel is river or lake (255 wet, 0 dry), for engine water shaders and splat blending.
 - ``NAME.masks0.png``, ``NAME.masks1.png``: 8-bit RGBA at ``texture_size``; file k holds the weights
@@ -22,8 +25,8 @@ Files, for ``name``:
 Every file carries tEXt chunks with the seed, the full config and the islandkit version.
 
 With ``tiles`` K > 1 (:mod:`exporters.tiles`) every tile (column i, row j) also gets
-``NAME_x{i}_y{j}.png``, ``.height.png``, ``.masks<k>.png`` and ``.water.png``: the texture, masks
-and water partitioned (``texture_size`` divisible by K), the heightmap cut into (N - 1) / K + 1
+``NAME_x{i}_y{j}.png``, ``.height.png``, ``.normal.png``, ``.masks<k>.png`` and ``.water.png``: the
+texture, masks and water partitioned (``texture_size`` divisible by K), the heightmap and the normal map cut into (N - 1) / K + 1
 square tiles that share their border row and column (``heightmap_size - 1`` divisible by K), each
 with an ``islandkit:tile`` chunk. Only the png16 heightmap is tiled. The tile files depend on the
 option, so they are not among the format's declared suffixes (their names are checked at write time).
@@ -46,6 +49,7 @@ from .tiles import TileOptions, check_tile_names, check_tiles, heightmap_ranges,
 from .texture import (
     PaletteOptions, TextureOptions, biome_masks, mask_channel_names, png_bytes, texture_cells, texture_png,
 )
+from .normalmap import NORMAL_SUFFIX, normal_map, normal_png, normal_text, rgb16_png_bytes
 from .water import WaterOptions, water_coverage
 
 __all__ = ["write", "FORMAT"]
@@ -111,6 +115,9 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
         for k, e in enumerate(encoded):
             paths.append(_write(folder / f"{name}.masks{k}.png", e.result()))
             report("export png", 3 + k, steps + 1)
+    normal_bytes = normal_png(island, options)
+    paths.append(_write(folder / f"{name}{NORMAL_SUFFIX}", normal_bytes))
+    tiled["normal"] = normal_map(island, options)
     if "lake" in island.cell_data:  # an island with hydrology: its water mask too
         rivers, lakes = water_coverage(island, options)
         water = np.maximum(rivers, np.where(lakes, np.uint8(255), np.uint8(0)))
@@ -163,6 +170,13 @@ def _write_tiles(island, folder: Path, name: str, options, k: int, masks, mask_t
                                                "heightmap (neighbouring tiles share their border row and column)"}
             paths.append(_write(folder / f"{stem}.height.png",
                                 png_bytes(values[h0:h1, g0:g1], {**_base_text(island), **_mapping_text(mapping), **hwhere})))
+        if "normal" in tiled:
+            (h0, h1), (g0, g1) = heightmap_ranges(tiled["normal"].shape[0], k)[j], heightmap_ranges(tiled["normal"].shape[0], k)[i]
+            nwhere = {"islandkit:tile": where["islandkit:tile"],
+                      "islandkit:tile_pixels": f"rows {h0}..{h1 - 1}, columns {g0}..{g1 - 1} of the untiled normal "
+                                               "map (neighbouring tiles share their border row and column)"}
+            paths.append(_write(folder / f"{stem}{NORMAL_SUFFIX}",
+                                rgb16_png_bytes(tiled["normal"][h0:h1, g0:g1], {**normal_text(island), **nwhere})))
         for m in range(masks.shape[0]):
             paths.append(_write(folder / f"{stem}.masks{m}.png", png_bytes(masks[m][r0:r1, c0:c1], {**mask_texts[m], **where})))
         if "water" in tiled:
@@ -193,8 +207,8 @@ def _write(path: Path, data: bytes) -> Path:
 
 
 FORMAT = Format(
-    "png", (".png", ".height.png", ".masks0.png", ".masks1.png", ".water.png"),
-    "biome texture, 16-bit heightmap, RGBA biome masks (splat maps) and the water mask", write,
+    "png", (".png", ".height.png", ".masks0.png", ".masks1.png", ".water.png", NORMAL_SUFFIX),
+    "biome texture, 16-bit heightmap and normal map, RGBA biome masks (splat maps) and the water mask", write,
     options=(TextureOptions, PaletteOptions, WaterOptions, HeightOptions, HeightmapOptions, UnitsOptions, TileOptions),
     check=check_tiles,  # tiles must divide the texture and the heightmap: refused before any work
     order=10,

@@ -52,7 +52,7 @@ class TileOptions(OptionSpec):
 
 #: The files the png format cuts into tiles (``NAME_x{i}_y{j}`` + each; the heightmap's r16 / exr
 #: files too, with their sidecar, when ``heightmap_format`` asks for them).
-TILED_FILES = (".png", ".height.png", ".masks0.png", ".masks1.png", ".water.png")
+TILED_FILES = (".png", ".height.png", ".masks0.png", ".masks1.png", ".water.png", ".normal.png")
 
 
 def tile_suffix(i: int, j: int) -> str:

@@ -27,6 +27,7 @@ from islandkit.options import OptionSpec, option
 from .heights import HeightOptions, UnitsOptions
 from .mesh.collision import CollisionOptions
 from .mesh.terrain import MeshOptions
+from .normalmap import NormalTextureOptions
 from .texture import PaletteOptions, TextureOptions
 from .tiles import TileOptions
 from .water import WaterOptions
@@ -62,7 +63,7 @@ def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
 
 
 _OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, UsdOptions,
-            CollisionOptions, TileOptions)
+            CollisionOptions, TileOptions, NormalTextureOptions)
 _PXR = (("pxr", "usd-core"),)
 #: The shared products both read (islandkit.formats.memoized): the USD terrain's Vt arrays
 #: (``_usdgeometry.PRODUCT``), the texture, the water and collision meshes.

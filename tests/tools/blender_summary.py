@@ -74,10 +74,13 @@ def material_summary(mat):
     nodes = mat.node_tree.nodes if mat.use_nodes and mat.node_tree else []
     bsdf = next((n for n in nodes if n.bl_idname == "ShaderNodeBsdfPrincipled"), None)
     base = bsdf.inputs.get("Base Color") if bsdf is not None else None
+    normal = bsdf.inputs.get("Normal") if bsdf is not None else None
     return {
         "name": mat.name,
         "nodes": sorted({n.bl_idname for n in nodes}),
         "base_color_image": image_feeding(base) if base is not None else None,
+        # the image feeding the BSDF's Normal (through the Normal Map node the importer adds), if any
+        "normal_image": image_feeding(normal) if normal is not None else None,
     }
 
 
@@ -136,7 +139,8 @@ def summarise(path):
         lo, hi = world_bbox(meshes)
         out["bbox"] = {"min": lo, "max": hi, "dimensions": [h - l for l, h in zip(lo, hi)]}
     out["materials"] = [material_summary(m) for m in bpy.data.materials]
-    out["images"] = [{"name": im.name, "size": list(im.size)} for im in bpy.data.images if im.type == "IMAGE"]
+    out["images"] = [{"name": im.name, "size": list(im.size), "depth": im.depth, "is_float": im.is_float}
+                     for im in bpy.data.images if im.type == "IMAGE"]
     if out["result"] != ["FINISHED"] or not any(m["faces"] for m in out["meshes"]):
         out["error"] = "the import made no mesh with faces"
     return out

@@ -248,7 +248,7 @@ def test_godot_makes_a_static_body_with_a_collision_shape(small_island, tmp_path
 # -- 3. compact glTF (KHR_mesh_quantization) -------------------------------------------------------
 
 
-@pytest.mark.parametrize("extra", [{}, {"sea": True, "mesh_style": "smooth", "collision": True}],
+@pytest.mark.parametrize("extra", [{"mesh_style": "terraced"}, {"sea": True, "mesh_style": "smooth", "collision": True}],
                          ids=["terraced", "smooth_sea_collision"])
 def test_quantized_gltf_is_valid_and_decodes_to_the_mesh(small_island, tmp_path, extra):
     from exporters.mesh import build_mesh
@@ -260,7 +260,7 @@ def test_quantized_gltf_is_valid_and_decodes_to_the_mesh(small_island, tmp_path,
     doc, blob = read_glb(path)
     assert doc["extensionsUsed"] == doc["extensionsRequired"] == ["KHR_mesh_quantization"]
     island = doc["nodes"][0]
-    terraced = not extra
+    terraced = extra["mesh_style"] == "terraced"
     # Terraced: the shared-vertex mesh (exporters.mesh.shared), whose triangles are the terraced
     # mesh's (tests/test_sharedmesh.py); smooth: the mesh as it is.
     mesh = (build_shared_mesh if terraced else build_mesh)(small_island, ExportOptions(**extra))
@@ -287,13 +287,14 @@ def test_quantized_gltf_is_valid_and_decodes_to_the_mesh(small_island, tmp_path,
 def test_quantized_gltf_meets_the_size_target_and_is_deterministic(small_island, tmp_path):
     """The issue's target, at the test island's scale: with tiles and collision at most 40 % of the
     plain file (README: 32.7 % at 1,000,000 cells)."""
-    plain = exporters.export(small_island, "gltf", tmp_path / "p", "x", texture_size=32)[0].stat().st_size
-    a = exporters.export(small_island, "gltf", tmp_path / "a", "x", texture_size=32, gltf_quantize=True)[0]
-    b = exporters.export(small_island, "gltf", tmp_path / "b", "x", texture_size=32, gltf_quantize=True)[0]
+    terraced = {"mesh_style": "terraced"}  # the target is the terraced solid's (shared vertices)
+    plain = exporters.export(small_island, "gltf", tmp_path / "p", "x", texture_size=32, **terraced)[0].stat().st_size
+    a = exporters.export(small_island, "gltf", tmp_path / "a", "x", texture_size=32, gltf_quantize=True, **terraced)[0]
+    b = exporters.export(small_island, "gltf", tmp_path / "b", "x", texture_size=32, gltf_quantize=True, **terraced)[0]
     assert a.read_bytes() == b.read_bytes()
     assert a.stat().st_size < 0.35 * plain  # 24 bytes a shared vertex (12 a cell) against 52 (20 a cell)
     tiled = exporters.export(small_island, "gltf", tmp_path / "t", "x", texture_size=32, gltf_quantize=True, tiles=4,
-                             collision=True)[0]
+                             collision=True, **terraced)[0]
     assert tiled.stat().st_size <= 0.40 * plain
 
 
@@ -309,11 +310,12 @@ def test_a_big_quantized_mesh_is_cut_into_16_bit_primitives_of_whole_cells(mediu
     from exporters.gltf import INDEX16_VERTICES
     from exporters.mesh.shared import build_shared_mesh
 
-    path = exporters.export(medium_island, "gltf", tmp_path, "m", texture_size=64, gltf_quantize=True)[0]
+    path = exporters.export(medium_island, "gltf", tmp_path, "m", texture_size=64, gltf_quantize=True,
+                            mesh_style="terraced")[0]
     report = gltf_validator_report(path)["issues"]
     assert (report["numErrors"], report["numWarnings"], report["numInfos"], report["numHints"]) == (0, 0, 0, 0), report
     doc, blob = read_glb(path)
-    mesh = build_shared_mesh(medium_island, ExportOptions())
+    mesh = build_shared_mesh(medium_island, ExportOptions(mesh_style="terraced"))
     assert len(mesh.vertices) > 3 * INDEX16_VERTICES
     prims = doc["meshes"][0]["primitives"]
     assert len(prims) == len(mesh.vertices) // INDEX16_VERTICES + 1  # pieces of whole cells, nearly full
@@ -346,10 +348,12 @@ def test_blender_imports_the_quantized_gltf_at_the_right_size(small_island, tmp_
     from exporters.mesh.shared import build_shared_mesh
     from helpers import blender_summary
 
-    plain = exporters.export(small_island, "gltf", tmp_path / "p", "x", texture_size=32)[0]
-    quant = exporters.export(small_island, "gltf", tmp_path / "q", "x", texture_size=32, gltf_quantize=True)[0]
+    terraced = {"mesh_style": "terraced"}
+    plain = exporters.export(small_island, "gltf", tmp_path / "p", "x", texture_size=32, **terraced)[0]
+    quant = exporters.export(small_island, "gltf", tmp_path / "q", "x", texture_size=32, gltf_quantize=True,
+                             **terraced)[0]
     tiled = exporters.export(small_island, "gltf", tmp_path / "t", "x", texture_size=32, gltf_quantize=True,
-                             tiles=2, collision=True)[0]
+                             tiles=2, collision=True, **terraced)[0]
     a, b, t = blender_summary(plain), blender_summary(quant), blender_summary(tiled)
     for summary in (b, t):
         np.testing.assert_allclose(summary["bbox"]["dimensions"], a["bbox"]["dimensions"], rtol=1e-3)
@@ -359,7 +363,8 @@ def test_blender_imports_the_quantized_gltf_at_the_right_size(small_island, tmp_
     plain_island = next(m for m in a["meshes"] if m["object"] == "Island")
     assert island["uv_layers"] and island["color_attributes"]
     assert island["faces"] == plain_island["faces"]
-    assert island["vertices"] == len(build_shared_mesh(small_island, ExportOptions()).vertices) < plain_island["vertices"]
+    assert (island["vertices"] == len(build_shared_mesh(small_island, ExportOptions(**terraced)).vertices)
+            < plain_island["vertices"])
     assert island["smooth_faces"] == 0
     (material,) = [m for m in b["materials"] if m["name"] in island["materials"]]
     assert material["base_color_image"] is not None

@@ -23,7 +23,7 @@ def exported(small_island, tmp_path_factory) -> dict[str, list[Path]]:
     """The small island as glb (terraced), glb (smooth, with sea) and separate .gltf (with sea)."""
     out = tmp_path_factory.mktemp("gltf")
     variants = {
-        "terraced": ExportOptions(**SMALL),
+        "terraced": ExportOptions(**SMALL, mesh_style="terraced"),
         "smooth_sea": ExportOptions(**SMALL, mesh_style="smooth", sea=True),
         "separate": ExportOptions(**SMALL, sea=True, gltf_separate=True),
         "texture_only": ExportOptions(**SMALL, vertex_colors=False),
@@ -137,7 +137,7 @@ def test_degenerate_islands_export_cleanly(request, fixture, tmp_path):
 
 # -- real importers (optional) ----------------------------------------------------------------------
 
-IMPORTED = {"terraced": {}, "smooth_sea": {"mesh_style": "smooth", "sea": True}}
+IMPORTED = {"terraced": {"mesh_style": "terraced"}, "smooth_sea": {"mesh_style": "smooth", "sea": True}}
 
 
 def _expected_bounds(island, variant: str) -> np.ndarray:
@@ -161,6 +161,14 @@ def test_blender_imports_it_flat_and_textured(exported, small_island, variant):
     np.testing.assert_allclose([bbox["min"][2], bbox["max"][2]], [lo_y, hi_y], atol=1e-3)
     island = next(m for m in summary["meshes"] if m["object"] == "Island")
     assert island["color_attributes"] and island["uv_layers"]
+    # Shading as the style asks: the smooth surface shades smooth (its corners' normals are shared
+    # across cells), the terraced one flat (each face its own normal), in Blender as in the file.
+    mesh = build_mesh(small_island, ExportOptions(**SMALL, **IMPORTED[variant]))
+    tops = int((mesh.face_kind == 0).sum())
+    if variant == "smooth_sea":
+        assert island["smooth_faces"] >= tops  # every top face, the skirt and the base flat
+    else:
+        assert island["smooth_faces"] < 0.1 * island["faces"]  # (Blender rounds a few walls smooth)
     (material,) = [m for m in summary["materials"] if m["name"] in island["materials"]]
     (image,) = [i for i in summary["images"] if i["name"] == material["base_color_image"]]
     assert image["size"] == [256, 256]

@@ -41,7 +41,7 @@ def test_solid_is_closed_and_consistently_wound(request, fixture, style):
 @pytest.mark.parametrize("fixture", ISLANDS)
 def test_terraced_volume_is_the_sum_of_the_cell_prisms(request, fixture):
     island = request.getfixturevalue(fixture)
-    options = ExportOptions(meters_per_unit=2.0)
+    options = ExportOptions(meters_per_unit=2.0, mesh_style="terraced")
     height = elevation_to_metres(island.elevation, options)
     expected = float(np.sum(island.area * (height - _base(options)))) * options.meters_per_unit**2
     assert weld(build_mesh(island, options)).volume == pytest.approx(expected, rel=1e-9)
@@ -57,7 +57,7 @@ def test_bounds_are_the_canvas_in_metres_from_base_to_highest_cell(small_island,
 
 
 def test_terraced_counts_and_cell_ids(small_island):
-    mesh = build_mesh(small_island, ExportOptions())
+    mesh = build_mesh(small_island, ExportOptions(mesh_style="terraced"))
     sizes = small_island.polygon_sizes
     tops = mesh.face_kind == TOP
     assert tops.sum() == (sizes - 2).sum()
@@ -104,7 +104,7 @@ def test_normals_are_unit_and_point_the_way_the_faces_wind(small_island, style):
 
 
 def test_terraces_are_flat_shaded(small_island):
-    mesh = build_mesh(small_island, ExportOptions())
+    mesh = build_mesh(small_island, ExportOptions(mesh_style="terraced"))
     for corner in range(3):
         np.testing.assert_array_equal(mesh.vertex_normals[mesh.faces[:, corner]], mesh.face_normals)
 

@@ -18,7 +18,7 @@ def _by_position(mesh):
 @pytest.fixture(scope="module", params=[{}, {"height_scale": 300.0, "meters_per_unit": 0.5, "show_freshwater": True}],
                 ids=["default", "scaled"])
 def pair(request, small_island):
-    options = ExportOptions(**request.param)
+    options = ExportOptions(mesh_style="terraced", **request.param)
     return build_mesh(small_island, options), build_shared_mesh(small_island, options)
 
 

@@ -21,7 +21,7 @@ from exporters import ExportOptions  # noqa: E402
 from helpers import assert_usd_valid, bpy_summary, usd_asset_paths, usd_material_of, usd_referenced  # noqa: E402
 
 NAME = "isle"
-OPTS = dict(texture_size=256, sea=True, show_freshwater=True)
+OPTS = dict(texture_size=256, sea=True, show_freshwater=True, mesh_style="terraced")  # terraces: flat tops to check
 LAYERED = [f"{NAME}.usda", f"{NAME}/payload.usda", f"{NAME}/geo.usdc", f"{NAME}/mtl.usda", f"{NAME}/texture.png"]
 
 

@@ -55,8 +55,8 @@ MESH_STYLES = ("terraced", "smooth")
 class MeshOptions(OptionSpec):
     """The elevation mesh the 3D formats write."""
 
-    mesh_style: str = option("terraced", "3D surface: terraced (a flat prism per cell) or smooth (a surface "
-                             "through the cell corners)", choices=MESH_STYLES, metavar="STYLE")
+    mesh_style: str = option("smooth", "3D surface: smooth (a surface through the cell corners, smooth "
+                             "normals) or terraced (a flat prism per cell)", choices=MESH_STYLES, metavar="STYLE")
     sea: bool = option(False, "add a flat sea-level surface mesh")
 
 #: The base lies this fraction of ``height_scale`` below the deepest possible sea floor

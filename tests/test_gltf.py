@@ -76,7 +76,7 @@ def test_glb_layout_names_and_provenance(exported, small_island):
 
 def test_attributes_are_the_mesh_in_memory(exported, small_island):
     doc, blob = read_glb(exported["terraced"][0])
-    mesh = build_mesh(small_island, ExportOptions(**SMALL))
+    mesh = build_mesh(small_island, ExportOptions(**SMALL, mesh_style="terraced"))
     prim = doc["meshes"][0]["primitives"][0]
     attr = prim["attributes"]
     np.testing.assert_array_equal(read_accessor(doc, blob, attr["POSITION"]), mesh.vertices.astype(np.float32))
@@ -95,7 +95,7 @@ def test_attributes_are_the_mesh_in_memory(exported, small_island):
 
 @pytest.mark.parametrize("variant", ["terraced", "smooth_sea", "separate"])
 def test_trimesh_loads_back_the_same_geometry(exported, small_island, variant):
-    opts = {"terraced": {}, "smooth_sea": {"mesh_style": "smooth"}, "separate": {}}[variant]
+    opts = {"terraced": {"mesh_style": "terraced"}, "smooth_sea": {"mesh_style": "smooth"}, "separate": {}}[variant]
     mesh = build_mesh(small_island, ExportOptions(**SMALL, **opts))
     scene = trimesh.load(exported[variant][0], process=False)
     island = scene.geometry["Island"]

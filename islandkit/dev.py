@@ -8,7 +8,7 @@ What it remakes, in order:
    ends with ``<!-- end generated -->``, NAME one of :data:`BLOCKS` (the attribute table, the stage
    table, the settings table);
 3. the sample files under ``samples/`` that islandkit writes itself (``samples/seed7``,
-   ``samples/lakes``), by the commands ``samples/README.md`` gives. Renders made with Blender are
+   ``samples/lakes``, ``samples/previews``), by the commands ``samples/README.md`` gives. Renders made with Blender are
    not remade here.
 
 ``--check`` remakes nothing and exits 1 naming what is stale. The exporters are run as programs
@@ -47,6 +47,9 @@ SAMPLES = (
     ("samples/lakes", ["--config", "samples/lakes.toml", "--format", "png", "--format", "gltf", "--texture-size",
                        "1024", "--heightmap-size", "513", "--name", "lakes"],
      ("lakes.png", "lakes.height.png", "lakes.water.png")),
+    # The shaded map previews of three uplift islands (the land users see), 512 px.
+    *(("samples/previews", ["--preset", "uplift", "--seed", str(seed), "--format", "preview", "--preview-size", "512",
+                            "--name", f"uplift{seed}"], None) for seed in (1, 2, 4)),
 )
 
 
@@ -109,6 +112,7 @@ def _markdown_files(root: Path | None = None) -> list[Path]:
 
 
 def _write(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     with os.fdopen(fd, "wb") as f:
         f.write(data)

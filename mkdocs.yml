@@ -73,6 +73,7 @@ nav:
   - Formats:
       - Overview: formats/index.md
       - PNG, heightmaps, masks: formats/png.md
+      - Map preview: formats/preview.md
       - Region list (JSON): formats/json.md
       - GeoJSON: formats/geojson.md
       - glTF: formats/gltf.md

@@ -21,7 +21,7 @@ def test_export_writes_the_named_files_and_prints_them(tmp_path, capsys):
     printed = capsys.readouterr().out.split()
     assert sorted(Path(p).name for p in printed) == sorted(
         ["island_7.regions.json", "island_7.png", "island_7.height.png", "island_7.masks0.png", "island_7.masks1.png",
-         "island_7.water.png"]
+         "island_7.water.png", "island_7.normal.png"]
     )
     assert all(Path(p).is_file() for p in printed)
     assert not [p for p in out.iterdir() if p.name.startswith(".")], "no staging folder is left behind"
@@ -42,7 +42,7 @@ def test_available_formats_and_all():
 @pytest.mark.parametrize(
     "extra, needle",
     [
-        (["--format", "fbx"], "unknown format 'fbx'; available: png, json"),
+        (["--format", "fbx"], "unknown format 'fbx'; available: png, preview, json"),
         (["--format", "png", "--texture-size", "0"], "texture_size = 0"),
         (["--format", "png", "--texture-size", "-5"], "texture_size = -5"),
         (["--format", "png", "--heightmap-size", "1000"], "heightmap_size = 1000: must be 2^k + 1"),

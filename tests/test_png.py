@@ -19,7 +19,9 @@ from exporters.texture import cell_of_pixel, cell_of_pixel_bruteforce
 from islandkit.biomes import FRESHWATER_COLOR, hex_to_rgb
 
 # The biome texture alone: rivers and lakes are painted over it unless asked not to (tests below).
-SMALL = ExportOptions(texture_size=256, heightmap_size=129, rivers=False)
+# texture_blend=0: these tests check the exact texture, one colour per cell (tests/test_texture_blend.py
+# checks the blended one against it).
+SMALL = ExportOptions(texture_size=256, heightmap_size=129, rivers=False, texture_blend=0.0)
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +49,7 @@ def _palette(island) -> np.ndarray:
 
 def test_write_returns_texture_heightmap_two_mask_files_and_the_water_mask(written, small_island):
     assert [p.name for p in written] == ["isl.png", "isl.height.png", "isl.masks0.png", "isl.masks1.png",
-                                         "isl.water.png"]
+                                         "isl.normal.png", "isl.water.png"]
     assert all(p.is_absolute() and p.is_file() for p in written)
     # 7 biomes in RGBA files of 4: two files.
     assert len(small_island.biome_names) == 7
@@ -55,8 +57,8 @@ def test_write_returns_texture_heightmap_two_mask_files_and_the_water_mask(writt
 
 def test_registry_exports_the_same_files(small_island, tmp_path):
     paths = export(small_island, "png", tmp_path, name="isl", texture_size=64, heightmap_size=33)
-    assert sorted(p.name for p in paths) == ["isl.height.png", "isl.masks0.png", "isl.masks1.png", "isl.png",
-                                             "isl.water.png"]
+    assert sorted(p.name for p in paths) == ["isl.height.png", "isl.masks0.png", "isl.masks1.png",
+                                             "isl.normal.png", "isl.png", "isl.water.png"]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths)
 
 
@@ -121,7 +123,7 @@ def test_every_texture_pixel_is_a_biome_colour(written, small_island):
 
 def test_outline_darkens_only_thin_cell_borders(small_island, tmp_path):
     plain = png.write(small_island, tmp_path, "plain", SMALL)[0]
-    lined = png.write(small_island, tmp_path, "lined", ExportOptions(texture_size=256, heightmap_size=33,
+    lined = png.write(small_island, tmp_path, "lined", ExportOptions(texture_size=256, heightmap_size=33, texture_blend=0.0,
                                                                       outline=True, rivers=False))[0]
     a, b = _read(plain).astype(int), _read(lined).astype(int)
     changed = np.any(a != b, axis=2)
@@ -138,7 +140,7 @@ def test_outline_darkens_only_thin_cell_borders(small_island, tmp_path):
 
 def test_shallow_water_lightens_only_the_sea_near_the_coast(small_island, tmp_path):
     plain = png.write(small_island, tmp_path, "plain", SMALL)[0]
-    opts = ExportOptions(texture_size=256, heightmap_size=33, rivers=False, shallow_water=60.0)
+    opts = ExportOptions(texture_size=256, heightmap_size=33, texture_blend=0.0, rivers=False, shallow_water=60.0)
     shallow = png.write(small_island, tmp_path, "shallow", opts)[0]
     a, b = _read(plain).astype(int), _read(shallow).astype(int)
     cells = cell_of_pixel(small_island, 256)
@@ -163,7 +165,7 @@ def test_shallow_water_lightens_only_the_sea_near_the_coast(small_island, tmp_pa
 
 def test_show_freshwater_paints_exactly_the_freshwater_cells(small_island, written, tmp_path):
     assert small_island.is_freshwater.any()
-    fresh = png.write(small_island, tmp_path, "fresh", ExportOptions(texture_size=256, heightmap_size=33,
+    fresh = png.write(small_island, tmp_path, "fresh", ExportOptions(texture_size=256, heightmap_size=33, texture_blend=0.0,
                                                                       show_freshwater=True, rivers=False))[0]
     colour = np.array(hex_to_rgb(FRESHWATER_COLOR))
     painted = np.all(_read(fresh) == colour, axis=2)
@@ -325,8 +327,9 @@ def test_rivers_and_lakes_are_painted_over_the_cells_and_masked_in_the_water_png
 
     island = islandkit.generate(seed=7, cells=1500, lloyd=5, weight=0.7, relief_scale=90.0)
     assert island.rivers and island.lakes
-    wet = png.write(island, tmp_path, "wet", ExportOptions(texture_size=256, heightmap_size=33))
-    dry = png.write(island, tmp_path, "dry", ExportOptions(texture_size=256, heightmap_size=33, rivers=False))
+    wet = png.write(island, tmp_path, "wet", ExportOptions(texture_size=256, heightmap_size=33, texture_blend=0.0))
+    dry = png.write(island, tmp_path, "dry", ExportOptions(texture_size=256, heightmap_size=33, texture_blend=0.0,
+                                                           rivers=False))
     painted, plain = _read(wet[0]), _read(dry[0])
     water = _read(next(p for p in wet if p.name.endswith(".water.png")))
     assert water.dtype == np.uint8 and water.shape == (256, 256)

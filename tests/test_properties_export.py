@@ -126,7 +126,7 @@ def test_every_format_is_byte_identical_across_processes(seed, style, tmp_path):
     first = _digests(args, tmp_path / "a")
     second = _digests(args, tmp_path / "b")
     assert first == second
-    assert len(first) == 17
+    assert len(first) == 19
     other = _digests([*args[:1], str(seed + 100), *args[2:]], tmp_path / "c")
     assert all(other[k] != first[k] for k in first if k.endswith((".json", ".glb", ".usdc", ".png")))
 

@@ -130,8 +130,10 @@ def test_gltf_tiles_cover_every_face_once_and_bounds(small_island, tmp_path, qua
     from exporters.mesh.shared import build_shared_mesh
     from exporters.tiles import tile_meshes
 
-    opts = ExportOptions(**GLTF, tiles=4, gltf_quantize=quantize)
-    path, = exporters.export(small_island, "gltf", tmp_path, "isl", **GLTF, tiles=4, gltf_quantize=quantize)
+    style = "terraced" if quantize else "smooth"
+    opts = ExportOptions(**GLTF, tiles=4, gltf_quantize=quantize, mesh_style=style)
+    path, = exporters.export(small_island, "gltf", tmp_path, "isl", **GLTF, tiles=4, gltf_quantize=quantize,
+                             mesh_style=style)
     doc, blob = read_glb(path)
     terrain = (build_shared_mesh if quantize else build_mesh)(small_island, opts)
     parts = tile_meshes(small_island, terrain, opts)

@@ -190,6 +190,19 @@ def _surface(stage: Usd.Stage, material: UsdShade.Material, roughness: float) ->
     return shader
 
 
+def _uv_texture(stage: Usd.Stage, path: str, file: str, colour_space: str, reader: UsdShade.Shader) -> UsdShade.Shader:
+    """A UsdUVTexture at ``path`` reading ``file`` (clamped) at the ``reader``'s st, with an rgb output."""
+    tex = UsdShade.Shader.Define(stage, path)
+    tex.CreateIdAttr("UsdUVTexture")
+    tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(file))
+    tex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set(colour_space)
+    tex.CreateInput("wrapS", Sdf.ValueTypeNames.Token).Set("clamp")
+    tex.CreateInput("wrapT", Sdf.ValueTypeNames.Token).Set("clamp")
+    tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
+    tex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
+    return tex
+
+
 def _textured_material(stage: Usd.Stage, path: str, texture: str, hex_color: str | None,
                        normal: str | None = None) -> UsdShade.Material:
     """UsdPreviewSurface whose diffuseColor reads ``texture`` through primvars:st (and, with
@@ -201,14 +214,7 @@ def _textured_material(stage: Usd.Stage, path: str, texture: str, hex_color: str
     reader.CreateIdAttr("UsdPrimvarReader_float2")
     reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
     reader.CreateOutput("result", Sdf.ValueTypeNames.Float2)
-    tex = UsdShade.Shader.Define(stage, f"{path}/BiomeTexture")
-    tex.CreateIdAttr("UsdUVTexture")
-    tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(texture))
-    tex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("sRGB")
-    tex.CreateInput("wrapS", Sdf.ValueTypeNames.Token).Set("clamp")
-    tex.CreateInput("wrapT", Sdf.ValueTypeNames.Token).Set("clamp")
-    tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
-    tex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
+    tex = _uv_texture(stage, f"{path}/BiomeTexture", texture, "sRGB", reader)
     diffuse = shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f)
     if hex_color is not None:
         color = _linear(hex_color)
@@ -217,15 +223,8 @@ def _textured_material(stage: Usd.Stage, path: str, texture: str, hex_color: str
         material.GetPrim().SetCustomDataByKey("islandkit:srgb", hex_color)
     diffuse.ConnectToSource(tex.ConnectableAPI(), "rgb")
     if normal is not None:
-        ntex = UsdShade.Shader.Define(stage, f"{path}/NormalTexture")
-        ntex.CreateIdAttr("UsdUVTexture")
-        ntex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(normal))
-        ntex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("raw")
-        ntex.CreateInput("wrapS", Sdf.ValueTypeNames.Token).Set("clamp")
-        ntex.CreateInput("wrapT", Sdf.ValueTypeNames.Token).Set("clamp")
+        ntex = _uv_texture(stage, f"{path}/NormalTexture", normal, "raw", reader)
         ntex.CreateInput("scale", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(2.0, 2.0, 2.0, 1.0))
         ntex.CreateInput("bias", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(-1.0, -1.0, -1.0, 0.0))
-        ntex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
-        ntex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
         shader.CreateInput("normal", Sdf.ValueTypeNames.Normal3f).ConnectToSource(ntex.ConnectableAPI(), "rgb")
     return material

@@ -136,6 +136,23 @@ def _line_alpha(field: np.ndarray, level, gradient: np.ndarray, width: float) ->
     return np.clip(0.5 * width + 0.5 - distance, 0.0, 1.0)
 
 
+def _soften(field: np.ndarray, sigma: float) -> np.ndarray:
+    """``field`` (h, w) smoothed by a Gaussian of ``sigma`` pixels: (h, w) float64.
+
+    A blur of several pixels loses nothing at half resolution: for sigma of 2 px or more (and an
+    even side) the field is averaged over 2 x 2 blocks, blurred by sigma / 2 and interpolated back
+    linearly, a quarter of the work."""
+    from scipy.ndimage import zoom
+
+    f = np.asarray(field, dtype=np.float32)
+    h, w = f.shape
+    if sigma < 2.0 or h % 2 or w % 2:
+        return gaussian_filter(f, sigma=sigma, mode="nearest", truncate=2.5).astype(np.float64)
+    small = f.reshape(h // 2, 2, w // 2, 2).mean(axis=(1, 3))
+    small = gaussian_filter(small, sigma=sigma / 2.0, mode="nearest", truncate=2.5)
+    return zoom(small, 2, order=1, mode="nearest", grid_mode=True).astype(np.float64)
+
+
 def _grad_px(field: np.ndarray) -> np.ndarray:
     gy, gx = np.gradient(field)
     return np.hypot(gx, gy)
@@ -143,7 +160,9 @@ def _grad_px(field: np.ndarray) -> np.ndarray:
 
 def _mix(rgb: np.ndarray, colour, alpha: np.ndarray) -> None:
     """``rgb`` (h, w, 3) float64 blended in place towards ``colour`` by ``alpha`` (h, w)."""
-    rgb += (np.asarray(colour, dtype=np.float64) - rgb) * alpha[..., None]
+    at = np.nonzero(alpha > 0.0)  # lines, rivers and lakes cover a few per cent of the map
+    a = alpha[at][:, None]
+    rgb[at] += (np.asarray(colour, dtype=np.float64) - rgb[at]) * a
 
 
 def _land_colours(island, show_freshwater: bool) -> np.ndarray:
@@ -184,20 +203,22 @@ def _river_coverage(island, size: int, metres_per_px: float, canvas: float) -> n
         # Half-width in fine pixels; at least MIN_RIVER_PX wide, so every river shows as a line.
         half = np.maximum(0.5 * np.asarray(river.width, dtype=np.float64) / mpu * scale,
                           0.5 * MIN_RIVER_PX * SUPERSAMPLE)
-        for (x, y), r in zip(pts.tolist(), half.tolist()):
-            draw.ellipse([x - r, y - r, x + r, y + r], fill=255)
         if len(pts) < 2:
+            (x, y), r = pts[0].tolist(), float(half[0])
+            draw.ellipse([x - r, y - r, x + r, y + r], fill=255)
             continue
-        d = pts[1:] - pts[:-1]
-        length = np.hypot(d[:, 0], d[:, 1])
-        ok = length > 0
-        normal = np.zeros_like(d)
-        normal[ok] = np.column_stack([-d[ok, 1], d[ok, 0]]) / length[ok, None]
-        a0, a1 = pts[:-1] + normal * half[:-1, None], pts[:-1] - normal * half[:-1, None]
-        b0, b1 = pts[1:] - normal * half[1:, None], pts[1:] + normal * half[1:, None]
-        quads = np.stack([a0, a1, b0, b1], axis=1)[ok]
-        for quad in quads.tolist():
-            draw.polygon([tuple(p) for p in quad], fill=255)
+        # Each segment at the mean width of its ends, in whole fine pixels (steps of a third of a
+        # map pixel): a run of segments of one width is one polyline with round joints, and runs
+        # meet at round caps, so a tapered river costs a few Pillow calls, not two per point.
+        width = np.maximum(np.rint(half[:-1] + half[1:]), 1).astype(int)
+        cuts = np.concatenate([[0], np.flatnonzero(np.diff(width)) + 1, [len(width)]])
+        for lo, hi in zip(cuts[:-1].tolist(), cuts[1:].tolist()):
+            w = int(width[lo])
+            run = [tuple(p) for p in pts[lo:hi + 1].tolist()]
+            draw.line(run, fill=255, width=w, joint="curve")
+            r = 0.5 * w
+            for x, y in (run[0], run[-1]):
+                draw.ellipse([x - r, y - r, x + r, y + r], fill=255)
     return np.asarray(image.reduce(SUPERSAMPLE), dtype=np.float64) / 255.0
 
 
@@ -226,7 +247,7 @@ def render_preview(island, options) -> tuple[np.ndarray, dict[str, str]]:
     # third of the cell spacing rounds the facets off (mapgen4 smooths its normals for the same reason).
     spacing_px = size / math.sqrt(max(island.n_cells, 1))
     soften = max(spacing_px / 3.0, 0.5)
-    smooth = gaussian_filter(height, sigma=soften, mode="nearest", truncate=2.5)
+    smooth = _soften(height, soften)
     shade = hillshade(smooth, metres_per_px, spec.preview_light_azimuth, spec.preview_light_altitude)
     # Half strength, clipped: steep slopes away from the light stay readable instead of going black.
     rgb *= np.clip(1.0 + SHADE_STRENGTH * (shade - 1.0), 0.35, 1.4)[..., None]
@@ -240,8 +261,7 @@ def render_preview(island, options) -> tuple[np.ndarray, dict[str, str]]:
     # The coast is where the cells' land indicator, linear across the triangles, crosses one half:
     # the island's own land and sea (river beds carved below 0 m stay land), as a smooth curve.
     # Smoothed like the shading, so the coast is a curve rather than a polyline along the triangles.
-    land_field = gaussian_filter(weights.interpolate(np.asarray(island.is_land, dtype=np.float64)[point_cell]),
-                                 sigma=soften, mode="nearest", truncate=2.5)
+    land_field = _soften(weights.interpolate(np.asarray(island.is_land, dtype=np.float64)[point_cell]), soften)
     land_grad = _grad_px(land_field)
     land = _edge_alpha(land_field, 0.5, land_grad)
     rgb = sea + (rgb - sea) * land[..., None]
@@ -255,7 +275,7 @@ def render_preview(island, options) -> tuple[np.ndarray, dict[str, str]]:
     if "lake" in island.cell_data:
         lake = (np.asarray(island.cell_data["lake"]) >= 0).astype(np.float64)
         if lake.any():
-            field = gaussian_filter(weights.interpolate(lake[point_cell]), sigma=soften, mode="nearest", truncate=2.5)
+            field = _soften(weights.interpolate(lake[point_cell]), soften)
             grad = _grad_px(field)
             _mix(rgb, hex_to_rgb(LAKE_COLOR), _edge_alpha(field, 0.5, grad))
             _mix(rgb, SHORE_COLOR, 0.8 * _line_alpha(field, 0.5, grad, line))
@@ -335,8 +355,8 @@ def _draw_labels(island, rgb: np.ndarray, metres_per_px: float) -> tuple[np.ndar
 def preview_png(island, options) -> bytes:
     """``NAME.preview.png``'s bytes: :func:`render_preview` with the provenance chunks."""
     rgb, text = render_preview(island, options)
-    # zlib level 3: a third of level 6's time on a 1024 px map, files about 10 % larger.
-    return png_bytes(rgb, {**provenance.text_chunks(island), **text}, compress_level=3)
+    # zlib level 1: a fifth of level 6's time on a 1024 px map (0.06 s against 0.33 s), files a third larger.
+    return png_bytes(rgb, {**provenance.text_chunks(island), **text}, compress_level=1)
 
 
 def write(island, folder: Path, name: str, options) -> list[Path]:

@@ -8,7 +8,8 @@ Prints the median (and min) wall time of rendering and encoding the 1024 px prev
 5000-cell island (target: under 0.5 s) and, unless ``--skip-large``, of a 1,000,000-cell island
 (``--preset large``, about 45 s to generate; target: under 10 s, measured once), and of the 2048 px
 biome texture with ``--texture-blend 0`` and the default blend. ``--quick`` (what CI runs): once,
-the 5000-cell island only.
+the 5000-cell island only. Each line also gives the process's CPU time: on a shared machine the
+wall time grows with the others' load, the CPU time much less.
 """
 from __future__ import annotations
 
@@ -25,12 +26,15 @@ from islandkit.formats import shared_work
 
 
 def timed(func, repeat: int) -> str:
-    times = []
+    """Median and min wall time, and the median CPU time of this process (which a busy shared
+    machine inflates less than the wall time)."""
+    times, cpu = [], []
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         func()
         times.append(time.perf_counter() - start)
-    return f"median {np.median(times):.3f} s (min {min(times):.3f} s, n={repeat})"
+        cpu.append(time.process_time() - start_cpu)
+    return f"median {np.median(times):.3f} s (min {min(times):.3f} s, cpu {np.median(cpu):.3f} s, n={repeat})"
 
 
 def texture(island, blend: float) -> None:

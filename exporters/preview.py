@@ -141,16 +141,28 @@ def _soften(field: np.ndarray, sigma: float) -> np.ndarray:
 
     A blur of several pixels loses nothing at half resolution: for sigma of 2 px or more (and an
     even side) the field is averaged over 2 x 2 blocks, blurred by sigma / 2 and interpolated back
-    linearly, a quarter of the work."""
-    from scipy.ndimage import zoom
-
+    linearly (:func:`_upsample2`), a quarter of the work."""
     f = np.asarray(field, dtype=np.float32)
     h, w = f.shape
     if sigma < 2.0 or h % 2 or w % 2:
         return gaussian_filter(f, sigma=sigma, mode="nearest", truncate=2.5).astype(np.float64)
     small = f.reshape(h // 2, 2, w // 2, 2).mean(axis=(1, 3))
     small = gaussian_filter(small, sigma=sigma / 2.0, mode="nearest", truncate=2.5)
-    return zoom(small, 2, order=1, mode="nearest", grid_mode=True).astype(np.float64)
+    return _upsample2(_upsample2(small, 0), 1).astype(np.float64)
+
+
+def _upsample2(a: np.ndarray, axis: int) -> np.ndarray:
+    """``a`` at twice the resolution along ``axis``, linear between pixel centres (edges held), as
+    ``scipy.ndimage.zoom(a, 2, order=1, mode="nearest", grid_mode=True)`` but a third of its time:
+    fine pixel 2i sits a quarter of a coarse pixel before coarse pixel i's centre, 2i + 1 a
+    quarter after it, so they are 3/4 of pixel i and 1/4 of its neighbour on that side."""
+    a = np.moveaxis(a, axis, 0)
+    before = np.concatenate([a[:1], a[:-1]])
+    after = np.concatenate([a[1:], a[-1:]])
+    out = np.empty((2 * a.shape[0], *a.shape[1:]), dtype=a.dtype)
+    out[0::2] = 0.75 * a + 0.25 * before
+    out[1::2] = 0.75 * a + 0.25 * after
+    return np.moveaxis(out, 0, axis)
 
 
 def _grad_px(field: np.ndarray) -> np.ndarray:
@@ -257,7 +269,6 @@ def render_preview(island, options) -> tuple[np.ndarray, dict[str, str]]:
     depth = np.clip(-height / (deepest / 3.0), 0.0, 1.0) ** 0.75
     sea = (np.asarray(SHALLOW_COLOR, dtype=np.float64) * (1.0 - depth[..., None])
            + np.asarray(OCEAN_COLOR, dtype=np.float64) * depth[..., None])
-    height_grad = _grad_px(height)
     # The coast is where the cells' land indicator, linear across the triangles, crosses one half:
     # the island's own land and sea (river beds carved below 0 m stay land), as a smooth curve.
     # Smoothed like the shading, so the coast is a curve rather than a polyline along the triangles.
@@ -269,6 +280,7 @@ def render_preview(island, options) -> tuple[np.ndarray, dict[str, str]]:
     line = max(1.0, size / 700.0)  # line width in pixels
     if spec.preview_contours > 0:
         step = spec.preview_contours
+        height_grad = _grad_px(height)
         nearest = np.rint(height / step) * step
         on = nearest > 0
         _mix(rgb, CONTOUR_COLOR, 0.45 * on * _line_alpha(height, nearest, height_grad, 0.7 * line))

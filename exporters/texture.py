@@ -125,7 +125,7 @@ def blend_cell_borders(island, rgb: np.ndarray, cells: np.ndarray, colors: np.nd
     Every pixel mixes its cell's colour with the colours of the cell sites linear across their
     Delaunay triangles (each site carries its cell's colour, mapgen4's smooth colouring):
     ``(1 - t) * own + t * linear``, where ``t`` is 1 on a cell border and falls to 0 at ``width``
-    pixels from it (the distance transform of the border pixels). The linear colours are
+    pixels from it (the chessboard distance transform of the border pixels). The linear colours are
     continuous and ``t`` is 1 on both sides of every border, so no polygon edge is left; the
     width is capped per cell at the distance from its site to its border, so the pixel of every
     site keeps the cell's exact colour. Only borders between different colours count: inside one
@@ -142,7 +142,7 @@ def blend_cell_borders(island, rgb: np.ndarray, cells: np.ndarray, colors: np.nd
     -------
     rgb : (size, size, 3) uint8, a new array
     """
-    from scipy.ndimage import distance_transform_edt
+    from scipy.ndimage import distance_transform_cdt
 
     from .heightmap import surface_triangulation
 
@@ -159,7 +159,9 @@ def blend_cell_borders(island, rgb: np.ndarray, cells: np.ndarray, colors: np.nd
     border[1:, :] |= across
     if not border.any():
         return rgb.copy()
-    distance = distance_transform_edt(~border)
+    # Chessboard distance to the nearest border pixel: a quarter of the Euclidean transform's time,
+    # and like it changes by at most 1 between neighbouring pixels (so t by at most 1 / width).
+    distance = distance_transform_cdt(~border, metric="chessboard").astype(np.float64)
     # Cap each cell's width at its site pixel's distance to the border: t = 0 there.
     site_px = np.clip((np.asarray(island.sites, dtype=np.float64) * (size / island.canvas_size)).astype(np.int64),
                       0, size - 1)

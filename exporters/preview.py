@@ -56,7 +56,8 @@ __all__ = ["PreviewOptions", "write", "render_preview", "preview_png", "hillshad
 LABEL_MIN_SIZE = 256
 #: Rivers are drawn this many times finer than the map, then averaged down.
 SUPERSAMPLE = 3
-#: The narrowest river line, in map pixels (a thinner one would fade to a faint tint).
+#: The narrowest river line on a map of 1024 px or more, in map pixels (a thinner one would fade
+#: to a faint tint); smaller maps scale it down with their size (to a quarter at most).
 MIN_RIVER_PX = 1.25
 #: Colours of the coastline, lake shores and contour lines (sRGB).
 COAST_COLOR = (40, 52, 60)
@@ -207,14 +208,16 @@ def _river_coverage(island, size: int, metres_per_px: float, canvas: float) -> n
         return np.zeros((size, size))
     fine = size * SUPERSAMPLE
     scale = fine / canvas  # fine pixels per canvas unit
+    # MIN_RIVER_PX on maps of 1024 px and more; thinner (fainter, once anti-aliased) on smaller
+    # ones, where a whole-pixel line for every stream would paint a thumbnail blue.
+    narrowest = MIN_RIVER_PX * min(1.0, max(size / 1024.0, 0.25))
     image = Image.new("L", (fine, fine), 0)
     draw = ImageDraw.Draw(image)
     mpu = metres_per_px * size / canvas  # metres per canvas unit
     for river in rivers:
         pts = np.asarray(river.points, dtype=np.float64) * scale - 0.5
-        # Half-width in fine pixels; at least MIN_RIVER_PX wide, so every river shows as a line.
-        half = np.maximum(0.5 * np.asarray(river.width, dtype=np.float64) / mpu * scale,
-                          0.5 * MIN_RIVER_PX * SUPERSAMPLE)
+        # Half-width in fine pixels; at least the narrowest line, so every river shows.
+        half = np.maximum(0.5 * np.asarray(river.width, dtype=np.float64) / mpu * scale, 0.5 * narrowest * SUPERSAMPLE)
         if len(pts) < 2:
             (x, y), r = pts[0].tolist(), float(half[0])
             draw.ellipse([x - r, y - r, x + r, y + r], fill=255)

@@ -156,19 +156,24 @@ def test_contact_sheet_without_png_renders_thumbnails_itself(tmp_path):
     assert np.abs(pixels.astype(int) - expected.astype(int)).max() <= 2
 
 
-def test_contact_sheet_from_the_published_previews(tmp_path):
-    """With the preview format asked for, the sheet is made of the published NAME.preview.png files."""
+def test_contact_sheet_with_the_preview_format_has_label_free_thumbnails(tmp_path):
+    """With the preview format asked for too, the thumbnails are still rendered at 128 px (a
+    published 256 px preview, shrunk, would carry its legend as clutter)."""
     from PIL import Image
+    from exporters.preview import render_preview
 
     out = tmp_path / "out"
     rows = run("1-2", ["preview"], out, config=CONFIG, options=OPTIONS.replace(preview_size=256), workers=1,
                contact_sheet=True)
     assert all(r["status"] == "ok" for r in rows)
-    assert not (out / ".islandkit-thumbs").exists(), "nothing rendered twice"
     with Image.open(out / "island_1.preview.png") as big:
-        small = np.asarray(big.convert("RGB").resize((128, 128), Image.Resampling.LANCZOS))
+        assert "islandkit:legend" in big.text
+    expected, text = render_preview(generate(CONFIG.replace(seed=1)), OPTIONS.replace(preview_size=128))
+    assert "islandkit:legend" not in text
+    with Image.open(out / ".islandkit-thumbs" / "island_1.png") as thumb:
+        assert np.abs(np.asarray(thumb.convert("RGB")).astype(int) - expected.astype(int)).max() <= 2
     with Image.open(out / CONTACT_SHEET_NAME) as sheet:
-        assert np.array_equal(np.asarray(sheet.convert("RGB"))[2:130, 2:130], small)
+        assert np.abs(np.asarray(sheet.convert("RGB"))[2:130, 2:130].astype(int) - expected.astype(int)).max() <= 2
 
 
 # -- a real Dask cluster ---------------------------------------------------------------------------------------

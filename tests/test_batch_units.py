@@ -665,24 +665,23 @@ def test_the_old_import_paths_still_work():
 # -- the closing outputs ------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("from_preview", [True, False], ids=["published-preview", "hidden-thumbnails"])
-def test_the_contact_sheet_shows_every_ok_island_and_nothing_else(tmp_path, from_preview):
+def test_the_contact_sheet_shows_every_ok_island_and_nothing_else(tmp_path):
     from PIL import Image
 
     from islandkit.batch import CONTACT_SHEET_NAME
     from islandkit.batch.outputs import _write_contact_sheet
 
-    folder = tmp_path if from_preview else tmp_path / THUMBS_DIR
+    folder = tmp_path / THUMBS_DIR
     folder.mkdir(exist_ok=True)
     rows = []
     for seed in range(1, 7):
-        (folder / f"island_{seed}{'.preview.png' if from_preview else '.png'}").write_bytes(tiny_png(seed))
+        (folder / f"island_{seed}.png").write_bytes(tiny_png(seed))
         rows.append(row(seed, status="failed" if seed == 4 else "ok"))
-    _write_contact_sheet(tmp_path, rows, from_preview)
+    _write_contact_sheet(tmp_path, rows)
     with Image.open(tmp_path / CONTACT_SHEET_NAME) as sheet:
         assert sheet.size == (3 * 132, 2 * 146), "5 ok islands: 3 columns, 2 lines of 128 px thumbnails"
     (tmp_path / CONTACT_SHEET_NAME).unlink()
-    _write_contact_sheet(tmp_path, [row(1, status="failed")], from_preview)
+    _write_contact_sheet(tmp_path, [row(1, status="failed")])
     assert not (tmp_path / CONTACT_SHEET_NAME).exists(), "no ok island, no sheet"
 
 

@@ -29,7 +29,7 @@ MANIFEST_NAME = "manifest.jsonl"
 SUMMARY_NAME = "summary.csv"
 CONTACT_SHEET_NAME = "contact_sheet.png"
 #: Hidden files of the batch itself: a lock so two batches do not fill one folder at once, and the
-#: thumbnails of islands when ``preview`` is not among the formats (for the contact sheet on resume).
+#: thumbnails of the islands (their shaded maps, for the contact sheet, also on resume).
 LOCK_NAME = ".islandkit-batch.lock"
 THUMBS_DIR = ".islandkit-thumbs"
 THUMB_PX = 128

@@ -9,7 +9,7 @@ import io
 import math
 from pathlib import Path
 
-from .errors import CONTACT_SHEET_MAX, CONTACT_SHEET_NAME, SUMMARY_NAME, THUMB_PX, THUMB_SUFFIX, THUMBS_DIR
+from .errors import CONTACT_SHEET_MAX, CONTACT_SHEET_NAME, SUMMARY_NAME, THUMB_PX, THUMBS_DIR
 from .manifest import _write_atomic
 
 __all__ = ["_write_summary_csv", "_write_contact_sheet"]
@@ -33,9 +33,9 @@ def _write_summary_csv(out: Path, rows: dict[tuple[int, str], dict]) -> None:
     _write_atomic(out / SUMMARY_NAME, buf.getvalue().encode("utf-8"))
 
 
-def _write_contact_sheet(out: Path, rows: list[dict], from_preview: bool) -> None:
-    """``contact_sheet.png``: the thumbnail of every ok island (from its published
-    ``NAME.preview.png`` when ``from_preview``, else from the hidden thumbnails), with its seed."""
+def _write_contact_sheet(out: Path, rows: list[dict]) -> None:
+    """``contact_sheet.png``: the thumbnail of every ok island (its shaded map, rendered at
+    THUMB_PX into the hidden thumbnail folder), with its seed."""
     from PIL import Image, ImageDraw
 
     chosen = [r for r in rows if r["status"] == "ok"][:CONTACT_SHEET_MAX]
@@ -48,7 +48,7 @@ def _write_contact_sheet(out: Path, rows: list[dict], from_preview: bool) -> Non
     sheet = Image.new("RGB", (columns * cell_w, lines * cell_h), (255, 255, 255))
     draw = ImageDraw.Draw(sheet)
     for index, row in enumerate(chosen):
-        source = out / f"{row['name']}{THUMB_SUFFIX}" if from_preview else out / THUMBS_DIR / f"{row['name']}.png"
+        source = out / THUMBS_DIR / f"{row['name']}.png"
         x, y = (index % columns) * cell_w + 2, (index // columns) * cell_h + 2
         try:
             with Image.open(source) as image:

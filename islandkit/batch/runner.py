@@ -13,7 +13,7 @@ from typing import Any, Iterable, Sequence
 from ..config import IslandConfig
 from ..options import ExportOptionError, ExportOptions
 from .engines import DaskEngine, LocalEngine
-from .errors import THUMB_FORMAT, BatchError, BatchUsageError
+from .errors import BatchError, BatchUsageError
 from .manifest import _batch_lock, _Manifest
 from .names import _check_names, name_function, parse_keep
 from .outputs import _write_contact_sheet, _write_summary_csv
@@ -132,7 +132,7 @@ def run(
                     if (seed, name_of(seed)) in manifest.rows]
             _write_summary_csv(out_abs, manifest.rows)
             if contact_sheet:
-                _write_contact_sheet(out_abs, rows, THUMB_FORMAT in names)
+                _write_contact_sheet(out_abs, rows)
             return rows
     finally:
         if engine is not None:

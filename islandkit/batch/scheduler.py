@@ -16,7 +16,7 @@ from typing import Callable, Hashable
 
 from .._version import __version__
 from .engines import Engine
-from .errors import THUMB_FORMAT, THUMBS_DIR, PoolBroken, WorkerDied
+from .errors import THUMBS_DIR, PoolBroken, WorkerDied
 from .manifest import _files_intact, _hash_of, _Manifest, _write_atomic
 from .names import Keep, _kept
 from .seeds import Seeds
@@ -102,7 +102,7 @@ class Scheduler:
     def task(self, seed: int, attempt: int) -> dict:
         return {"seed": seed, "name": self.name_of(seed), "config": self.config.replace(seed=seed),
                 "formats": self.formats, "options": self.options, "out": str(self.out), "keep": self.keep,
-                "attempt": attempt, "thumbnail": self.thumbs and THUMB_FORMAT not in self.formats,
+                "attempt": attempt, "thumbnail": self.thumbs,
                 "threads": self.engine.island_threads}
 
     def up_to_date(self, seed: int) -> dict | None:
@@ -111,7 +111,7 @@ class Scheduler:
         if row is None or row.get("config_hash") != self.hash_of(seed):
             return None
         if row.get("status") == "ok" and _files_intact(self.out, row.get("files") or []):
-            if (self.thumbs and THUMB_FORMAT not in self.formats
+            if (self.thumbs
                     and not (self.out / THUMBS_DIR / f"{row['name']}.png").is_file()):
                 return None
             return row

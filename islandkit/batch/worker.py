@@ -126,10 +126,11 @@ def _peak_rss_bytes() -> int | None:
         return None
 
 
-def _thumbnail(island: Any, out: Path, name: str, formats: list[str], options: ExportOptions) -> bytes:
-    """A THUMB_PX-wide PNG of the island's shaded map (the ``preview`` format): from the published
-    NAME.preview.png when preview is a format, else rendered at THUMB_PX through
-    export_many(..., ["preview"]) into a temporary folder (too small for labels, so it has none)."""
+def _thumbnail(island: Any, name: str, options: ExportOptions) -> bytes:
+    """A THUMB_PX-wide PNG of the island's shaded map (the ``preview`` format), rendered at THUMB_PX
+    through export_many(..., ["preview"]) into a temporary folder: at that size the map has no
+    scale bar or legend, which a published NAME.preview.png shrunk to a thumbnail would show as
+    clutter; the render costs a few tens of milliseconds."""
     from PIL import Image
 
     def shrink(path: Path) -> bytes:
@@ -139,8 +140,6 @@ def _thumbnail(island: Any, out: Path, name: str, formats: list[str], options: E
         small.save(buf, format="PNG")
         return buf.getvalue()
 
-    if THUMB_FORMAT in formats:
-        return shrink(out / f"{name}{THUMB_SUFFIX}")
     from ..formats import export_many
 
     small = options.replace(preview_size=THUMB_PX)
@@ -177,7 +176,7 @@ def _work(task: dict) -> dict:
                 paths = formats.export_many(island, task["formats"], out, name, task["options"])
                 result["files"] = [_file_record(out, p) for p in paths]
                 if task["thumbnail"]:
-                    result["thumbnail"] = _thumbnail(island, out, name, task["formats"], task["options"])
+                    result["thumbnail"] = _thumbnail(island, name, task["options"])
                 result["status"] = "ok"
     except Exception as exc:  # noqa: BLE001 - the island fails, the batch goes on
         result.update(status="failed", error=_one_line(exc))

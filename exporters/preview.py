@@ -208,14 +208,24 @@ def _river_coverage(island, size: int, metres_per_px: float, canvas: float) -> n
         return np.zeros((size, size))
     fine = size * SUPERSAMPLE
     scale = fine / canvas  # fine pixels per canvas unit
+    mpu = metres_per_px * size / canvas  # metres per canvas unit
+    # Only the map pixels the rivers span are drawn (whole map pixels, so the reduction lines up).
+    allpts = np.concatenate([np.asarray(r.points, dtype=np.float64) for r in rivers]) * (size / canvas)
+    reach = max(float(np.max(r.width)) for r in rivers) / mpu * (size / canvas) + 3.0
+    lo = np.clip(np.floor(allpts.min(axis=0) - reach), 0, size).astype(int)
+    hi = np.clip(np.ceil(allpts.max(axis=0) + reach), 0, size).astype(int)
+    coverage = np.zeros((size, size))
+    if np.any(hi <= lo):
+        return coverage
+    origin = lo * SUPERSAMPLE
     # MIN_RIVER_PX on maps of 1024 px and more; thinner (fainter, once anti-aliased) on smaller
     # ones, where a whole-pixel line for every stream would paint a thumbnail blue.
     narrowest = MIN_RIVER_PX * min(1.0, max(size / 1024.0, 0.25))
-    image = Image.new("L", (fine, fine), 0)
+    w, h = (hi - lo) * SUPERSAMPLE
+    image = Image.new("L", (int(w), int(h)), 0)
     draw = ImageDraw.Draw(image)
-    mpu = metres_per_px * size / canvas  # metres per canvas unit
     for river in rivers:
-        pts = np.asarray(river.points, dtype=np.float64) * scale - 0.5
+        pts = np.asarray(river.points, dtype=np.float64) * scale - 0.5 - origin
         # Half-width in fine pixels; at least the narrowest line, so every river shows.
         half = np.maximum(0.5 * np.asarray(river.width, dtype=np.float64) / mpu * scale, 0.5 * narrowest * SUPERSAMPLE)
         if len(pts) < 2:
@@ -227,14 +237,15 @@ def _river_coverage(island, size: int, metres_per_px: float, canvas: float) -> n
         # meet at round caps, so a tapered river costs a few Pillow calls, not two per point.
         width = np.maximum(np.rint(half[:-1] + half[1:]), 1).astype(int)
         cuts = np.concatenate([[0], np.flatnonzero(np.diff(width)) + 1, [len(width)]])
-        for lo, hi in zip(cuts[:-1].tolist(), cuts[1:].tolist()):
-            w = int(width[lo])
-            run = [tuple(p) for p in pts[lo:hi + 1].tolist()]
+        for first, last in zip(cuts[:-1].tolist(), cuts[1:].tolist()):
+            w = int(width[first])
+            run = [tuple(p) for p in pts[first:last + 1].tolist()]
             draw.line(run, fill=255, width=w, joint="curve")
             r = 0.5 * w
             for x, y in (run[0], run[-1]):
                 draw.ellipse([x - r, y - r, x + r, y + r], fill=255)
-    return np.asarray(image.reduce(SUPERSAMPLE), dtype=np.float64) / 255.0
+    coverage[lo[1]:hi[1], lo[0]:hi[0]] = np.asarray(image.reduce(SUPERSAMPLE), dtype=np.float64) / 255.0
+    return coverage
 
 
 def render_preview(island, options) -> tuple[np.ndarray, dict[str, str]]:

@@ -3,7 +3,9 @@
 Formats (each a ``FORMAT = Format(...)`` named in ``pyproject.toml``; a format module never imports
 another):
 
-- ``png``: :mod:`exporters.png` (biome texture, heightmap, masks, water mask; tiles)
+- ``png``: :mod:`exporters.png` (biome texture, heightmap, normal map, masks, water mask; tiles)
+- ``preview``: :mod:`exporters.preview` (the shaded map preview, also batch thumbnails and
+  ``Island._repr_png_``)
 - ``json``: :mod:`exporters.regions` (the region list) and ``geojson``: :mod:`exporters.geojson`
 - ``gltf``: :mod:`exporters.gltf` (document assembly; its binary encoding, GLB container, buffer
   packing and accessors, is :mod:`exporters.gltfbin`)
@@ -16,7 +18,9 @@ another):
 Shared products (neutral modules, no format; what several formats compute for each other is built
 once per export through :func:`islandkit.formats.memoized` / :func:`islandkit.formats.shared`):
 
-- rasters: :mod:`exporters.raster` (the cell raster), :mod:`exporters.texture` (the biome texture),
+- rasters: :mod:`exporters.raster` (the cell raster), :mod:`exporters.texture` (the biome texture
+  and its blending across cell borders), :mod:`exporters.normalmap` (the normal map and the
+  ``normal_texture`` option of glTF and USD),
   :mod:`exporters.water` (rivers and lakes on the raster), :mod:`exporters.heightmap` and
   :mod:`exporters.trigrid` (the heightmap and its barycentric raster), :mod:`exporters.heightfiles`
 - heights and units: :mod:`exporters.heights`; tiles: :mod:`exporters.tiles`

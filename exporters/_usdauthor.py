@@ -143,7 +143,7 @@ def author_mesh(stage: Usd.Stage, path: str, arrays: dict) -> UsdGeom.Mesh:
 
 
 def author_looks(stage: Usd.Stage, island, options, geometry: TerrainGeometry, groups: LookGroups,
-                 texture: str) -> None:
+                 texture: str, normal: str | None = None) -> None:
     """Materials under /Island/Looks and their bindings (overs in the layered mtl layer).
 
     Every look reads the texture, so the island looks the same (outlines and freshwater
@@ -152,8 +152,8 @@ def author_looks(stage: Usd.Stage, island, options, geometry: TerrainGeometry, g
     ``fallback``, and its slot is where an artist plugs in a real grass or rock shader.
     """
     UsdGeom.Scope.Define(stage, LOOKS)
-    textured = _textured_material(stage, TEXTURED, texture, None)
-    looks = {g: _textured_material(stage, f"{LOOKS}/{groups.prim(g)}", texture, groups.color(g))
+    textured = _textured_material(stage, TEXTURED, texture, None, normal)
+    looks = {g: _textured_material(stage, f"{LOOKS}/{groups.prim(g)}", texture, groups.color(g), normal)
              for g in groups.present}
     for prim in geometry.prims:
         UsdShade.MaterialBindingAPI.Apply(stage.OverridePrim(prim.path)).Bind(textured)
@@ -190,22 +190,31 @@ def _surface(stage: Usd.Stage, material: UsdShade.Material, roughness: float) ->
     return shader
 
 
-def _textured_material(stage: Usd.Stage, path: str, texture: str, hex_color: str | None) -> UsdShade.Material:
-    """UsdPreviewSurface whose diffuseColor reads ``texture`` through primvars:st."""
+def _uv_texture(stage: Usd.Stage, path: str, file: str, colour_space: str, reader: UsdShade.Shader) -> UsdShade.Shader:
+    """A UsdUVTexture at ``path`` reading ``file`` (clamped) at the ``reader``'s st, with an rgb output."""
+    tex = UsdShade.Shader.Define(stage, path)
+    tex.CreateIdAttr("UsdUVTexture")
+    tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(file))
+    tex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set(colour_space)
+    tex.CreateInput("wrapS", Sdf.ValueTypeNames.Token).Set("clamp")
+    tex.CreateInput("wrapT", Sdf.ValueTypeNames.Token).Set("clamp")
+    tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
+    tex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
+    return tex
+
+
+def _textured_material(stage: Usd.Stage, path: str, texture: str, hex_color: str | None,
+                       normal: str | None = None) -> UsdShade.Material:
+    """UsdPreviewSurface whose diffuseColor reads ``texture`` through primvars:st (and, with
+    ``normal``, whose ``normal`` reads that normal map: raw values scaled by 2 and biased by -1
+    into tangent space, as the UsdPreviewSurface spec asks)."""
     material = UsdShade.Material.Define(stage, path)
     shader = _surface(stage, material, TERRAIN_ROUGHNESS)
     reader = UsdShade.Shader.Define(stage, f"{path}/stReader")
     reader.CreateIdAttr("UsdPrimvarReader_float2")
     reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
     reader.CreateOutput("result", Sdf.ValueTypeNames.Float2)
-    tex = UsdShade.Shader.Define(stage, f"{path}/BiomeTexture")
-    tex.CreateIdAttr("UsdUVTexture")
-    tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(texture))
-    tex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("sRGB")
-    tex.CreateInput("wrapS", Sdf.ValueTypeNames.Token).Set("clamp")
-    tex.CreateInput("wrapT", Sdf.ValueTypeNames.Token).Set("clamp")
-    tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
-    tex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
+    tex = _uv_texture(stage, f"{path}/BiomeTexture", texture, "sRGB", reader)
     diffuse = shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f)
     if hex_color is not None:
         color = _linear(hex_color)
@@ -213,4 +222,9 @@ def _textured_material(stage: Usd.Stage, path: str, texture: str, hex_color: str
         tex.CreateInput("fallback", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(color[0], color[1], color[2], 1.0))
         material.GetPrim().SetCustomDataByKey("islandkit:srgb", hex_color)
     diffuse.ConnectToSource(tex.ConnectableAPI(), "rgb")
+    if normal is not None:
+        ntex = _uv_texture(stage, f"{path}/NormalTexture", normal, "raw", reader)
+        ntex.CreateInput("scale", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(2.0, 2.0, 2.0, 1.0))
+        ntex.CreateInput("bias", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(-1.0, -1.0, -1.0, 0.0))
+        shader.CreateInput("normal", Sdf.ValueTypeNames.Normal3f).ConnectToSource(ntex.ConnectableAPI(), "rgb")
     return material

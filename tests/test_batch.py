@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from islandkit import IslandConfig, generate
@@ -137,10 +138,11 @@ def test_manifest_lists_every_island_once_with_its_files_hashes_and_summary(loca
     csv_lines = (out / SUMMARY_NAME).read_text().splitlines()
     assert len(csv_lines) == 21 and csv_lines[0].startswith("seed,name,status")
     assert csv_lines[7].startswith("7,island_7,ok,")
-    # index.html: the csv's rows, each with the island's png as its thumbnail; no html format, no links.
+    # index.html: the csv's rows, each with the island's shaded map as its thumbnail; no html format, no links.
     index = (out / INDEX_NAME).read_text()
-    assert index.count("<tr class=") == 20 and index.count('<img src="island_') == 20
-    assert 'src="island_7.png"' in index and "<a href=" not in index
+    assert index.count("<tr class=") == 20 and index.count('<img src=".islandkit-thumbs/island_') == 20
+    assert 'src=".islandkit-thumbs/island_7.png"' in index and "<a href=" not in index
+    assert (out / ".islandkit-thumbs" / "island_7.png").is_file()
 
 
 def test_contact_sheet_without_png_renders_thumbnails_itself(tmp_path):
@@ -149,6 +151,34 @@ def test_contact_sheet_without_png_renders_thumbnails_itself(tmp_path):
     assert all(r["status"] == "ok" for r in rows)
     assert (out / CONTACT_SHEET_NAME).stat().st_size > 1000
     assert not list(out.glob("island_*.png")), "the thumbnails are rendered aside, not published"
+    # Each thumbnail is the island's shaded map (the preview format at 128 px), not the flat texture.
+    from PIL import Image
+    from exporters.preview import render_preview
+
+    with Image.open(out / ".islandkit-thumbs" / "island_2.png") as thumb:
+        pixels = np.asarray(thumb.convert("RGB"))
+    expected, _ = render_preview(generate(CONFIG.replace(seed=2)), OPTIONS.replace(preview_size=128))
+    assert np.abs(pixels.astype(int) - expected.astype(int)).max() <= 2
+
+
+def test_contact_sheet_with_the_preview_format_has_label_free_thumbnails(tmp_path):
+    """With the preview format asked for too, the thumbnails are still rendered at 128 px (a
+    published 256 px preview, shrunk, would carry its legend as clutter)."""
+    from PIL import Image
+    from exporters.preview import render_preview
+
+    out = tmp_path / "out"
+    rows = run("1-2", ["preview"], out, config=CONFIG, options=OPTIONS.replace(preview_size=256), workers=1,
+               contact_sheet=True)
+    assert all(r["status"] == "ok" for r in rows)
+    with Image.open(out / "island_1.preview.png") as big:
+        assert "islandkit:legend" in big.text
+    expected, text = render_preview(generate(CONFIG.replace(seed=1)), OPTIONS.replace(preview_size=128))
+    assert "islandkit:legend" not in text
+    with Image.open(out / ".islandkit-thumbs" / "island_1.png") as thumb:
+        assert np.abs(np.asarray(thumb.convert("RGB")).astype(int) - expected.astype(int)).max() <= 2
+    with Image.open(out / CONTACT_SHEET_NAME) as sheet:
+        assert np.abs(np.asarray(sheet.convert("RGB"))[2:130, 2:130].astype(int) - expected.astype(int)).max() <= 2
 
 
 # -- a real Dask cluster ---------------------------------------------------------------------------------------

@@ -31,10 +31,13 @@ SUMMARY_NAME = "summary.csv"
 CONTACT_SHEET_NAME = "contact_sheet.png"
 INDEX_NAME = "index.html"
 #: Hidden files of the batch itself: a lock so two batches do not fill one folder at once, and the
-#: thumbnails of islands when ``png`` is not among the formats (for index.html and the contact sheet).
+#: thumbnails of the islands (their shaded maps, for the contact sheet, also on resume).
 LOCK_NAME = ".islandkit-batch.lock"
 THUMBS_DIR = ".islandkit-thumbs"
 THUMB_PX = 128
+#: The format whose file the thumbnails are made from (the shaded map), and that file's suffix.
+THUMB_FORMAT = "preview"
+THUMB_SUFFIX = ".preview.png"
 #: The contact sheet shows at most this many islands (the first by seed).
 CONTACT_SHEET_MAX = 4096
 #: Environment that makes BLAS libraries start with one thread; set for spawned workers.

@@ -5,8 +5,8 @@ a row per island of the manifest, in the order and with the columns of ``summary
 (:func:`~islandkit.batch.outputs._summary_table`), after a thumbnail. Clicking a column's header
 sorts by it (numbers as numbers, blanks last; again for the reverse order). An ok island's
 thumbnail and name link to its ``NAME.html`` when the batch wrote the ``html`` format. The
-thumbnail is the image the batch has: ``NAME.png`` when ``png`` is a format, else the hidden
-``.islandkit-thumbs/NAME.png``. Rewritten atomically at the end of a run, only when its bytes change.
+thumbnail is the island's shaded map preview the batch renders into ``.islandkit-thumbs/NAME.png``
+(the contact sheet's), or ``NAME.png`` in a folder made before those existed. Rewritten atomically at the end of a run, only when its bytes change.
 """
 from __future__ import annotations
 
@@ -82,11 +82,12 @@ def _href(file_name: str) -> str:
 
 
 def _thumbnail(out: Path, name: str, from_png: bool) -> str | None:
-    """The relative URI of ``name``'s thumbnail, or None when the batch has none."""
-    if from_png:
-        return _href(f"{name}.png") if (out / f"{name}.png").is_file() else None
+    """The relative URI of ``name``'s thumbnail, or None when the batch has none: its shaded map,
+    rendered aside as the contact sheet's, else (a folder made before) its ``NAME.png`` texture."""
     if (out / THUMBS_DIR / f"{name}.png").is_file():
         return f"{THUMBS_DIR}/{_href(name + '.png')}"
+    if from_png and (out / f"{name}.png").is_file():
+        return _href(f"{name}.png")
     return None
 
 

@@ -43,7 +43,9 @@ def _write_summary_csv(out: Path, rows: dict[tuple[int, str], dict]) -> None:
     _write_atomic(out / SUMMARY_NAME, buf.getvalue().encode("utf-8"))
 
 
-def _write_contact_sheet(out: Path, rows: list[dict], from_png: bool) -> None:
+def _write_contact_sheet(out: Path, rows: list[dict]) -> None:
+    """``contact_sheet.png``: the thumbnail of every ok island (its shaded map, rendered at
+    THUMB_PX into the hidden thumbnail folder), with its seed."""
     from PIL import Image, ImageDraw
 
     chosen = [r for r in rows if r["status"] == "ok"][:CONTACT_SHEET_MAX]
@@ -56,7 +58,7 @@ def _write_contact_sheet(out: Path, rows: list[dict], from_png: bool) -> None:
     sheet = Image.new("RGB", (columns * cell_w, lines * cell_h), (255, 255, 255))
     draw = ImageDraw.Draw(sheet)
     for index, row in enumerate(chosen):
-        source = out / f"{row['name']}.png" if from_png else out / THUMBS_DIR / f"{row['name']}.png"
+        source = out / THUMBS_DIR / f"{row['name']}.png"
         x, y = (index % columns) * cell_w + 2, (index // columns) * cell_h + 2
         try:
             with Image.open(source) as image:

@@ -134,7 +134,7 @@ def run(
             _write_summary_csv(out_abs, manifest.rows)
             _write_index_html(out_abs, manifest.rows, names)
             if contact_sheet:
-                _write_contact_sheet(out_abs, rows, "png" in names)
+                _write_contact_sheet(out_abs, rows)
             return rows
     finally:
         if engine is not None:

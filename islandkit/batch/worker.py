@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from ..options import ExportOptions
-from .errors import BLAS_ENV, THUMB_PX, _one_line
+from .errors import BLAS_ENV, THUMB_FORMAT, THUMB_PX, THUMB_SUFFIX, _one_line
 from .manifest import _file_record
 from .names import _kept
 
@@ -126,9 +126,11 @@ def _peak_rss_bytes() -> int | None:
         return None
 
 
-def _thumbnail(island: Any, out: Path, name: str, formats: list[str], options: ExportOptions) -> bytes:
-    """A THUMB_PX-wide PNG of the island's biome texture: from the published NAME.png when png is a
-    format, else rendered through export_many(..., ["png"]) into a temporary folder."""
+def _thumbnail(island: Any, name: str, options: ExportOptions) -> bytes:
+    """A THUMB_PX-wide PNG of the island's shaded map (the ``preview`` format), rendered at THUMB_PX
+    through export_many(..., ["preview"]) into a temporary folder: at that size the map has no
+    scale bar or legend, which a published NAME.preview.png shrunk to a thumbnail would show as
+    clutter; the render costs a few tens of milliseconds."""
     from PIL import Image
 
     def shrink(path: Path) -> bytes:
@@ -138,14 +140,12 @@ def _thumbnail(island: Any, out: Path, name: str, formats: list[str], options: E
         small.save(buf, format="PNG")
         return buf.getvalue()
 
-    if "png" in formats:
-        return shrink(out / f"{name}.png")
     from ..formats import export_many
 
-    small = options.replace(texture_size=max(THUMB_PX, 16), heightmap_size=33)
+    small = options.replace(preview_size=THUMB_PX)
     with tempfile.TemporaryDirectory(prefix="islandkit-thumb-") as tmp:
-        export_many(island, ["png"], tmp, name, small)
-        return shrink(Path(tmp) / f"{name}.png")
+        export_many(island, [THUMB_FORMAT], tmp, name, small)
+        return shrink(Path(tmp) / f"{name}{THUMB_SUFFIX}")
 
 
 def _work(task: dict) -> dict:
@@ -176,7 +176,7 @@ def _work(task: dict) -> dict:
                 paths = formats.export_many(island, task["formats"], out, name, task["options"])
                 result["files"] = [_file_record(out, p) for p in paths]
                 if task["thumbnail"]:
-                    result["thumbnail"] = _thumbnail(island, out, name, task["formats"], task["options"])
+                    result["thumbnail"] = _thumbnail(island, name, task["options"])
                 result["status"] = "ok"
     except Exception as exc:  # noqa: BLE001 - the island fails, the batch goes on
         result.update(status="failed", error=_one_line(exc))

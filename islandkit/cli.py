@@ -110,6 +110,8 @@ def _parse_value(raw: str) -> Any:
         return tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         return raw
+    except RecursionError:
+        raise UsageError(f"--set value {raw[:20]!r}...: arrays or inline tables nested too deeply") from None
 
 
 def _add_export_args(p: argparse.ArgumentParser) -> list:
@@ -300,7 +302,7 @@ def _run(args: argparse.Namespace) -> int:
         options = ExportOptions(**given)
         names = formats.resolve_formats(args.formats)
         name = args.name if args.name is not None else f"island_{config.seed}"
-        formats.check_target(args.out, name, names, options)  # with the suffixes the options add (tiles, r16)
+        formats.check_target(args.out, name, names, options, "--name" if args.name is not None else "name")  # with the suffixes the options add (tiles, r16)
         formats.check_options(names, options)
     progress = StderrProgress(quiet=args.quiet)
     try:

@@ -18,7 +18,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
-from .limits import MAX_CELLS, MAX_SEED, MAX_TOML_BYTES, MIN_CELLS, PEAK_BYTES_PER_CELL
+from .limits import MAX_CELLS, MAX_SEED, MAX_TOML_BYTES, MIN_CANVAS, MIN_CELLS, PEAK_BYTES_PER_CELL
 from .settings import ConfigError, Settings, setting
 from . import stages as _stages
 
@@ -58,6 +58,20 @@ PRESETS: dict[str, dict[str, Any]] = {
 PRESET_ALIASES = {"seed": "reference"}
 
 
+#: Most dots before the ``=`` of a line (or in a ``[table]`` header) of a config file. Real keys
+#: have at most two (``[sites] cells``, ``sites.cells``); tomllib's time grows faster than the key,
+#: 15 s for one 31,000-part key in 62 kB, so such a line is refused before it is parsed.
+MAX_KEY_DOTS = 256
+
+
+def _check_dotted_keys(text: str, path: Path) -> None:
+    for number, line in enumerate(text.splitlines(), 1):
+        head = line.split("=", 1)[0] if "=" in line else line
+        if head.count(".") > MAX_KEY_DOTS:
+            raise ConfigError(f"{path}: line {number}: a key of {head.count('.') + 1} dotted parts; "
+                              f"config keys have at most {MAX_KEY_DOTS + 1}")
+
+
 @dataclass(frozen=True)
 class CanvasConfig(Settings):
     """The square canvas the sites live in: x right, y down, ``size`` canvas units a side."""
@@ -65,8 +79,8 @@ class CanvasConfig(Settings):
     group = "canvas"
     error = ConfigError
 
-    size: float = setting(1500.0, "canvas side (1 canvas unit is meters_per_unit metres in 3D files)", low=0.0,
-                          high=1e7, low_open=True, flag="--canvas-size", unit="canvas units")
+    size: float = setting(1500.0, "canvas side (1 canvas unit is meters_per_unit metres in 3D files)", low=MIN_CANVAS,
+                          high=1e7, flag="--canvas-size", unit="canvas units")
 
 
 def _stage_groups(stage_list) -> dict[str, type]:
@@ -227,26 +241,25 @@ class IslandConfig:
     def from_toml(cls, path: str | Path) -> "IslandConfig":
         """Load a TOML file whose top level holds ``seed`` and one table per group (``[canvas]``,
         ``[sites]``, ``[land]``, ``[water]``, ...). Raises :class:`ConfigError` naming the file on any problem."""
+        from .userfiles import UserFileError, read_capped
+
         path = Path(path)
         try:
-            size = path.stat().st_size
-            if size > MAX_TOML_BYTES:
-                raise ConfigError(f"{path}: config file is {size} bytes; at most {MAX_TOML_BYTES} are read")
-            raw = path.read_bytes()
-        except ConfigError:
-            raise
-        except IsADirectoryError:
-            raise ConfigError(f"{path}: is a folder, expected a TOML config file") from None
-        except OSError as exc:
-            raise ConfigError(f"{path}: cannot read config file ({exc.strerror or exc})") from None
+            raw = read_capped(path, MAX_TOML_BYTES, "config file")
+        except UserFileError as exc:
+            raise ConfigError(str(exc)) from None
         try:
             text = raw.decode("utf-8")
         except UnicodeDecodeError as exc:
             raise ConfigError(f"{path}: not UTF-8 text at byte {exc.start}; a TOML config must be UTF-8") from None
+        _check_dotted_keys(text, path)
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+        except RecursionError:  # arrays or inline tables nested thousands deep: no config is
+            raise ConfigError(f"{path}: arrays or inline tables nested too deeply; a config nests "
+                              f"at most a few levels") from None
         return cls.from_dict(data, source=str(path))
 
     # -- overrides ------------------------------------------------------------------------------------

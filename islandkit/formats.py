@@ -32,7 +32,7 @@ from typing import Any, Callable, Hashable, Iterable, Iterator, TypeVar
 from .blas import single_blas_thread
 from .options import ExportOptionError, ExportOptions, OptionSpec, set_default_specs
 from .progress import reporting
-from .publish import ExportError, check_name, check_out_dir, publish, staging_dir
+from .publish import ExportError, check_name, check_out_dir, check_targets, publish, staging_dir
 
 __all__ = [
     "Format",
@@ -238,16 +238,19 @@ def check_options(formats: Iterable[str], options: ExportOptions) -> None:
 
 
 def check_target(out_dir: str | Path, name: str, formats: Iterable[str] = (),
-                 options: ExportOptions | None = None) -> None:
+                 options: ExportOptions | None = None, what: str = "name") -> None:
     """Raise :class:`ExportOptionError` unless ``name`` is a plain file stem whose files (for
     ``formats``: every file name they write must fit 255 bytes, with the suffixes ``options`` add
     such as tiles' ``_x15_y15.masks0.png``) can be written, and ``out_dir`` is a folder or does not
-    exist yet. Called before any work, so a bad target costs nothing."""
+    exist yet (nor a file above it), with no folder where a file goes and no symbolic link where a
+    folder of these files goes. Called before any work, so a bad target costs nothing; ``what``
+    names the name in the message (``--name``)."""
     suffixes = tuple(s for fmt in formats
                      for s in (options.file_suffixes(get_format(fmt)) if options is not None else get_format(fmt).suffixes))
     try:
-        check_name(name, suffixes)
+        check_name(name, suffixes, what)
         check_out_dir(Path(out_dir))
+        check_targets(Path(out_dir), name, suffixes)
     except ValueError as exc:
         raise ExportOptionError(str(exc)) from None
 

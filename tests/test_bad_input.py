@@ -94,7 +94,11 @@ TOML_FILES = [
     ("latin1.toml", "seed = 1 # caf\xe9\n".encode("latin-1"), "not UTF-8"),
     ("truncated.toml", b"[sites]\ncells = 50", None),  # a valid prefix: loads (50 cells)
     ("truncated_table.toml", b"[sit", "not valid TOML"),
-    ("huge.toml", b"# " + b"x" * 2_000_000 + b"\n", "at most"),
+    ("huge.toml", b"# " + b"x" * 2_000_000 + b"\n", "larger than 65,536 bytes"),
+    ("just_over_64k.toml", b"# " + b"x" * 65_535 + b"\n", "larger than 65,536 bytes"),
+    ("deep_array.toml", b"a = " + b"[" * 20_000 + b"]" * 20_000 + b"\n", "nested too deeply"),
+    ("deep_inline.toml", b"a = " + b"{b = " * 10_000 + b"1" + b"}" * 10_000 + b"\n", "nested too deeply"),
+    ("long_dotted_key.toml", b"a" + b".a" * 30_000 + b" = 1\n", "30001 dotted parts"),
     ("nan.toml", b"[canvas]\nsize = nan\n", "canvas.size = nan"),
 ]
 
@@ -171,7 +175,7 @@ SUBPROCESS_ROWS = [
     (["export", "--format", "fbx"], 2, "unknown format 'fbx'"),
     (["export", "-f", "png", "--heightmap-size", "1000"], 2, "heightmap_size = 1000"),
     (["generate", "--cells", "1000000000"], 2, "GB of memory"),
-    (["generate", "--config", "/nonexistent.toml"], 2, "cannot read config file"),
+    (["generate", "--config", "/nonexistent.toml"], 2, "cannot read it"),
 ]
 
 

@@ -45,7 +45,7 @@ def test_generate_reads_a_config_file_and_flags_override_it(tmp_path, capsys):
         (["generate", "--set", "fraction=2"], "water.fraction = 2"),
         (["generate", "--set", "colour=red"], "unknown setting 'colour'"),
         (["generate", "--set", "novalue"], "expected KEY=VALUE"),
-        (["generate", "--config", "/nonexistent/island.toml"], "cannot read config file"),
+        (["generate", "--config", "/nonexistent/island.toml"], "config file '/nonexistent/island.toml': cannot read it"),
         (["generate", "--sampling", "grid"], "sites.sampling = 'grid': must be one of uniform, poisson, hex"),
         (["frobnicate"], "invalid choice"),
     ],

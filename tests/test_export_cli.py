@@ -1,6 +1,7 @@
 """islandkit export: what it writes, what it refuses, and that a failure leaves nothing half-written."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -74,10 +75,30 @@ def test_output_path_that_is_a_file_exits_2(tmp_path, capsys):
     assert target.read_text() == "keep me"
 
 
-def test_output_folder_that_cannot_be_made_exits_1(tmp_path, capsys):
+def test_output_folder_below_a_file_exits_2_before_any_work(tmp_path, capsys, monkeypatch):
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    assert main(["export", "-f", "json", "--out", str(blocker / "sub"), *SMALL]) == 1
+    import islandkit.pipeline
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the island was generated before the output folder was checked")
+
+    monkeypatch.setattr(islandkit.pipeline, "generate", no_work)
+    assert main(["export", "-f", "json", "--out", str(blocker / "sub" / "deeper"), *SMALL]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is a file, so no folder can be made below it" in err and "Traceback" not in err
+
+
+def test_output_folder_that_cannot_be_made_exits_1(tmp_path, capsys):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):
+            pytest.skip("running as a user who may write anywhere (root): the folder cannot be made unwritable")
+        assert main(["export", "-f", "json", "--out", str(locked / "sub"), *SMALL]) == 1
+    finally:
+        locked.chmod(0o700)
     err = capsys.readouterr().err
     assert "cannot write to output folder" in err and "Traceback" not in err
 

@@ -83,38 +83,104 @@ def parse_seeds(specs: Iterable[str] = (), files: Iterable[str | Path] = ()) -> 
             intervals.append(_parse_token(token, f"--seeds {spec!r}"))
         _check_count(intervals)
     for file in files:
-        path = Path(file)
-        try:
-            if path.stat().st_size > _MAX_SEEDS_FILE_BYTES:
-                raise BatchUsageError(f"--seeds-file {str(path)!r}: larger than {_MAX_SEEDS_FILE_BYTES} bytes")
-            text = path.read_bytes().decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise BatchUsageError(f"--seeds-file {str(path)!r}: not UTF-8 text at byte {exc.start}") from None
-        except IsADirectoryError:
-            raise BatchUsageError(f"--seeds-file {str(path)!r}: is a folder, expected a text file of seeds") from None
-        except OSError as exc:
-            raise BatchUsageError(f"--seeds-file {str(path)!r}: cannot read it ({exc.strerror or exc})") from None
-        before = len(intervals)
-        for number, line in enumerate(text.splitlines(), 1):
-            line = line.split("#", 1)[0]
-            for token in re.split(r"[,\s]+", line.strip()):
-                if token:
-                    intervals.append(_parse_token(token, f"--seeds-file {str(path)!r} line {number}"))
-            if number % 10_000 == 0:
-                _check_count(intervals)
-        if len(intervals) == before:
-            raise BatchUsageError(f"--seeds-file {str(path)!r}: holds no seed")
-        _check_count(intervals)
+        intervals = _read_seeds_file(Path(file), intervals)
     seeds = Seeds(intervals)
     if not seeds.intervals:
         raise BatchUsageError("no seeds: give --seeds (e.g. --seeds 1-5000) or --seeds-file")
     return seeds
 
 
-def _check_count(intervals: list[tuple[int, int]]) -> None:
+def _read_seeds_file(path: Path, intervals: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """``intervals`` with the seeds of one file added, read in blocks of lines (a regular file of
+    at most :data:`_MAX_SEEDS_FILE_BYTES`). The seeds are counted as they stream, so a file past
+    :data:`MAX_SEEDS` is refused as the limit is reached, holding at most about that many intervals."""
+    from ..userfiles import UserFileError, iter_blocks
+
+    count = _StreamCount(f"--seeds-file {str(path)!r}", intervals)
+    rest = b""
+    try:
+        for block in iter_blocks(path, _MAX_SEEDS_FILE_BYTES, "--seeds-file"):
+            lines = (rest + block).split(b"\n")
+            rest = lines.pop()
+            count.add_lines(lines)
+        if rest:
+            count.add_lines([rest])
+    except UserFileError as exc:
+        raise BatchUsageError(str(exc)) from None
+    if len(count.intervals) == len(intervals):
+        raise BatchUsageError(f"{count.where}: holds no seed")
+    _check_count(count.intervals, count.where)
+    return count.intervals
+
+
+class _StreamCount:
+    """Seed intervals gathered line by line: when their sizes add up past :data:`MAX_SEEDS` (repeats
+    count twice there) they are merged and counted exactly, refused past the limit; a further merge
+    waits until the list has doubled, so repeats cost a few merges, not one a line."""
+
+    def __init__(self, where: str, intervals: list[tuple[int, int]]) -> None:
+        self.where, self.intervals, self.number, self.offset = where, list(intervals), 0, 0
+        self.raw = sum(hi - lo + 1 for lo, hi in intervals)
+        self.merge_at = 0
+
+    def add_lines(self, lines: list[bytes]) -> None:
+        if self._add_plain(lines):
+            return
+        for raw in lines:
+            self.number += 1
+            try:
+                line = raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise BatchUsageError(f"{self.where}: not UTF-8 text at byte {self.offset + exc.start} "
+                                      f"(line {self.number})") from None
+            self.offset += len(raw) + 1
+            for token in re.split(r"[,\s]+", line.split("#", 1)[0].strip()):
+                if token:
+                    lo, hi = _parse_token(token, f"{self.where} line {self.number}")
+                    self.intervals.append((lo, hi))
+                    self.raw += hi - lo + 1
+            self._maybe_merge()
+
+    def _maybe_merge(self) -> None:
+        if self.raw > MAX_SEEDS and len(self.intervals) >= self.merge_at:
+            self.intervals = list(Seeds(self.intervals).intervals)
+            self.raw = sum(hi - lo + 1 for lo, hi in self.intervals)
+            _check_count(self.intervals, self.where)
+            self.merge_at = 2 * len(self.intervals) + 1024
+
+    def _add_plain(self, lines: list[bytes]) -> bool:
+        """A block of plain seeds (digits, commas and white space only, no range, no comment):
+        parsed and merged with numpy, the common case of a file of one seed a line. False (nothing
+        added) for any other block, which the line-by-line reader then takes with its messages."""
+        block = b"\n".join(lines)
+        if _PLAIN.fullmatch(block) is None:
+            return False
+        import numpy as np
+
+        tokens = block.replace(b",", b" ").split()
+        if not tokens or max(map(len, tokens)) > 15:  # 16 digits may pass MAX_SEED: the exact path says so
+            return not tokens and self._count_lines(lines)
+        seeds = np.unique(np.array(tokens).astype(np.int64))
+        starts = np.flatnonzero(np.diff(seeds, prepend=seeds[0] - 2) != 1)
+        ends = np.append(starts[1:], len(seeds)) - 1
+        self.intervals.extend(zip(seeds[starts].tolist(), seeds[ends].tolist()))
+        self.raw += len(seeds)
+        self._maybe_merge()
+        return self._count_lines(lines)
+
+    def _count_lines(self, lines: list[bytes]) -> bool:
+        self.number += len(lines)
+        self.offset += sum(map(len, lines)) + len(lines)
+        return True
+
+
+_PLAIN = re.compile(rb"[0-9,\s]*")
+
+
+def _check_count(intervals: list[tuple[int, int]], where: str = "") -> None:
     count = len(Seeds(intervals))
     if count > MAX_SEEDS:
-        raise BatchUsageError(f"{count} seeds: one batch takes at most {MAX_SEEDS:,}; split it into several batches")
+        raise BatchUsageError(f"{where + ': ' if where else ''}{count:,} seeds: one batch takes at most {MAX_SEEDS:,}; split it into several batches")
 
 
 def _as_seeds(seeds: Any, seeds_files: Iterable[str | Path]) -> Seeds:

@@ -231,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _formats_listing() -> str:
     """``islandkit formats``: one block per format."""
-    from .formats import loadable_formats
+    from .formats import loadable_formats, skipped_formats
 
     lines = []
     for fmt in loadable_formats():
@@ -242,6 +242,10 @@ def _formats_listing() -> str:
         needs = ", ".join(f"{package} ({'installed' if _importable(module) else 'missing: pip install ' + package})"
                           for module, package in fmt.requires)
         lines.append(f"  needs:   {needs or 'nothing beyond islandkit'}")
+    skipped = skipped_formats()
+    if skipped:
+        lines.append("skipped plug-ins (not usable until fixed):")
+        lines.extend(f"  {name}: {reason}" for name, reason in skipped.items())
     return "\n".join(lines)
 
 

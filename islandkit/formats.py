@@ -118,6 +118,19 @@ class Format:
 # name -> Format, or the entry point not loaded yet.
 _REGISTRY: dict[str, Any] = {}
 _DISCOVERED = False
+#: Plug-ins left out, by entry-point name: why (a one-line reason), for the warning and ``islandkit formats``.
+_SKIPPED: dict[str, str] = {}
+_WARNED: set[str] = set()
+#: The names of islandkit's own formats (its distribution's entry points): a plug-in never replaces one.
+_BUILTIN: set[str] = set()
+#: Flags of the commands themselves (islandkit.cli and islandkit.batch add them); a plug-in option
+#: taking one of these, an island setting's or a built-in format option's flag is refused.
+COMMAND_FLAGS = frozenset({
+    "--help", "-h", "--version", "--format", "-f", "--out", "-o", "--name", "--target", "--quiet", "-q",
+    "--verbose", "-v", "--config", "--preset", "--seed", "--set", "--json", "--height-scale", "--force",
+    "--seeds", "--seeds-file", "--name-template", "--workers", "--scheduler", "--scheduler-timeout", "--keep",
+    "--contact-sheet", "--retries",
+})
 
 
 def _discover() -> None:
@@ -125,18 +138,54 @@ def _discover() -> None:
     if _DISCOVERED:
         return
     _DISCOVERED = True
-    for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=_entry_point_order):
+    eps = sorted(entry_points(group=ENTRY_POINT_GROUP), key=_entry_point_order)
+    for ep in eps:
+        if _is_builtin(ep):
+            _BUILTIN.add(ep.name)
+    for ep in eps:
+        if not _is_builtin(ep) and ep.name in _BUILTIN:
+            _skip(ep.name, f"plug-in {_origin(ep)} is named like islandkit's own format {ep.name!r} "
+                           f"(islandkit's own always win); rename it")
+            continue
         _REGISTRY.setdefault(ep.name, ep)
+
+
+def _is_builtin(ep) -> bool:
+    dist = getattr(ep, "dist", None)
+    return ep.value.startswith("exporters.") and (dist is None or dist.name == "islandkit")
+
+
+def _origin(ep) -> str:
+    dist = getattr(ep, "dist", None)
+    return f"{ep.value!r}" + (f" (package {dist.name})" if dist is not None else "")
 
 
 def _entry_point_order(ep) -> tuple:
     # islandkit's own formats in the order their Format declares (loading them costs a few tens of
     # milliseconds); plug-ins after them by name, not loaded here, so a broken one breaks nothing.
-    if ep.value.startswith("exporters."):
+    if _is_builtin(ep):
         fmt = ep.load()
         if isinstance(fmt, Format):
             return (0, fmt.order, ep.name)
     return (1, 0, ep.name)
+
+
+def _skip(name: str, reason: str) -> None:
+    """Leave the plug-in ``name`` out of this process's registry, saying why once on stderr."""
+    if name not in _BUILTIN:
+        _REGISTRY.pop(name, None)
+    _SKIPPED[name] = reason
+    if name not in _WARNED:
+        _WARNED.add(name)
+        print(f"islandkit: warning: format {name!r} skipped: {reason}", file=sys.stderr)
+
+
+def skipped_formats() -> dict[str, str]:
+    """The plug-ins left out of the registry so far (``name -> reason``): they failed to load, are
+    named like a built-in format, or declare an option whose flag or name another format or the
+    command already has. ``islandkit formats`` lists them; loading every format first fills it."""
+    _discover()
+    return dict(_SKIPPED)
 
 
 def register_format(fmt: Format) -> None:
@@ -167,12 +216,16 @@ def get_format(name: str) -> Format:
     UnknownFormatError
         If no format has that name.
     ExportError
-        If its entry point cannot be loaded (a plug-in with a missing dependency, say).
+        If its entry point cannot be loaded (a plug-in with a missing dependency, one that raises
+        or does not compile), or it clashes with islandkit's own options: the plug-in is then
+        skipped for the rest of the process (:func:`skipped_formats`).
     """
     _discover()
     try:
         entry = _REGISTRY[name]
     except KeyError:
+        if name in _SKIPPED:
+            raise ExportError(f"format {name!r} was skipped: {_SKIPPED[name]}") from None
         raise UnknownFormatError(f"unknown format {name!r}; available: {', '.join(available_formats())}, all") from None
     if isinstance(entry, Format):
         return entry
@@ -180,23 +233,80 @@ def get_format(name: str) -> Format:
         fmt = entry.load()
     except ImportError as exc:
         missing = getattr(exc, "name", None) or str(exc)
-        raise ExportError(f"format {name!r} cannot be loaded: it needs the Python module {missing!r} "
-                          f"(pip install the package that provides it)") from None
+        reason = (f"it cannot be loaded: it needs the Python module {missing!r} "
+                  f"(pip install the package that provides it)")
+        if _is_builtin(entry):
+            raise ExportError(f"format {name!r} {reason}") from None
+        _skip(name, reason)
+        raise ExportError(f"format {name!r} {reason}") from None
+    except Exception as exc:  # noqa: BLE001 - a broken plug-in (raises, SyntaxError) breaks only itself
+        if _is_builtin(entry):
+            raise
+        detail = " ".join(f"{type(exc).__name__}: {exc}".split())
+        if isinstance(exc, SyntaxError) and exc.filename:
+            detail = f"SyntaxError in {exc.filename} line {exc.lineno}: {exc.msg}"
+        _skip(name, f"plug-in {_origin(entry)} failed to import ({detail})")
+        raise ExportError(f"format {name!r} was skipped: {_SKIPPED[name]}") from None
     if not isinstance(fmt, Format):
-        raise ExportError(f"format {name!r}: entry point {entry.value!r} is not an islandkit Format")
+        reason = f"entry point {entry.value!r} is not an islandkit Format"
+        _skip(name, reason)
+        raise ExportError(f"format {name!r}: {reason}")
+    if not _is_builtin(entry):
+        clash = _option_clash(fmt)
+        if clash is not None:
+            _skip(name, f"plug-in {_origin(entry)}: {clash}")
+            raise ExportError(f"format {name!r} was skipped: {_SKIPPED[name]}")
     _REGISTRY[name] = fmt
     return fmt
 
 
+def _option_clash(fmt: Format) -> str | None:
+    """Why a plug-in's option groups cannot join the command line, or None: a group that is not an
+    OptionSpec, or an option of its own group whose name or flag a built-in format's option, an
+    island setting, a command flag or an earlier plug-in already has."""
+    from .config import setting_infos
+
+    builtin_specs: dict[type, None] = {}
+    for other in _BUILTIN:
+        entry = _REGISTRY.get(other)
+        if entry is not None:
+            builtin_specs.update(dict.fromkeys(get_format(other).options))
+    plugin_specs = {spec: None for n, e in _REGISTRY.items() if isinstance(e, Format) and n not in _BUILTIN
+                    and n != fmt.name for spec in e.options}
+    taken: dict[str, str] = {}
+    for info in setting_infos():
+        for flag in (info.flag, *info.aliases):
+            taken[flag] = f"the island setting {info.name!r}"
+    for spec in (*builtin_specs, *plugin_specs):
+        for info in spec.infos():
+            taken[info.flag] = taken[info.name] = f"the option {info.name!r} of {spec.__name__}"
+    for flag in COMMAND_FLAGS:
+        taken[flag] = f"the command's own {flag}"
+    for spec in fmt.options:
+        if not (isinstance(spec, type) and issubclass(spec, OptionSpec)):
+            return f"option group {spec!r} is not an OptionSpec"
+        if spec in builtin_specs or spec in plugin_specs:
+            continue  # reading a shared group (the texture's, say) is what plug-ins should do
+        for info in spec.infos():
+            for key in (info.name, info.flag, *info.aliases):
+                if key in taken:
+                    return (f"its option {info.name!r} ({info.flag}) in {spec.__name__} clashes with "
+                            f"{taken[key]}; rename it")
+    return None
+
+
 def loadable_formats() -> list[Format]:
-    """Every format that loads, in registry order; a plug-in that does not load is skipped with a
-    one-line warning on stderr (``--format`` with its name then says why)."""
+    """Every format that loads, in registry order; a plug-in that does not load, or clashes with
+    islandkit's own names, is skipped with a one-line warning on stderr (once a process; ``--format``
+    with its name then says why, and ``islandkit formats`` lists it)."""
     result = []
     for name in available_formats():
         try:
             result.append(get_format(name))
         except ExportError as exc:
-            print(f"islandkit: warning: {exc}", file=sys.stderr)
+            if name not in _SKIPPED and name not in _WARNED:
+                _WARNED.add(name)
+                print(f"islandkit: warning: {exc}", file=sys.stderr)
     return result
 
 
@@ -222,6 +332,8 @@ def resolve_formats(formats: Iterable[str]) -> list[str]:
         names = available_formats() if fmt == "all" else [fmt]
         for name in names:
             if name not in available_formats():
+                if name in _SKIPPED:
+                    raise ExportError(f"format {name!r} was skipped: {_SKIPPED[name]}")
                 raise UnknownFormatError(f"unknown format {fmt!r}; available: {', '.join(available_formats())}, all")
             if name not in result:
                 result.append(name)

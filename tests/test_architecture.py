@@ -161,7 +161,8 @@ def test_a_plugin_whose_module_does_not_import_says_so_and_the_rest_work(plugin_
     (broken / "islandkit_broken-1.0.dist-info" / "entry_points.txt").write_text(
         "[islandkit.formats]\nbroken = islandkit_missing_module:FORMAT\n")
     run = _cli(["export", "--format", "broken", "--cells", "64", "--out", "o"], broken, tmp_path)
-    assert run.returncode == 1 and "format 'broken' cannot be loaded" in run.stderr and "Traceback" not in run.stderr
+    assert run.returncode == 1 and "format 'broken' was skipped: it cannot be loaded" in run.stderr
+    assert "Traceback" not in run.stderr and run.stderr.count("format 'broken' skipped") == 1
     ok = _cli(["export", "--format", "json", "--cells", "64", "--lloyd", "1", "--out", "o", "-q"], broken, tmp_path)
     assert ok.returncode == 0 and ok.stdout.strip().endswith("island_1.regions.json")
 

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any, Iterator, Sequence
 
 from .._version import __version__
 from ..publish import ExportError
-from .errors import CONTACT_SHEET_NAME, LOCK_NAME, MANIFEST_NAME, SUMMARY_NAME, BatchError
+from .errors import CONTACT_SHEET_NAME, LOCK_NAME, MANIFEST_NAME, SUMMARY_NAME, THUMBS_DIR, BatchError, BatchUsageError
 
 if TYPE_CHECKING:
     from ..config import IslandConfig
@@ -183,7 +183,7 @@ class _Manifest:
                 stale.unlink(missing_ok=True)
         self.rows, raw = _read_manifest(self.path)
         self.compact()
-        self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
 
     def compact(self) -> None:
         data = _manifest_bytes(self.rows)
@@ -206,10 +206,20 @@ class _Manifest:
             self.compact()
 
 
+def _refuse_links(out: Path) -> None:
+    """``BatchUsageError`` if a file the batch itself writes in ``out`` is a symbolic link: its
+    rows would go wherever the link points (nothing below ``--out`` is written through a link)."""
+    for name in (LOCK_NAME, MANIFEST_NAME, SUMMARY_NAME, CONTACT_SHEET_NAME, THUMBS_DIR):
+        if (out / name).is_symlink():
+            raise BatchUsageError(f"{str(out / name)!r} is a symbolic link; islandkit batch writes its own files "
+                                  f"only inside --out, never through a link: remove it")
+
+
 @contextmanager
 def _batch_lock(out: Path) -> Iterator[None]:
     """Hold ``out``'s batch lock (``BatchError`` if another batch holds it)."""
-    fd = os.open(out / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+    _refuse_links(out)
+    fd = os.open(out / LOCK_NAME, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -13,8 +13,9 @@ import argparse
 import sys
 import time
 import tomllib
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 
@@ -334,8 +335,61 @@ def _run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP arrived: handled as Ctrl-C is (staging folders removed, workers stopped),
+    then the command exits 128 + the signal number with one line."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _terminate(signum, frame) -> None:
+    raise Terminated(signum)
+
+
+@contextmanager
+def _termination_handled() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`Terminated` while the command runs (``timeout``, systemd,
+    container stops and cluster schedulers send SIGTERM; closing a terminal sends SIGHUP); the
+    handlers before are put back after (tests call :func:`main` in-process)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    saved = {}
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        current = signal.getsignal(signum)
+        if current == signal.SIG_IGN:  # nohup: the user asked for this signal to be ignored
+            continue
+        saved[signum] = current
+        signal.signal(signum, _terminate)
+    try:
+        yield
+    finally:
+        for signum, handler in saved.items():
+            signal.signal(signum, handler)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
+    with _termination_handled():
+        try:
+            return _main(argv)
+        except Terminated as exc:  # arrived between the handlers below and the return
+            return _terminated(exc)
+
+
+def _terminated(exc: Terminated) -> int:
+    import signal
+
+    print(f"islandkit: terminated by {signal.Signals(exc.signum).name}", file=sys.stderr)
+    return 128 + exc.signum
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -348,6 +402,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, ConfigError) as exc:
         print(f"islandkit: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except Terminated as exc:
+        return _terminated(exc)
     except KeyboardInterrupt:
         print("islandkit: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -7,6 +7,7 @@ result dicts ``_work`` returns; a worker that dies surfaces as :class:`WorkerDie
 """
 from __future__ import annotations
 
+import asyncio
 import logging
 import os
 import time
@@ -178,6 +179,8 @@ class DaskEngine:
         except ImportError:
             raise BatchUsageError('--scheduler needs Dask: pip install "islandkit[dask]"') from None
         self.distributed = distributed
+        self.address = address
+        _check_address(address)
         with _quiet_loggers():
             try:
                 self.client = distributed.Client(address, timeout=timeout, set_as_default=False)
@@ -201,13 +204,29 @@ class DaskEngine:
             with self.client.as_current():
                 done, _ = self.distributed.wait(list(handles), timeout=timeout, return_when="FIRST_COMPLETED")
         except TimeoutError:
+            self._check_scheduler()
             return []
+        except (Exception, asyncio.CancelledError) as exc:  # noqa: BLE001 - FuturesCancelledError is a BaseException
+            self._check_scheduler(exc)
+            raise
         return list(done)
+
+    def _check_scheduler(self, exc: BaseException | None = None) -> None:
+        """:class:`BatchError` in one line if the client has lost its scheduler (killed, or its host
+        gone): its futures were cancelled for that reason, or it is closed or reconnecting."""
+        status = str(getattr(self.client, "status", "running"))
+        lost = exc is not None and ("connection-lost" in str(exc) or "lost the connection" in str(exc))
+        if lost or status not in ("running", "newly-created") and (exc is not None or "clos" in status
+                                                                    or "fail" in status):
+            raise BatchError(f"lost the Dask scheduler at {self.address!r} (the connection closed; client "
+                             f"{status}); the islands recorded so far are in the manifest: rerun the batch "
+                             f"to go on") from None
 
     def outcome(self, handle) -> dict:
         try:
             return handle.result()
-        except Exception as exc:  # noqa: BLE001 - KilledWorker and friends
+        except (Exception, asyncio.CancelledError) as exc:  # noqa: BLE001 - KilledWorker and friends
+            self._check_scheduler(exc)
             if type(exc).__name__ == "KilledWorker":
                 raise WorkerDied(f"the Dask workers running this island died ({_one_line(exc)})") from None
             raise WorkerDied(f"the Dask task failed: {_one_line(exc)}") from None
@@ -235,6 +254,23 @@ class DaskEngine:
 
     def finish(self) -> None:
         pass
+
+
+def _check_address(address: str) -> None:
+    """:class:`BatchUsageError` unless ``address`` reads as a scheduler address (``tcp://HOST:PORT``, or
+    another scheme Dask knows): a malformed one would fail inside ``Client()``, whose half-built
+    object then prints a traceback from its ``__del__`` seconds later."""
+    from distributed.comm import parse_address, parse_host_port
+
+    try:
+        scheme, location = parse_address(address)
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            _, port = parse_host_port(location)
+            if not 0 < int(port) < 65536:
+                raise ValueError(f"port {port} out of range")
+    except (ValueError, TypeError) as exc:
+        raise BatchUsageError(f"--scheduler {address!r}: not a scheduler address ({_one_line(exc)}); "
+                              f"expected tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786") from None
 
 
 @contextmanager

@@ -216,6 +216,9 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--out", "-o", type=Path, required=True, metavar="DIR", help="output folder")
             add_arguments(p)
             p.set_defaults(export_options=_add_format_options(p))
+        p.add_argument("--force", action="store_true",
+                       help="go on when the estimated peak memory exceeds what is available (a warning, "
+                            "not an error)")
         out = p.add_mutually_exclusive_group()
         out.add_argument("--quiet", "-q", action="store_true", help="no progress on stderr")
         out.add_argument("--verbose", "-v", action="store_true",
@@ -248,6 +251,21 @@ def _formats_listing() -> str:
         lines.append("skipped plug-ins (not usable until fixed):")
         lines.extend(f"  {name}: {reason}" for name, reason in skipped.items())
     return "\n".join(lines)
+
+
+def _check_memory(args: argparse.Namespace, config: IslandConfig, names=(), options=None, processes: int = 1) -> None:
+    """Refuse (exit 2) a run whose estimated peak memory exceeds what is available, before any
+    work; with ``--force``, say so on stderr and go on (:mod:`islandkit.memory`)."""
+    from .memory import check_memory
+
+    check = check_memory(config, names, options, processes)
+    if check.fits:
+        return
+    if args.force:
+        print(f"islandkit: warning: {check.message()}; going on (--force)", file=sys.stderr)
+        return
+    hint = "fewer --workers, " if processes > 1 else ""
+    raise UsageError(f"{check.message()}; use {hint}fewer cells or smaller textures, or --force to try anyway")
 
 
 def _importable(module: str) -> bool:
@@ -295,10 +313,17 @@ def _run(args: argparse.Namespace) -> int:
     if args.command == "metrics" and not 0 < args.height_scale < float("inf"):
         raise UsageError(f"--height-scale {args.height_scale:g}: must be a finite number above 0")
     if args.command == "batch":  # -- islandkit batch (islandkit/batch.py) --
+        from . import formats
         from .batch import cli_run
         from .options import ExportOptions
 
-        return cli_run(args, config, ExportOptions(**_given_options(args)))
+        options = ExportOptions(**_given_options(args))
+        if args.scheduler is None:  # a cluster's memory is its workers'; each local worker holds one island
+            import os
+
+            workers = args.workers if isinstance(args.workers, int) and args.workers > 0 else (os.cpu_count() or 1)
+            _check_memory(args, config, formats.resolve_formats(args.formats), options, workers)
+        return cli_run(args, config, options)
     if args.command == "export":
         from . import formats
         from .options import ExportOptions
@@ -309,6 +334,9 @@ def _run(args: argparse.Namespace) -> int:
         name = args.name if args.name is not None else f"island_{config.seed}"
         formats.check_target(args.out, name, names, options, "--name" if args.name is not None else "name")  # with the suffixes the options add (tiles, r16)
         formats.check_options(names, options)
+        _check_memory(args, config, names, options)
+    else:
+        _check_memory(args, config)
     progress = StderrProgress(quiet=args.quiet)
     try:
         island = generate(config, progress=progress)

@@ -16,12 +16,15 @@ import io
 import json
 import os
 import shutil
+import signal
+import socket
 import struct
 import subprocess
 import sys
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 import pytest
@@ -62,6 +65,9 @@ __all__ = [
     "bpy_python",
     "bpy_summary",
     "godot_summary",
+    # a real Dask cluster
+    "free_port",
+    "dask_cluster_on_localhost",
 ]
 
 REPO = Path(__file__).resolve().parents[1]
@@ -463,3 +469,56 @@ def file_content(path: Path):
 
 #: The environment variables through which tests make batch workers fail, crash or wait.
 BATCH_TEST_HOOKS = (_HOOK_FAIL, _HOOK_CRASH, _HOOK_CRASH_ONCE, _HOOK_DELAY)
+
+
+# -- a real Dask cluster on 127.0.0.1 ------------------------------------------------------------------------
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 nobody listens on (right now)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextmanager
+def dask_cluster_on_localhost(workers: int = 2) -> Iterator[str]:
+    """``dask scheduler`` and ``workers`` ``dask worker`` processes (one thread each) on 127.0.0.1,
+    each in its own session, stopped on the way out; yields the scheduler's address. Skips the
+    calling test where dask.distributed is not installed."""
+    distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed "
+                                                            "(pip install 'islandkit[dask]')")
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    for var in BATCH_TEST_HOOKS:
+        env.pop(var, None)
+    common = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
+    procs = [subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port",
+                               str(port), "--no-dashboard"], **common)]
+    try:
+        for _ in range(workers):
+            procs.append(subprocess.Popen([sys.executable, "-m", "dask", "worker", address, "--nworkers", "1",
+                                           "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"], **common))
+        client = distributed.Client(address, timeout=60)
+        try:
+            client.wait_for_workers(workers, timeout=90)
+        finally:
+            client.close()
+        yield address
+    finally:
+        for proc in reversed(procs):
+            try:
+                os.killpg(proc.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        for proc in reversed(procs):
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                pass
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.wait(timeout=10)

@@ -11,7 +11,6 @@ import hashlib
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -21,7 +20,7 @@ import pytest
 
 from islandkit import IslandConfig, generate
 from islandkit.batch import CONTACT_SHEET_NAME, MANIFEST_NAME, SUMMARY_NAME, config_hash, run
-from helpers import BATCH_TEST_HOOKS
+from helpers import BATCH_TEST_HOOKS, dask_cluster_on_localhost, free_port
 from islandkit.cli import main
 from islandkit.formats import get_format
 from islandkit.options import ExportOptions
@@ -150,50 +149,10 @@ def test_contact_sheet_without_png_renders_thumbnails_itself(tmp_path):
 # -- a real Dask cluster ---------------------------------------------------------------------------------------
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def dask_cluster():
-    distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed "
-                                                            "(pip install 'islandkit[dask]')")
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    for var in BATCH_TEST_HOOKS:
-        env.pop(var, None)
-    common = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
-    procs = [subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port",
-                               str(port), "--no-dashboard"], **common)]
-    try:
-        for _ in range(2):
-            procs.append(subprocess.Popen([sys.executable, "-m", "dask", "worker", address, "--nworkers", "1",
-                                           "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"], **common))
-        client = distributed.Client(address, timeout=60)
-        try:
-            client.wait_for_workers(2, timeout=90)
-        finally:
-            client.close()
+    with dask_cluster_on_localhost(workers=2) as address:
         yield address
-    finally:
-        for proc in reversed(procs):
-            try:
-                os.killpg(proc.pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
-        for proc in reversed(procs):
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                pass
-            try:
-                os.killpg(proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            proc.wait(timeout=10)
 
 
 def test_a_dask_cluster_writes_the_same_rows_and_bytes_as_the_local_pool(dask_cluster, local_run, tmp_path, capsys):
@@ -335,7 +294,7 @@ def test_an_unreachable_scheduler_fails_fast_with_one_line_and_writes_nothing(tm
     out = tmp_path / "out"
     start = time.monotonic()
     code = main(["batch", "--seeds", "1-3", *SMALL, "--out", str(out), "--scheduler",
-                 f"tcp://127.0.0.1:{_free_port()}", "--scheduler-timeout", "2"])
+                 f"tcp://127.0.0.1:{free_port()}", "--scheduler-timeout", "2"])
     assert code == 1 and time.monotonic() - start < 12
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "cannot reach the Dask scheduler" in err, err

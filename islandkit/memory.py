@@ -45,6 +45,8 @@ FORMAT_COST: dict[str, tuple[float, float, float]] = {
     "usdz": (8_000, 100 * MB, 23),
     "trimesh": (12_700, 30 * MB, 0),  # obj, stl and ply share one trimesh mesh
 }
+#: Formats whose imports are the same packages, charged once (usd and usdz both import usd-core).
+IMPORT_FAMILY = {"usd": "pxr", "usdz": "pxr"}
 #: Formats written through trimesh, charged once together.
 TRIMESH_FORMATS = ("obj", "stl", "ply")
 #: A format islandkit does not know (a plug-in) is charged like the dearest mesh format.
@@ -60,6 +62,7 @@ def estimate_peak_bytes(cells: int, formats: Iterable[str] = (), texture_size: i
     """Estimated peak resident memory of generating an island of ``cells`` cells and exporting
     it in ``formats`` (none: only generating) with these texture and heightmap sides, in bytes."""
     costs: list[tuple[float, float, float]] = []
+    families: list[str] = []
     seen_trimesh = False
     for name in formats:
         if name in TRIMESH_FORMATS:
@@ -68,9 +71,13 @@ def estimate_peak_bytes(cells: int, formats: Iterable[str] = (), texture_size: i
             seen_trimesh = True
             name = "trimesh"
         costs.append(FORMAT_COST.get(name, UNKNOWN_FORMAT_COST))
+        families.append(IMPORT_FAMILY.get(name, name))
     total = BASE_BYTES + GENERATE_BYTES_PER_CELL * cells
     if costs:
-        total += sum(c[1] for c in costs)
+        imports: dict[str, float] = {}
+        for name, cost in zip(families, costs):
+            imports[name] = max(imports.get(name, 0), cost[1])
+        total += sum(imports.values())
         per_cell = sorted((c[0] for c in costs), reverse=True)
         total += cells * (per_cell[0] + FURTHER_CELL_SHARE * sum(per_cell[1:]))
         per_pixel = sorted((c[2] for c in costs if c[2] > 0), reverse=True)

@@ -43,7 +43,7 @@ FORMAT_COST: dict[str, tuple[float, float, float]] = {
     "gltf": (6_500, 10 * MB, 18),
     "usd": (8_000, 100 * MB, 23),
     "usdz": (8_000, 100 * MB, 23),
-    "trimesh": (12_700, 30 * MB, 0),  # obj, stl and ply share one trimesh mesh
+    "trimesh": (13_000, 30 * MB, 0),  # obj, stl and ply share one trimesh mesh
 }
 #: Formats whose imports are the same packages, charged once (usd and usdz both import usd-core).
 IMPORT_FAMILY = {"usd": "pxr", "usdz": "pxr"}

@@ -5,6 +5,7 @@ import pytest
 
 import islandkit
 from helpers import BATCH_TEST_HOOKS
+from islandkit.publish import _HOOK_PUBLISH_STALL
 
 
 @pytest.fixture(scope="session")
@@ -31,6 +32,6 @@ def all_land_island() -> islandkit.Island:
 
 @pytest.fixture(autouse=True)
 def _no_batch_hooks(monkeypatch):
-    """The worker's fault-injection variables are set only by the tests that set them."""
-    for var in BATCH_TEST_HOOKS:
+    """The worker's and the publish's fault-injection variables are set only by the tests that set them."""
+    for var in (*BATCH_TEST_HOOKS, _HOOK_PUBLISH_STALL):
         monkeypatch.delenv(var, raising=False)

@@ -20,7 +20,7 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 
 from ._version import __version__
-from .config import PRESET_ALIASES, PRESETS, ConfigError, IslandConfig
+from .config import DEFAULT_PRESET, PRESET_ALIASES, PRESETS, ConfigError, IslandConfig
 
 __all__ = ["main"]
 
@@ -47,10 +47,11 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("island settings (override the config file)")
     g.add_argument("--config", type=Path, metavar="FILE.toml", help="TOML config file (see samples/*.toml)")
     g.add_argument("--preset", choices=sorted([*PRESETS, *PRESET_ALIASES]), metavar="PRESET",
-                   help=f"starting settings: {', '.join(PRESETS)}; "
-                        "reference: the seed report's pipeline (the defaults); large: jittered hexagonal sites "
+                   help=f"settings applied over the config: {', '.join(PRESETS)}; "
+                        f"{DEFAULT_PRESET}: the default island (uplift and stream-power terrain, rivers, lakes and "
+                        "rain in metres); reference: the seed report's pipeline; large: jittered hexagonal sites "
                         f"and {PRESETS['large']['lloyd_iterations']} Lloyd steps, for maps of 100,000+ cells; "
-                        "natural: relief, erosion and the climate stages "
+                        "natural: the seed's elevation with relief, erosion and the climate stages "
                         f"({', '.join(f'{old!r} is the old name of {new!r}' for old, new in PRESET_ALIASES.items())})")
     g.add_argument("--seed", type=int, metavar="N", help=f"random seed (default {defaults.seed})")
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -223,6 +224,14 @@ def build_parser() -> argparse.ArgumentParser:
         out.add_argument("--quiet", "-q", action="store_true", help="no progress on stderr")
         out.add_argument("--verbose", "-v", action="store_true",
                          help="a line per island" if name == "batch" else "print per-stage timings at the end")
+    view = sub.add_parser("view", help="serve a folder on 127.0.0.1 and open its page (NAME.html, index.html) "
+                          "in the browser", description="serve the folder of an islandkit page (NAME.html, a "
+                          "batch's index.html) on 127.0.0.1 on a free port, print the page's URL and open it in "
+                          "the browser, until Ctrl-C; pages whose mesh lies beside them need this, since a page "
+                          "opened from a file cannot read other files")
+    view.add_argument("path", metavar="DIR_OR_FILE", help="a page, or a folder (its index.html or its only page)")
+    view.add_argument("--no-open", dest="open_browser", action="store_false", help="only serve and print the URL")
+    view.add_argument("--port", type=int, default=0, metavar="N", help="port to listen on (default: a free one)")
     sub.add_parser("formats", help="list the formats: files written, options read, packages needed",
                    description="list the formats: files written, options read, packages needed")
     sub.add_parser("attributes", help="list the cell attributes the stages make (a Markdown table)",
@@ -282,10 +291,12 @@ def _summary(island, seconds: dict[str, float]) -> str:
         f"canvas {island.canvas_size:g} x {island.canvas_size:g}",
         f"land {100 * island.land_fraction:.1f} % of the area, {int(island.is_land.sum())} land cells, "
         f"{int(island.is_freshwater.sum())} freshwater cells",
-        "biomes (share of the area):",
+        "biomes present (share of the area):",
     ]
-    for name, share in zip(island.biome_names, shares):
-        lines.append(f"  {name:<17} {100 * share:5.1f} %")
+    present = [k for k in np.argsort(-shares, kind="stable") if shares[k] > 0]  # 22 in the default table: one screen
+    width = max(len(island.biome_names[k]) for k in present)
+    for k in present:
+        lines.append(f"  {island.biome_names[k]:<{width}} {100 * shares[k]:5.1f} %")
     lines.append("timings: " + ", ".join(f"{k} {v:.3f} s" for k, v in seconds.items()))
     return "\n".join(lines)
 
@@ -300,6 +311,15 @@ def _run(args: argparse.Namespace) -> int:
 
         print("\n".join(describe(stage) for stage in STAGES))
         return EXIT_OK
+    if args.command == "view":
+        from .view import ViewError, serve
+
+        if not 0 <= args.port <= 65535:
+            raise UsageError(f"--port {args.port}: must be from 0 (a free port) to 65535")
+        try:
+            return serve(args.path, open_browser=args.open_browser, port=args.port)
+        except ViewError as exc:
+            raise UsageError(str(exc)) from None
     if args.command == "attributes":
         from .attributes import markdown_table
         from .pipeline import declared_attributes

@@ -88,7 +88,7 @@ class Format:
         product is kept only while a format still to run names it. None (the default, for
         formats that do not say) keeps every product until the format has run.
     order : where it stands in ``islandkit formats``, ``--help`` and ``all`` (ascending; ties by
-        name). islandkit's own formats say 10 to 90; a plug-in that does not say comes after them.
+        name). islandkit's own formats say 10 to 95; a plug-in that does not say comes after them.
     """
 
     name: str
@@ -129,7 +129,7 @@ COMMAND_FLAGS = frozenset({
     "--help", "-h", "--version", "--format", "-f", "--out", "-o", "--name", "--target", "--quiet", "-q",
     "--verbose", "-v", "--config", "--preset", "--seed", "--set", "--json", "--height-scale", "--force",
     "--seeds", "--seeds-file", "--name-template", "--workers", "--scheduler", "--scheduler-timeout", "--keep",
-    "--contact-sheet", "--retries",
+    "--contact-sheet", "--retries", "--no-open", "--port",
 })
 
 

@@ -80,6 +80,19 @@ VALIDATOR_SCRIPT = TOOLS / "validate_gltf.mjs"
 VALIDATOR_PACKAGE = "gltf-validator@2.0.0-dev.3.10"
 
 
+def _npm_install(*packages: str) -> None:
+    """``npm install`` into ``<repo>/.tools/node``, one process at a time: pytest-xdist's workers may
+    all find a tool missing at once, and two npm runs in one prefix corrupt it."""
+    import fcntl
+
+    prefix = REPO / ".tools" / "node"
+    prefix.mkdir(parents=True, exist_ok=True)
+    with open(prefix / ".install.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        subprocess.run(["npm", "install", "--silent", "--no-audit", "--no-fund", "--prefix", str(prefix), *packages],
+                       capture_output=True, timeout=300)
+
+
 def _run_validator(node: str, path: Path) -> subprocess.CompletedProcess:
     return subprocess.run([node, str(VALIDATOR_SCRIPT), str(path)], capture_output=True, text=True, timeout=60)
 
@@ -97,8 +110,7 @@ def gltf_validator_report(path: Path) -> dict:
     run = _run_validator(node, path)
     if run.returncode == 3 and not os.environ.get("GLTF_VALIDATOR_DIR") and shutil.which("npm"):
         # First use on this checkout: install the validator where the script looks for it.
-        subprocess.run(["npm", "install", "--silent", "--no-audit", "--no-fund", "--prefix",
-                        str(REPO / ".tools" / "node"), VALIDATOR_PACKAGE], capture_output=True, timeout=300)
+        _npm_install(VALIDATOR_PACKAGE)
         run = _run_validator(node, path)
     if run.returncode == 3:
         where = os.environ.get("GLTF_VALIDATOR_DIR") or REPO / ".tools" / "node"
@@ -123,8 +135,7 @@ def ajv(*args: str) -> subprocess.CompletedProcess:
         pytest.skip("node is not installed, so ajv cannot run")
     binary = REPO / ".tools" / "node" / "node_modules" / ".bin" / "ajv"
     if not binary.exists() and shutil.which("npm"):
-        subprocess.run(["npm", "install", "--silent", "--no-audit", "--no-fund", "--prefix",
-                        str(REPO / ".tools" / "node"), *AJV_PACKAGES], capture_output=True, timeout=300)
+        _npm_install(*AJV_PACKAGES)
     if not binary.exists():
         pytest.fail(f"ajv-cli is not installed; install it with npm install --prefix {REPO / '.tools' / 'node'} "
                     + " ".join(AJV_PACKAGES))
@@ -220,28 +231,51 @@ def _jsonschema():
     return pytest.importorskip("jsonschema", reason="jsonschema (in the test extra) validates the exported files")
 
 
-def regions_validator() -> "jsonschema.Validator":
-    """A draft 2020-12 validator (with format checks) for the shipped regions.json schema, itself checked."""
+def _schemas() -> dict[str, dict]:
+    """The shipped schemas by file name, each checked against the 2020-12 meta-schema by the
+    reference implementation (``jsonschema``)."""
     from exporters import regions
 
-    validator = _jsonschema().Draft202012Validator
-    schema = json.loads(regions.SCHEMA_PATH.read_text(encoding="utf-8"))
-    validator.check_schema(schema)
-    return validator(schema, format_checker=validator.FORMAT_CHECKER)
+    meta = _jsonschema().Draft202012Validator
+    schemas = {f: json.loads((regions.SCHEMA_PATH.parent / f).read_text(encoding="utf-8"))
+               for f in ("regions.schema.json", "geojson.schema.json")}
+    for schema in schemas.values():
+        meta.check_schema(schema)
+    return schemas
 
 
-def geojson_validator() -> "jsonschema.Validator":
+def _fast_validator(schema: dict, **kwargs):
+    """A draft 2020-12 validator with format checks from ``jsonschema-rs`` (the Rust implementation:
+    60x faster than ``jsonschema`` on a 3000-cell region list, 4 s to 0.06 s). Same methods:
+    ``is_valid``, ``iter_errors``, ``validate``; ``test_regions`` checks the two agree."""
+    import jsonschema_rs
+
+    return jsonschema_rs.Draft202012Validator(schema, validate_formats=True, **kwargs)
+
+
+def regions_validator(reference: bool = False):
+    """A draft 2020-12 validator (with format checks) for the shipped regions.json schema, itself
+    checked; ``reference``: the ``jsonschema`` package's instead of jsonschema-rs's."""
+    schema = _schemas()["regions.schema.json"]
+    if reference:
+        validator = _jsonschema().Draft202012Validator
+        return validator(schema, format_checker=validator.FORMAT_CHECKER)
+    return _fast_validator(schema)
+
+
+def geojson_validator(reference: bool = False):
     """The islandkit GeoJSON profile schema, with the regions schema it refers to registered."""
-    validator = _jsonschema().Draft202012Validator
-    from exporters import regions
-    from referencing import Registry, Resource
+    schemas = _schemas()
+    geojson = schemas["geojson.schema.json"]
+    if reference:
+        from referencing import Registry, Resource
 
-    schemas = [json.loads((regions.SCHEMA_PATH.parent / f).read_text(encoding="utf-8"))
-               for f in ("geojson.schema.json", "regions.schema.json")]
-    for schema in schemas:
-        validator.check_schema(schema)
-    registry = Registry().with_resources([(s["$id"], Resource.from_contents(s)) for s in schemas])
-    return validator(schemas[0], registry=registry, format_checker=validator.FORMAT_CHECKER)
+        validator = _jsonschema().Draft202012Validator
+        registry = Registry().with_resources([(s["$id"], Resource.from_contents(s)) for s in schemas.values()])
+        return validator(geojson, registry=registry, format_checker=validator.FORMAT_CHECKER)
+    import jsonschema_rs
+
+    return _fast_validator(geojson, registry=jsonschema_rs.Registry([(s["$id"], s) for s in schemas.values()]))
 
 
 # -- USD -----------------------------------------------------------------------------------------------

@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from islandkit import IslandConfig, generate
-from islandkit.batch import CONTACT_SHEET_NAME, MANIFEST_NAME, SUMMARY_NAME, config_hash, run
+from islandkit.batch import CONTACT_SHEET_NAME, INDEX_NAME, MANIFEST_NAME, SUMMARY_NAME, config_hash, run
 from helpers import BATCH_TEST_HOOKS, dask_cluster_on_localhost, free_port
 from islandkit.cli import main
 from islandkit.formats import get_format
@@ -37,12 +37,12 @@ VOLATILE = ("seconds", "peak_rss_bytes", "worker")
 
 def expected_files(name: str) -> set[str]:
     """The files ``png`` + ``json`` write for one island, from the formats' own declarations."""
-    return {f"{name}{suffix}" for fmt in FORMATS for suffix in get_format(fmt).suffixes}
+    return {f"{name}{suffix}" for fmt in FORMATS for suffix in get_format(fmt).suffixes}  # the default island: 6 mask files
 
 
 def island_files(out: Path) -> dict[str, bytes]:
-    """Every published island file (not the manifest, the csv, the sheet or hidden files)."""
-    skip = {MANIFEST_NAME, SUMMARY_NAME, CONTACT_SHEET_NAME}
+    """Every published island file (not the manifest, the csv, the index page, the sheet or hidden files)."""
+    skip = {MANIFEST_NAME, SUMMARY_NAME, INDEX_NAME, CONTACT_SHEET_NAME}
     return {p.name: p.read_bytes() for p in sorted(out.iterdir())
             if p.is_file() and p.name not in skip and not p.name.startswith(".")}
 
@@ -131,11 +131,15 @@ def test_manifest_lists_every_island_once_with_its_files_hashes_and_summary(loca
     regions = json.loads((out / "island_7.regions.json").read_text())["summary"]
     assert row7["summary"]["land_cells"] == regions["land_cells"]
     assert row7["summary"]["freshwater_cells"] == regions["freshwater_cells"]
-    assert [row7["summary"][k] for k in ("cells_ocean", "cells_desert", "cells_grassland", "cells_temperate_forest",
-                                         "cells_alpine", "cells_snow", "cells_bare_rock")] == regions["biome_cells"]
+    columns = ["cells_" + name.replace(" ", "_") for name in island.biome_names]
+    assert [row7["summary"][k] for k in columns] == regions["biome_cells"]
     csv_lines = (out / SUMMARY_NAME).read_text().splitlines()
     assert len(csv_lines) == 21 and csv_lines[0].startswith("seed,name,status")
     assert csv_lines[7].startswith("7,island_7,ok,")
+    # index.html: the csv's rows, each with the island's png as its thumbnail; no html format, no links.
+    index = (out / INDEX_NAME).read_text()
+    assert index.count("<tr class=") == 20 and index.count('<img src="island_') == 20
+    assert 'src="island_7.png"' in index and "<a href=" not in index
 
 
 def test_contact_sheet_without_png_renders_thumbnails_itself(tmp_path):

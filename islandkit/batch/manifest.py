@@ -19,7 +19,8 @@ from typing import TYPE_CHECKING, Any, Iterator, Sequence
 
 from .._version import __version__
 from ..publish import ExportError
-from .errors import CONTACT_SHEET_NAME, LOCK_NAME, MANIFEST_NAME, SUMMARY_NAME, THUMBS_DIR, BatchError, BatchUsageError
+from .errors import (CONTACT_SHEET_NAME, INDEX_NAME, LOCK_NAME, MANIFEST_NAME, SUMMARY_NAME, THUMBS_DIR, BatchError,
+                     BatchUsageError)
 
 if TYPE_CHECKING:
     from ..config import IslandConfig
@@ -209,7 +210,7 @@ class _Manifest:
 def _refuse_links(out: Path) -> None:
     """``BatchUsageError`` if a file the batch itself writes in ``out`` is a symbolic link: its
     rows would go wherever the link points (nothing below ``--out`` is written through a link)."""
-    for name in (LOCK_NAME, MANIFEST_NAME, SUMMARY_NAME, CONTACT_SHEET_NAME, THUMBS_DIR):
+    for name in (LOCK_NAME, MANIFEST_NAME, SUMMARY_NAME, CONTACT_SHEET_NAME, INDEX_NAME, THUMBS_DIR):
         if (out / name).is_symlink():
             raise BatchUsageError(f"{str(out / name)!r} is a symbolic link; islandkit batch writes its own files "
                                   f"only inside --out, never through a link: remove it")

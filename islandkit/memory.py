@@ -39,7 +39,7 @@ GENERATE_BYTES_PER_CELL = 1_500
 FORMAT_COST: dict[str, tuple[float, float, float]] = {
     "json": (500, 0, 0),
     "geojson": (1_000, 0, 0),
-    "png": (0, 0, 27),
+    "png": (0, 0, 32),  # the default island's six mask files; the reference preset's two need about 26
     "gltf": (6_500, 10 * MB, 18),
     "usd": (8_000, 100 * MB, 23),
     "usdz": (8_000, 100 * MB, 23),

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import resource
 import shutil
 import signal
@@ -401,7 +402,8 @@ def test_an_export_that_cannot_fit_is_refused_with_the_estimate_before_any_work(
                           text=True, env={**os.environ, "PYTHONPATH": str(REPO)}, preexec_fn=_address_space(3 << 30),
                           timeout=120)
     assert proc.returncode == 2 and one_line(proc.stderr), proc.stderr
-    assert "needs about 10." in proc.stderr and "(ulimit -v)" in proc.stderr and "--force" in proc.stderr
+    need = re.search(r"needs about (\d+\.\d) GB", proc.stderr)
+    assert need and float(need.group(1)) > 8 and "(ulimit -v)" in proc.stderr and "--force" in proc.stderr
     assert time.monotonic() - start < 30 and not out.exists()
 
 

@@ -52,7 +52,7 @@ TRIMESH_FORMATS = ("obj", "stl", "ply")
 #: A format islandkit does not know (a plug-in) is charged like the dearest mesh format.
 UNKNOWN_FORMAT_COST = (12_700, 30 * MB, 27)
 #: The heightmap grid and its files, per pixel of ``heightmap_size`` squared (png).
-HEIGHTMAP_BYTES_PER_PIXEL = 10.5
+HEIGHTMAP_BYTES_PER_PIXEL = 11
 #: Share of the dearest format's per-cell and per-pixel cost that each further format adds.
 FURTHER_CELL_SHARE, FURTHER_PIXEL_SHARE = 0.25, 0.15
 

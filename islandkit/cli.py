@@ -13,8 +13,9 @@ import argparse
 import sys
 import time
 import tomllib
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 
@@ -111,6 +112,8 @@ def _parse_value(raw: str) -> Any:
         return tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         return raw
+    except RecursionError:
+        raise UsageError(f"--set value {raw[:20]!r}...: arrays or inline tables nested too deeply") from None
 
 
 def _add_export_args(p: argparse.ArgumentParser) -> list:
@@ -214,6 +217,9 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--out", "-o", type=Path, required=True, metavar="DIR", help="output folder")
             add_arguments(p)
             p.set_defaults(export_options=_add_format_options(p))
+        p.add_argument("--force", action="store_true",
+                       help="go on when the estimated peak memory exceeds what is available (a warning, "
+                            "not an error)")
         out = p.add_mutually_exclusive_group()
         out.add_argument("--quiet", "-q", action="store_true", help="no progress on stderr")
         out.add_argument("--verbose", "-v", action="store_true",
@@ -238,7 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _formats_listing() -> str:
     """``islandkit formats``: one block per format."""
-    from .formats import loadable_formats
+    from .formats import loadable_formats, skipped_formats
 
     lines = []
     for fmt in loadable_formats():
@@ -249,7 +255,26 @@ def _formats_listing() -> str:
         needs = ", ".join(f"{package} ({'installed' if _importable(module) else 'missing: pip install ' + package})"
                           for module, package in fmt.requires)
         lines.append(f"  needs:   {needs or 'nothing beyond islandkit'}")
+    skipped = skipped_formats()
+    if skipped:
+        lines.append("skipped plug-ins (not usable until fixed):")
+        lines.extend(f"  {name}: {reason}" for name, reason in skipped.items())
     return "\n".join(lines)
+
+
+def _check_memory(args: argparse.Namespace, config: IslandConfig, names=(), options=None, processes: int = 1) -> None:
+    """Refuse (exit 2) a run whose estimated peak memory exceeds what is available, before any
+    work; with ``--force``, say so on stderr and go on (:mod:`islandkit.memory`)."""
+    from .memory import check_memory
+
+    check = check_memory(config, names, options, processes)
+    if check.fits:
+        return
+    if args.force:
+        print(f"islandkit: warning: {check.message()}; going on (--force)", file=sys.stderr)
+        return
+    hint = "fewer --workers, " if processes > 1 else ""
+    raise UsageError(f"{check.message()}; use {hint}fewer cells or smaller textures, or --force to try anyway")
 
 
 def _importable(module: str) -> bool:
@@ -308,10 +333,17 @@ def _run(args: argparse.Namespace) -> int:
     if args.command == "metrics" and not 0 < args.height_scale < float("inf"):
         raise UsageError(f"--height-scale {args.height_scale:g}: must be a finite number above 0")
     if args.command == "batch":  # -- islandkit batch (islandkit/batch.py) --
+        from . import formats
         from .batch import cli_run
         from .options import ExportOptions
 
-        return cli_run(args, config, ExportOptions(**_given_options(args)))
+        options = ExportOptions(**_given_options(args))
+        if args.scheduler is None:  # a cluster's memory is its workers'; each local worker holds one island
+            import os
+
+            workers = args.workers if isinstance(args.workers, int) and args.workers > 0 else (os.cpu_count() or 1)
+            _check_memory(args, config, formats.resolve_formats(args.formats), options, workers)
+        return cli_run(args, config, options)
     if args.command == "export":
         from . import formats
         from .options import ExportOptions
@@ -320,8 +352,11 @@ def _run(args: argparse.Namespace) -> int:
         options = ExportOptions(**given)
         names = formats.resolve_formats(args.formats)
         name = args.name if args.name is not None else f"island_{config.seed}"
-        formats.check_target(args.out, name, names, options)  # with the suffixes the options add (tiles, r16)
+        formats.check_target(args.out, name, names, options, "--name" if args.name is not None else "name")  # with the suffixes the options add (tiles, r16)
         formats.check_options(names, options)
+        _check_memory(args, config, names, options)
+    else:
+        _check_memory(args, config)
     progress = StderrProgress(quiet=args.quiet)
     try:
         island = generate(config, progress=progress)
@@ -348,8 +383,61 @@ def _run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP arrived: handled as Ctrl-C is (staging folders removed, workers stopped),
+    then the command exits 128 + the signal number with one line."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _terminate(signum, frame) -> None:
+    raise Terminated(signum)
+
+
+@contextmanager
+def _termination_handled() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`Terminated` while the command runs (``timeout``, systemd,
+    container stops and cluster schedulers send SIGTERM; closing a terminal sends SIGHUP); the
+    handlers before are put back after (tests call :func:`main` in-process)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    saved = {}
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        current = signal.getsignal(signum)
+        if current == signal.SIG_IGN:  # nohup: the user asked for this signal to be ignored
+            continue
+        saved[signum] = current
+        signal.signal(signum, _terminate)
+    try:
+        yield
+    finally:
+        for signum, handler in saved.items():
+            signal.signal(signum, handler)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
+    with _termination_handled():
+        try:
+            return _main(argv)
+        except Terminated as exc:  # arrived between the handlers below and the return
+            return _terminated(exc)
+
+
+def _terminated(exc: Terminated) -> int:
+    import signal
+
+    print(f"islandkit: terminated by {signal.Signals(exc.signum).name}", file=sys.stderr)
+    return 128 + exc.signum
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -362,6 +450,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, ConfigError) as exc:
         print(f"islandkit: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except Terminated as exc:
+        return _terminated(exc)
     except KeyboardInterrupt:
         print("islandkit: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -127,7 +127,7 @@ def natural_stages(stages: dict) -> str:
 
 _LANDSCAPE_CHILD = """
 import json, resource, sys, time, islandkit
-n, presets = int(sys.argv[1]), [p for p in sys.argv[2].split("+") if p != "reference"]
+n, presets = int(sys.argv[1]), sys.argv[2].split("+")  # "reference" too: the default is the uplift island
 t = time.perf_counter()
 config = islandkit.IslandConfig(seed=1)
 for preset in presets:

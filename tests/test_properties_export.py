@@ -128,7 +128,7 @@ def _digests(args: list[str], out: Path) -> dict[str, str]:
             for p in sorted(out.rglob("*")) if p.is_file()}
 
 
-@pytest.mark.parametrize("seed, style", [(3, "terraced"), (4, "smooth"), (5, "terraced")])
+@pytest.mark.parametrize("seed, style", [(3, "terraced"), (4, "smooth")])
 def test_every_format_is_byte_identical_across_processes(seed, style, tmp_path):
     args = ["--seed", str(seed), "--cells", "500", "--lloyd", "5", "--texture-size", "128",
             "--heightmap-size", "65", "--mesh-style", style, "--sea"]

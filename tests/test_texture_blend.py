@@ -22,6 +22,13 @@ def uplift_island() -> islandkit.Island:
     return islandkit.generate(islandkit.IslandConfig().with_preset("uplift").replace(seed=3, cells=2000))
 
 
+@pytest.fixture(scope="module")
+def exact_1024(uplift_island) -> tuple[np.ndarray, np.ndarray]:
+    """The unblended 1024 px texture without rivers, and the cell of every pixel (the KD-tree oracle)."""
+    return (_texture(uplift_island, texture_size=1024, texture_blend=0.0, rivers=False),
+            cell_of_pixel_bruteforce(uplift_island, 1024))
+
+
 def _texture(island, **options) -> np.ndarray:
     with shared_work():
         data = texture_png(island, ExportOptions(**options))
@@ -68,11 +75,10 @@ def test_blend_is_the_default_and_changes_the_texture(uplift_island):
 
 
 @pytest.mark.parametrize("blend", [3.0, 8.0])
-def test_every_site_keeps_its_cell_colour(uplift_island, blend):
-    size = 2048
-    exact = _texture(uplift_island, texture_size=size, texture_blend=0.0, rivers=False)
+def test_every_site_keeps_its_cell_colour(uplift_island, exact_1024, blend):
+    size = 1024  # 23 pixels a cell: more than 99 % of the sites lie in their own cell's pixel
+    exact, cells = exact_1024
     blended = _texture(uplift_island, texture_size=size, texture_blend=blend, rivers=False)
-    cells = cell_of_pixel_bruteforce(uplift_island, size)
     px = np.clip((uplift_island.sites * (size / uplift_island.canvas_size)).astype(int), 0, size - 1)
     own = cells[px[:, 1], px[:, 0]] == np.arange(uplift_island.n_cells)
     assert own.mean() > 0.99
@@ -93,13 +99,13 @@ def test_every_site_keeps_its_cell_colour(uplift_island, blend):
 
 
 @pytest.mark.parametrize("blend", [3.0, 6.0])
-def test_no_row_jumps_more_than_the_blend_allows(uplift_island, blend):
+def test_no_row_jumps_more_than_the_blend_allows(uplift_island, exact_1024, blend):
     """Between neighbouring pixels the colour changes by at most the largest colour difference C
     over the blend width b (the mix weight falls from 1 to 0 over b pixels), plus C over the cell
     spacing s (the linear colours change by at most C across a triangle about s wide), plus
     rounding; without blending the full C jumps at every border between two colours."""
-    size = 2048
-    exact = _texture(uplift_island, texture_size=size, texture_blend=0.0, rivers=False)
+    size = 1024
+    exact, _ = exact_1024
     blended = _texture(uplift_island, texture_size=size, texture_blend=blend, rivers=False)
     b = blend_width(size, blend)
     s = size / np.sqrt(uplift_island.n_cells)

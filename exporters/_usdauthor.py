@@ -42,8 +42,11 @@ def author_interface(root: Usd.Prim, island, name: str, identifier: str, bounds:
     root.SetDocumentation(f"islandkit island, seed {island.seed}")
 
 
-def author_geometry(stage: Usd.Stage, island, options, geometry: TerrainGeometry, groups: LookGroups) -> None:
-    """Everything under ``GEOM``: the terrain prims, the sea, the water and the collision solid."""
+def author_geometry(stage: Usd.Stage, island, options, geometry: TerrainGeometry, groups: LookGroups,
+                    river_ribbons: bool = False) -> None:
+    """Everything under ``GEOM``: the terrain prims, the sea, the water and the collision solid.
+
+    ``river_ribbons``: rivers as a Mesh of ribbons (usdz; ARKit has no BasisCurves), not curves."""
     UsdGeom.Scope.Define(stage, GEOM)
     if getattr(options, "tiles", 1) > 1:
         UsdGeom.Scope.Define(stage, TILES)
@@ -51,7 +54,7 @@ def author_geometry(stage: Usd.Stage, island, options, geometry: TerrainGeometry
         author_terrain(stage, prim, groups)
     if geometry.sea is not None:
         author_mesh(stage, SEA, geometry.sea)
-    author_water(stage, island, options)
+    author_water(stage, island, options, river_ribbons)
     if getattr(options, "collision", False):
         author_collision(stage, island, options, geometry.n_faces)
 
@@ -90,14 +93,17 @@ def author_collision(stage: Usd.Stage, island, options, render_triangles: int) -
     UsdPhysics.MeshCollisionAPI.Apply(mesh.GetPrim()).CreateApproximationAttr(UsdPhysics.Tokens.none)
 
 
-def author_water(stage: Usd.Stage, island, options) -> None:
-    """Rivers as linear BasisCurves (widths per point, metres) and lakes as one flat Mesh."""
+def author_water(stage: Usd.Stage, island, options, river_ribbons: bool = False) -> None:
+    """Rivers as linear BasisCurves (widths per point, metres), or with ``river_ribbons`` as one Mesh
+    of the glTF's ribbons, and lakes as one flat Mesh."""
     water = build_water(island, options)
     if water.is_empty:
         return
     points = lambda v: _stage_points(v, options.up_axis)  # noqa: E731
     UsdGeom.Scope.Define(stage, WATER_GEOM)
-    if water.curves:
+    if water.curves and river_ribbons:
+        _water_mesh(stage, RIVERS, water, water.face_kind == 1, options.up_axis)
+    elif water.curves:
         curves = UsdGeom.BasisCurves.Define(stage, RIVERS)
         vertices = np.concatenate([points(c.points) for c in water.curves]).astype(np.float32)
         curves.CreateTypeAttr(UsdGeom.Tokens.linear)
@@ -107,16 +113,23 @@ def author_water(stage: Usd.Stage, island, options) -> None:
         curves.CreateWidthsAttr(Vt.FloatArray.FromNumpy(widths))
         curves.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
         curves.CreateExtentAttr(UsdGeom.Boundable.ComputeExtentFromPlugins(curves, Usd.TimeCode.Default()))
-    lake_faces = water.faces[water.face_kind == 0]
-    if len(lake_faces):
-        used, inverse = np.unique(lake_faces, return_inverse=True)
-        lakes = UsdGeom.Mesh.Define(stage, LAKES)
-        lakes.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points(water.vertices[used]).astype(np.float32)))
-        lakes.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(lake_faces), 3, dtype=np.int32)))
-        lakes.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(inverse.reshape(-1).astype(np.int32)))
-        lakes.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
-        lakes.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-        lakes.CreateExtentAttr(UsdGeom.Boundable.ComputeExtentFromPlugins(lakes, Usd.TimeCode.Default()))
+    if (water.face_kind == 0).any():
+        _water_mesh(stage, LAKES, water, water.face_kind == 0, options.up_axis)
+
+
+def _water_mesh(stage: Usd.Stage, path: str, water, which: np.ndarray, up_axis: str) -> None:
+    """The ``which`` (f,) bool faces of the water mesh as a Mesh prim at ``path``, with their vertex normals."""
+    used, inverse = np.unique(water.faces[which], return_inverse=True)
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(_stage_points(water.vertices[used], up_axis).astype(np.float32)))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(int(which.sum()), 3, dtype=np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(inverse.reshape(-1).astype(np.int32)))
+    mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)  # counter-clockwise front faces, as the glTF
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    if path == RIVERS:  # lakes are flat: their normal is the faces' own; a ribbon's steps stand upright
+        mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(_stage_points(water.normals[used], up_axis).astype(np.float32)))
+        mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    mesh.CreateExtentAttr(UsdGeom.Boundable.ComputeExtentFromPlugins(mesh, Usd.TimeCode.Default()))
 
 
 def author_mesh(stage: Usd.Stage, path: str, arrays: dict) -> UsdGeom.Mesh:

@@ -107,7 +107,7 @@ def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
     with tempfile.TemporaryDirectory(prefix=".usdz-", dir=folder) as tmp:
         root, tex, nrm = Path(tmp) / f"{name}.usdc", Path(tmp) / "texture.png", Path(tmp) / "normal.png"
         single_layer(content, name, "./texture.png", f"./{name}.usdz",
-                     "./normal.png" if content.normal else None).Export(str(root))
+                     "./normal.png" if content.normal else None, river_ribbons=True).Export(str(root))
         report("export usdz", 2, 4)
         tex.write_bytes(content.png)
         files = [(root, root.name), (tex, tex.name)]
@@ -191,10 +191,12 @@ def interface_layer(content: UsdContent, name: str, payload: str) -> Sdf.Layer:
     return layer
 
 
-def single_layer(content: UsdContent, name: str, texture: str, identifier: str, normal: str | None = None) -> Sdf.Layer:
-    """Interface, geometry and looks in one layer (``usd_layout = "single"`` and usdz)."""
+def single_layer(content: UsdContent, name: str, texture: str, identifier: str, normal: str | None = None,
+                 river_ribbons: bool = False) -> Sdf.Layer:
+    """Interface, geometry and looks in one layer (``usd_layout = "single"`` and usdz, whose rivers
+    are ``river_ribbons``: a Mesh, as ARKit has no BasisCurves)."""
     layer, stage = _new_layer(content)
     author_interface(stage.GetPrimAtPath(ROOT), content.island, name, identifier, content.geometry.bounds)
-    author_geometry(stage, content.island, content.options, content.geometry, content.groups)
+    author_geometry(stage, content.island, content.options, content.geometry, content.groups, river_ribbons)
     author_looks(stage, content.island, content.options, content.geometry, content.groups, texture, normal)
     return layer

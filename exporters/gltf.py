@@ -10,7 +10,7 @@ Layout of the asset::
       node "Sea"     (``options.sea``) a flat square at 0 m, material "Sea": translucent blue, BLEND
       node "Water"   (islands with rivers or lakes) lake surfaces at their level and river ribbons on
                      the terrain (:mod:`exporters.mesh.water`), material "Water": blue, BLEND, glossy
-      node "Island-colonly" (``options.collision``) the simplified collision solid
+      node "IslandCollision-colonly" (``options.collision``) the simplified collision solid
                      (:mod:`exporters.mesh.collision`), POSITION and indices only, no material
 
 Conventions: +Y up, metres, right-handed, counter-clockwise front faces (see :mod:`exporters.mesh`
@@ -94,8 +94,11 @@ CELL_ID_ATTRIBUTE = "_CELL_ID"
 #: png format writes, so both formats can share a folder.
 GLTF_NORMAL_SUFFIX = ".normalmap.png"
 KHR_MESH_QUANTIZATION = "KHR_mesh_quantization"
-#: The collision mesh's node (``collision``): Godot's "-colonly" suffix makes it a static collider.
-COLLISION_NODE = "Island-colonly"
+#: The collision mesh's node (``collision``): Godot's "-colonly" suffix makes it a static collider,
+#: and its importer names that StaticBody after the rest of the name, COLLISION_BODY ("Island-colonly"
+#: gave "Island2", "Island" being the render mesh's node).
+COLLISION_NODE = "IslandCollision-colonly"
+COLLISION_BODY = "IslandCollision"
 #: Sampler filters and wrapping of the biome texture.
 _LINEAR, _LINEAR_MIPMAP_LINEAR, _CLAMP_TO_EDGE = 9729, 9987, 33071
 #: Most vertices of a primitive with 16-bit indices: glTF forbids the index 65535 (the primitive
@@ -308,7 +311,7 @@ def _add_water(doc: dict, buf: GltfBuffer, island, options, quantize: bool) -> N
         "alphaMode": "BLEND",
         "doubleSided": True,
     })
-    surface = _Surface(water.vertices, water.faces)
+    surface = _Surface(water.vertices, water.faces, water.normals)
     node = {"name": "Water", "mesh": len(doc["meshes"])}
     doc["meshes"].append(_mesh_entry(doc, buf, "Water", surface, material=len(doc["materials"]) - 1,
                                       full=False, node=node if quantize else None))
@@ -316,7 +319,7 @@ def _add_water(doc: dict, buf: GltfBuffer, island, options, quantize: bool) -> N
 
 
 def _add_collision(doc: dict, buf: GltfBuffer, island, options, quantize: bool, render_triangles: int) -> None:
-    """Node "Island-colonly": the collision solid, POSITION and indices only, no material."""
+    """Node "IslandCollision-colonly": the collision solid, POSITION and indices only, no material."""
     # Godot's importer turns a node named "-colonly" into a StaticBody with a collision shape
     # and no visual mesh; other engines see a plain mesh they can use as a collider.
     shape = build_collision(island, options, render_triangles=render_triangles)
@@ -350,14 +353,11 @@ def _add_texture(doc: dict, buf: GltfBuffer, png: bytes, image_uri: str | None) 
 
 @dataclass(frozen=True, eq=False)
 class _Surface:
-    """A flat-shaded, upward-facing triangle surface (the water) as _mesh_entry reads it."""
+    """A triangle surface with its own vertex normals (the water) as _mesh_entry reads it."""
 
     vertices: np.ndarray
     faces: np.ndarray
-
-    @property
-    def vertex_normals(self) -> np.ndarray:
-        return np.tile([0.0, 1.0, 0.0], (len(self.vertices), 1))
+    vertex_normals: np.ndarray
 
 
 def _describe(spec) -> dict:

@@ -62,6 +62,8 @@ __all__ = [
     "bpy_python",
     "bpy_summary",
     "godot_summary",
+    "ARKIT_USD_CORE",
+    "arkit_check",
 ]
 
 REPO = Path(__file__).resolve().parents[1]
@@ -443,6 +445,39 @@ def godot_summary(path: Path) -> dict:
         pytest.fail(f"Godot could not import {path.name}: {summary['error']} ({summary.get('import_status')})\n"
                     + "\n".join(summary.get("import_errors", []) + summary.get("log", [])))
     return summary
+
+
+#: usd-core with ``UsdUtils.ComplianceChecker`` (ARKit rules); 26.11 no longer ships it.
+ARKIT_USD_CORE = "usd-core==26.5"
+ARKIT_VENV_PYTHON = REPO / ".tools" / "usd265" / "bin" / "python"
+
+
+def arkit_check(path: Path) -> dict:
+    """What usd-core 26.5's ``ComplianceChecker(arkit=True)`` says of the usdz ``path``: ``{"version",
+    "errors", "failed", "warnings"}`` (tests/tools/usd_arkit_check.py). Runs in its own venv,
+    ``<repo>/.tools/usd265`` (the tests' usd-core is newer), made on first use one process at a time;
+    skips, saying why, where it cannot be made."""
+    import fcntl
+
+    venv = ARKIT_VENV_PYTHON.parents[1]
+    if not ARKIT_VENV_PYTHON.exists():
+        venv.parent.mkdir(parents=True, exist_ok=True)
+        with open(venv.parent / ".usd265.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not ARKIT_VENV_PYTHON.exists():
+                made = subprocess.run([sys.executable, "-m", "venv", str(venv)], capture_output=True, text=True)
+                pip = made.returncode == 0 and subprocess.run(
+                    [str(venv / "bin" / "pip"), "install", "-q", ARKIT_USD_CORE], capture_output=True, text=True,
+                    timeout=600)
+                if not pip or pip.returncode != 0:
+                    shutil.rmtree(venv, ignore_errors=True)  # a half-made venv would fail every later run
+                    why = (made.stderr if not pip else pip.stderr).strip().splitlines()[-1:] or ["?"]
+                    pytest.skip(f"could not install {ARKIT_USD_CORE} into {venv}: {why[0]}")
+    run = subprocess.run([str(ARKIT_VENV_PYTHON), str(TOOLS / "usd_arkit_check.py"), str(path)],
+                         capture_output=True, text=True, timeout=IMPORTER_TIMEOUT)
+    if run.returncode != 0:
+        pytest.fail(f"usd_arkit_check.py failed on {path.name} (exit {run.returncode}):\n{run.stderr[-3000:]}")
+    return json.loads(run.stdout.splitlines()[-1])
 
 
 # -- sample content, apart from the config record ------------------------------------------------------

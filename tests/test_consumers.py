@@ -1,4 +1,4 @@
-"""What outside consumers found (three.js, Blender, Panda3D, ARKit's rules, ajv, JavaScript JSON): each fixed and held here."""
+"""What outside consumers found (three.js, Blender, Panda3D, ARKit's rules, ajv, JavaScript JSON, usd-core 26.5's ARKit checker): each fixed and held here."""
 from __future__ import annotations
 
 import json
@@ -93,6 +93,28 @@ def test_usdz_is_y_up_even_when_z_is_asked(tiny, tmp_path):
     assert UsdGeom.GetStageUpAxis(Usd.Stage.Open(str(usdz))) == "Y"
     assert UsdGeom.GetStageUpAxis(Usd.Stage.Open(str(tmp_path / "ar.usda"))) == "Z"  # usd keeps its axis
     assert pxr is not None
+
+
+def test_default_usdz_passes_usd_core_26_5_arkit_checker_with_rivers_as_meshes(tmp_path):
+    # usd-core 26.5's ComplianceChecker(arkit=True) failed every default usdz: "Prim
+    # </Island/Geom/Water/Rivers> has unsupported type 'BasisCurves'" (AR viewers drop curves).
+    pytest.importorskip("pxr")
+    from pxr import Usd, UsdGeom
+
+    from helpers import arkit_check
+
+    island = islandkit.generate(seed=1)  # the command line's default island
+    paths = exporters.export_many(island, ["usdz", "usd"], tmp_path, "ar", ExportOptions())
+    usdz = next(p for p in paths if p.suffix == ".usdz")
+    report = arkit_check(usdz)
+    assert report["version"] == [0, 26, 5]
+    assert (report["errors"], report["failed"]) == ([], [])
+    stage = Usd.Stage.Open(str(usdz))
+    rivers = stage.GetPrimAtPath("/Island/Geom/Water/Rivers")
+    assert rivers.GetTypeName() == "Mesh" and len(UsdGeom.Mesh(rivers).GetFaceVertexCountsAttr().Get()) > 100
+    # the layered asset keeps the rivers' centre lines and widths
+    layered = Usd.Stage.Open(str(tmp_path / "ar.usda"))
+    assert layered.GetPrimAtPath("/Island/Geom/Water/Rivers").GetTypeName() == "BasisCurves"
 
 
 # -- names: every file name fits 255 bytes, no control characters ------------------------------------------

@@ -178,7 +178,7 @@ def test_collision_gltf_is_valid_and_has_the_colonly_node(small_island, tmp_path
     report = gltf_validator_report(path)["issues"]
     assert (report["numErrors"], report["numWarnings"], report["numInfos"], report["numHints"]) == (0, 0, 0, 0), report
     doc, _ = read_glb(path)
-    node = next(n for n in doc["nodes"] if n["name"] == "Island-colonly")
+    node = next(n for n in doc["nodes"] if n["name"] == "IslandCollision-colonly")
     assert doc["nodes"].index(node) in doc["scenes"][0]["nodes"]
     prim = doc["meshes"][node["mesh"]]["primitives"][0]
     assert set(prim["attributes"]) == {"POSITION"} and "material" not in prim
@@ -237,11 +237,14 @@ def test_godot_makes_a_static_body_with_a_collision_shape(small_island, tmp_path
     assert summary["import_errors"] == []
     bodies = summary["static_bodies"]
     assert len(bodies) == 1 and len(bodies[0]["collision_shapes"]) == 1
+    # the importer strips "-colonly" and names the body after the rest: a stable, documented name,
+    # not "Island2" (what "IslandCollision-colonly" became, "Island" being the render mesh's node)
+    assert bodies[0]["name"] == "IslandCollision"
     shape = bodies[0]["collision_shapes"][0]
     assert shape["shape"] == "ConcavePolygonShape"
     assert shape["faces"] == len(build_collision(small_island, ExportOptions(**COLLIDE)).faces)
     # the collider replaces the node's visual mesh: only the island (and water) are drawn
-    assert "Island-colonly" not in {m["name"] for m in summary["mesh_instances"]}
+    assert "IslandCollision-colonly" not in {m["name"] for m in summary["mesh_instances"]}
     assert "Island" in {m["name"] for m in summary["mesh_instances"]}
 
 
@@ -405,7 +408,7 @@ def test_target_unity_sets_its_defaults_and_says_so(tmp_path, capsys):
     assert "extensionsRequired" not in doc
     assert "NORMAL" in doc["meshes"][0]["primitives"][0]["attributes"]
     assert "COLOR_0" not in doc["meshes"][0]["primitives"][0]["attributes"]
-    assert any(n["name"] == "Island-colonly" for n in doc["nodes"])
+    assert any(n["name"] == "IslandCollision-colonly" for n in doc["nodes"])
 
 
 def test_explicit_flags_override_the_target(tmp_path, capsys):
@@ -419,7 +422,7 @@ def test_target_godot_writes_what_godot_3_reads(tmp_path, capsys):
     assert capsys.readouterr().err == ""
     doc, _ = read_glb(tmp_path / "t.glb")
     assert "extensionsRequired" not in doc  # Godot 3.2 reads no KHR_mesh_quantization
-    assert any(n["name"] == "Island-colonly" for n in doc["nodes"])
+    assert any(n["name"] == "IslandCollision-colonly" for n in doc["nodes"])
     assert (tmp_path / "t.height.png").exists() and (tmp_path / "t.height.r16").exists()
 
 

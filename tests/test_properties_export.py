@@ -185,7 +185,7 @@ def test_engine_options_together_with_the_old_ones_give_valid_files(settings, op
                     assert np.array_equal(tile, whole[j * step : (j + 1) * step + 1, i * step : (i + 1) * step + 1])
     doc, _ = read_glb(out / "e.glb")
     assert ("KHR_mesh_quantization" in doc.get("extensionsRequired", [])) == options["gltf_quantize"]
-    assert any(n.get("name") == "Island-colonly" for n in doc["nodes"]) == options["collision"]
+    assert any(n.get("name") == "IslandCollision-colonly" for n in doc["nodes"]) == options["collision"]
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -12,7 +12,7 @@ import islandkit
 from exporters import ExportOptions
 from exporters.heights import elevation_to_metres
 from exporters.mesh.water import WATER_OFFSET, build_water
-from helpers import gltf_validator_report, read_glb, usd_validate
+from helpers import gltf_validator_report, read_glb, read_primitives, usd_validate
 
 #: The seed report's pipeline, whose stages these tests measure (the default island is the uplift terrain).
 REFERENCE = islandkit.IslandConfig().with_preset("reference")
@@ -165,3 +165,33 @@ def test_no_hydrology_gives_the_islands_of_before(tmp_path):
     assert "rivers" not in doc and "river" not in doc["regions"][0]
     glb, _ = read_glb(tmp_path / "d.glb")
     assert [n["name"] for n in glb["nodes"]] == ["Island"]
+
+
+def _water_defects(path) -> tuple[int, int, int]:
+    """(triangles, zero-area triangles, triangles whose winding disagrees with their vertex normals)
+    of the ``Water`` mesh of the glb at ``path``, read back from the file."""
+    doc, blob = read_glb(path)
+    mesh = next(i for i, m in enumerate(doc["meshes"]) if m["name"] == "Water")
+    prims = read_primitives(doc, blob, mesh)
+    v = prims["POSITION"].astype(np.float64)[prims["faces"]]
+    geometric = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])  # counter-clockwise front faces (glTF 3.7.2.1)
+    area = 0.5 * np.linalg.norm(geometric, axis=1)
+    zero = area < 1e-9
+    normals = prims["NORMAL"].astype(np.float64)[prims["faces"]]  # (f, 3 corners, 3)
+    against = ~zero & np.any(np.einsum("fk,fck->fc", geometric, normals) <= 0, axis=1)
+    return len(v), int(zero.sum()), int(against.sum())
+
+
+@pytest.mark.parametrize("style", ["smooth", "terraced"])
+@pytest.mark.parametrize("preset", [None, "reference"])
+def test_gltf_water_has_no_zero_area_or_back_wound_triangles(preset, style, tmp_path):
+    # The command line's island (seed 1, default cells), as outside consumers measured it: on
+    # --preset reference --mesh-style terraced, 18 of 1,896 triangles had no area and 155 faced down.
+    config = islandkit.IslandConfig() if preset is None else islandkit.IslandConfig().with_preset(preset)
+    island = islandkit.generate(config, seed=1)
+    (path,) = exporters.export(island, "gltf", tmp_path, "w", mesh_style=style, texture_size=64)
+    triangles, zero, against = _water_defects(path)
+    assert triangles > 100
+    assert (zero, against) == (0, 0)
+    issues = gltf_validator_report(path)["issues"]
+    assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), [m["code"] for m in issues["messages"]]

@@ -9,7 +9,7 @@ wound solid (counter-clockwise outward faces) that physics engines accept as a s
 
 Triangles: ``2 (n - 1)^2`` on top, ``8 (n - 1)`` in the skirt and ``4 (n - 1)`` in the base; the
 smallest mesh (n = 2) has 14. Frame: the render mesh's (metres, +Y up, X = (x - S/2) * mpu,
-Z = (y - S/2) * mpu). The glTF format writes it as node ``Island-colonly`` (Godot's importer makes
+Z = (y - S/2) * mpu). The glTF format writes it as node ``IslandCollision-colonly`` (Godot's importer makes
 a StaticBody with a ConcavePolygonShape of it and no visual mesh), USD as ``/Island/Geom/Collision``
 with ``UsdPhysics.CollisionAPI`` and ``MeshCollisionAPI`` (approximation none), purpose guide.
 """
@@ -35,7 +35,7 @@ MAX_SIDE = 1025
 class CollisionOptions(OptionSpec):
     """The collision mesh of the 3D formats."""
 
-    collision: bool = option(False, "glTF/USD: add a simplified collision mesh (glTF node Island-colonly, "
+    collision: bool = option(False, "glTF/USD: add a simplified collision mesh (glTF node IslandCollision-colonly, "
                                     "USD /Island/Geom/Collision with UsdPhysics)")
     collision_triangles: int = option(0, "most triangles of the collision mesh; 0: 1/8 of the render mesh's",
                                       low=0, high=10_000_000, metavar="N")

@@ -13,7 +13,10 @@ those of :mod:`exporters.mesh`: metres, +Y up, ``X = (x - S/2) * meters_per_unit
   sea level, where a river meets the sea). Where the path
   crosses from one terrace to another, two cross-sections stand at the crossing (on the bisector
   of the two sites, the cells' shared wall), one at each terrace's height: the ribbon steps down
-  the wall instead of cutting through it.
+  the wall instead of cutting through it. Each piece is its own quad, so the ribbon cannot fold
+  on the inside of a bend (:func:`_ribbon`).
+- Every triangle has area (at least :data:`MIN_TRIANGLE_AREA`) and is wound counter-clockwise
+  about its vertex normals, as glTF's front faces are: +Y, horizontal and downstream on a step.
 """
 from __future__ import annotations
 
@@ -51,13 +54,17 @@ class WaterMesh:
 
     Attributes
     ----------
-    vertices : (v, 3) float64 and faces : (f, 3) int64, lakes then river ribbons, facing +Y
+    vertices : (v, 3) float64 and faces : (f, 3) int64, lakes then river ribbons, counter-clockwise
+        seen from their front (+Y for lakes and ribbons, downstream for the steps down terrace walls);
+        no triangle without area
+    normals : (v, 3) float64, unit vertex normals agreeing with that winding (+Y, horizontal on a step)
     face_kind : (f,) int8, 0 lake, 1 river
-    curves : list of RiverCurve, the rivers' centre lines (USD writes them as BasisCurves)
+    curves : list of RiverCurve, the rivers' centre lines (USD writes them as BasisCurves, usdz the ribbons)
     """
 
     vertices: np.ndarray
     faces: np.ndarray
+    normals: np.ndarray
     face_kind: np.ndarray
     curves: list
 
@@ -74,10 +81,11 @@ def build_water(island, options) -> WaterMesh:
 
 def _build(island, mesh: MeshOptions, heights: HeightOptions, units: UnitsOptions) -> WaterMesh:
     terrain = _Terrain(island, mesh.mesh_style, heights)
-    verts, faces, kinds = [], [], []
+    verts, normals, faces, kinds = [], [], [], []
     lake_v, lake_f = _lakes(island, heights)
     if len(lake_f):
         verts.append(lake_v)
+        normals.append(np.tile([0.0, 0.0, 1.0], (len(lake_v), 1)))  # canvas x, y, height: up
         faces.append(lake_f)
         kinds.append(np.zeros(len(lake_f), dtype=np.int8))
     curves = []
@@ -89,16 +97,37 @@ def _build(island, mesh: MeshOptions, heights: HeightOptions, units: UnitsOption
             if len(path.width) > 1 else np.full(len(xy), path.width[0])
         if len(xy) < 2:
             continue
-        ribbon_v, ribbon_f = _ribbon(xy, y + WATER_OFFSET, width / units.meters_per_unit)
+        ribbon_v, ribbon_n, ribbon_f = _ribbon(xy, y + WATER_OFFSET, width / units.meters_per_unit)
         verts.append(ribbon_v)
+        normals.append(ribbon_n)
         faces.append(ribbon_f + offset)
         kinds.append(np.ones(len(ribbon_f), dtype=np.int8))
         offset += len(ribbon_v)
         curves.append(RiverCurve(_frame(np.column_stack([xy, y + WATER_OFFSET]), island, units), width))
     if not verts:
-        return WaterMesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.int8), [])
-    return WaterMesh(_frame(np.concatenate(verts), island, units), np.concatenate(faces).astype(np.int64),
-                     np.concatenate(kinds), curves)
+        return WaterMesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros((0, 3)),
+                         np.zeros(0, dtype=np.int8), [])
+    return _tidy(_frame(np.concatenate(verts), island, units), np.concatenate(normals)[:, [0, 2, 1]],
+                 np.concatenate(faces).astype(np.int64), np.concatenate(kinds), curves)
+
+
+#: Triangles below this area (m²) are dropped: slivers of a polygon's repeated or collinear
+#: corners, which cover nothing and have no normal.
+MIN_TRIANGLE_AREA = 1e-6
+
+
+def _tidy(vertices: np.ndarray, normals: np.ndarray, faces: np.ndarray, kinds: np.ndarray, curves: list) -> WaterMesh:
+    """Drop the triangles without area and wind the rest counter-clockwise about their vertex normals.
+
+    ``normals`` (v, 3) are in the mesh frame; ``faces`` (f, 3) index ``vertices`` (v, 3), metres."""
+    v = vertices[faces]
+    geometric = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    keep = 0.5 * np.linalg.norm(geometric, axis=1) >= MIN_TRIANGLE_AREA
+    # glTF's front faces are counter-clockwise: turn every triangle to face the way its normals do.
+    flip = np.einsum("fk,fck->f", geometric, normals[faces]) < 0
+    faces = np.where(flip[:, None], faces[:, [0, 2, 1]], faces)[keep]
+    used, faces = np.unique(faces, return_inverse=True)
+    return WaterMesh(vertices[used], faces.reshape(-1, 3).astype(np.int64), normals[used], kinds[keep], curves)
 
 
 def _frame(xyh: np.ndarray, island, units: UnitsOptions) -> np.ndarray:
@@ -127,25 +156,108 @@ def _lakes(island, heights: HeightOptions) -> tuple[np.ndarray, np.ndarray]:
     return np.column_stack([xy, np.repeat(metres, sizes)]), faces
 
 
-def _ribbon(xy: np.ndarray, y: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A strip of quads along the polyline ``xy`` (canvas units), ``width`` wide (canvas units)."""
-    # The cross-sections of a wall step share their (x, y): give them one direction, taken along
-    # the path with the repeats removed, so the step is a flat vertical quad, not a twisted one.
-    new_point = np.ones(len(xy), dtype=bool)
-    new_point[1:] = np.any(xy[1:] != xy[:-1], axis=1)
-    distinct = xy[new_point]
-    d = np.gradient(distinct, axis=0) if len(distinct) > 1 else np.array([[1.0, 0.0]])
-    d = d[np.cumsum(new_point) - 1]
-    length = np.linalg.norm(d, axis=1)
-    length[length == 0] = 1.0
-    normal = np.column_stack([-d[:, 1], d[:, 0]]) / length[:, None] * (0.5 * width)[:, None]
-    left, right = xy + normal, xy - normal
+def _ribbon(xy: np.ndarray, y: np.ndarray, width: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A river ribbon along the polyline ``xy`` (canvas units), ``width`` wide (canvas units), at heights ``y``.
+
+    A quad across each piece of the path. Where the path bends gently, neighbouring pieces share a
+    cross-section on the bend's bisector; where that would fold a quad over itself (a bend sharper
+    than the river is wide), the pieces end square on their own cross-sections and a wedge closes
+    the gap on the outside of the bend. A step down a terrace wall (points at one (x, y), see
+    :meth:`_Terrain._steps`) is an upright quad facing downstream, with its own vertices.
+
+    Returns
+    -------
+    vertices : (v, 3) canvas x, canvas y, height; normals : (v, 3) in the same axes; faces : (f, 3),
+    wound by :func:`_tidy`.
+    """
+    half = 0.5 * width
     k = len(xy)
-    verts = np.concatenate([np.column_stack([left, y]), np.column_stack([right, y])])
-    i = np.arange(k - 1)
-    # (left_i, right_i, left_i+1) and (right_i, right_i+1, left_i+1): wound to face +Y in the frame.
-    faces = np.concatenate([np.column_stack([i, i + 1, k + i]), np.column_stack([k + i, i + 1, k + i + 1])])
-    return verts, faces
+    step = xy[1:] - xy[:-1]
+    length = np.linalg.norm(step, axis=1)
+    moving = length > 0
+    direction = np.zeros_like(step)
+    direction[moving] = step[moving] / length[moving, None]
+    across = np.column_stack([-direction[:, 1], direction[:, 0]])  # (k - 1, 2), left of each piece
+    # A point between two pieces may share one cross-section, on the bisector of their normals.
+    bisector = np.zeros((k, 2))
+    shared = np.zeros(k, dtype=bool)
+    shared[1:-1] = moving[:-1] & moving[1:]
+    total = across[:-1] + across[1:]
+    norm = np.linalg.norm(total, axis=1)
+    shared[1:-1] &= norm > 1e-6  # not a U-turn
+    bisector[1:-1][shared[1:-1]] = total[shared[1:-1]] / norm[shared[1:-1], None]
+    pieces = np.flatnonzero(moving)
+    n = across[pieces]
+    while True:  # unshare the cross-sections of every piece whose quad would fold (at most k rounds)
+        a = np.where(shared[pieces, None], bisector[pieces], n)
+        b = np.where(shared[pieces + 1, None], bisector[pieces + 1], n)
+        l0, r0 = xy[pieces] + a * half[pieces, None], xy[pieces] - a * half[pieces, None]
+        l1, r1 = xy[pieces + 1] + b * half[pieces + 1, None], xy[pieces + 1] - b * half[pieces + 1, None]
+        floor = 0.02 * length[pieces] * np.minimum(half[pieces], half[pieces + 1])
+        bad = (_cross2(r0 - l0, l1 - l0) <= floor) | (_cross2(r1 - r0, l1 - r0) <= floor)
+        bad &= shared[pieces] | shared[pieces + 1]
+        if not bad.any():
+            break
+        shared[pieces[bad]] = False
+        shared[pieces[bad] + 1] = False
+    verts: list = []
+    normals: list = []
+    faces: list = []
+    up = (0.0, 0.0, 1.0)
+
+    def add(points: list, normal) -> list[int]:
+        verts.extend(points)
+        normals.extend([normal] * len(points))
+        return list(range(len(verts) - len(points), len(verts)))
+
+    section = {j: add([(*(xy[j] + bisector[j] * half[j]), y[j]), (*(xy[j] - bisector[j] * half[j]), y[j])], up)
+               for j in np.flatnonzero(shared).tolist()}
+    for i, (la, ra, lb, rb) in zip(pieces.tolist(), zip(l0, r0, l1, r1)):
+        start = section.get(i) or add([(*la, y[i]), (*ra, y[i])], up)
+        stop = section.get(i + 1) or add([(*lb, y[i + 1]), (*rb, y[i + 1])], up)
+        faces += [(start[0], start[1], stop[0]), (start[1], stop[1], stop[0])]
+    # Runs of points at one place: a plain point (length 1) or the cross-sections of a wall step.
+    starts = np.flatnonzero(np.concatenate([[True], moving]))
+    for first, last in zip(starts.tolist(), np.concatenate([starts[1:] - 1, [k - 1]]).tolist()):
+        d_in = direction[first - 1] if first > 0 else None
+        d_out = direction[last] if last < k - 1 else None
+        if first == last:
+            if d_in is not None and d_out is not None and not shared[first]:
+                faces += _wedge(add, xy[first], y[first], half[first], d_in, d_out)
+            continue
+        if d_in is None and d_out is None:
+            continue
+        both = (d_in if d_in is not None else 0) + (d_out if d_out is not None else 0)
+        size = np.linalg.norm(both)
+        d_step = both / size if size > 0 else (d_in if d_in is not None else d_out)
+        side = np.array([-d_step[1], d_step[0]])
+        for j in range(first, last):  # upright quads, facing downstream
+            q = add([(*(xy[j] + side * half[j]), y[j]), (*(xy[j] - side * half[j]), y[j]),
+                     (*(xy[j] + side * half[j + 1]), y[j + 1]), (*(xy[j] - side * half[j + 1]), y[j + 1])],
+                    (d_step[0], d_step[1], 0.0))
+            faces += [(q[0], q[1], q[2]), (q[1], q[3], q[2])]
+        if d_in is not None:
+            faces += _wedge(add, xy[first], y[first], half[first], d_in, d_step)
+        if d_out is not None:
+            faces += _wedge(add, xy[last], y[last], half[last], d_step, d_out)
+    return (np.array(verts, dtype=np.float64).reshape(-1, 3), np.array(normals, dtype=np.float64).reshape(-1, 3),
+            np.array(faces, dtype=np.int64).reshape(-1, 3))
+
+
+def _cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """z of the cross product of (n, 2) vectors."""
+    return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+
+
+def _wedge(add, centre: np.ndarray, height: float, half: float, a: np.ndarray, b: np.ndarray) -> list[tuple]:
+    """The triangle closing the outside of a bend from direction ``a`` to ``b`` at ``centre``: [] or one face."""
+    turn = a[0] * b[1] - a[1] * b[0]
+    if turn == 0:
+        return []
+    side = -half if turn > 0 else half  # the outside of the bend: right of a left turn
+    na, nb = np.array([-a[1], a[0]]), np.array([-b[1], b[0]])
+    v = add([(*centre, height), (*(centre + side * na), height), (*(centre + side * nb), height)], (0.0, 0.0, 1.0))
+    return [tuple(v)]
 
 
 class _Terrain:

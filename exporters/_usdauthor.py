@@ -118,7 +118,7 @@ def author_water(stage: Usd.Stage, island, options, river_ribbons: bool = False)
 
 
 def _water_mesh(stage: Usd.Stage, path: str, water, which: np.ndarray, up_axis: str) -> None:
-    """The ``which`` (f,) bool faces of the water mesh as a Mesh prim at ``path``, with their vertex normals."""
+    """The ``which`` (f,) bool faces of the water mesh as a Mesh prim at ``path`` (river ribbons with their normals)."""
     used, inverse = np.unique(water.faces[which], return_inverse=True)
     mesh = UsdGeom.Mesh.Define(stage, path)
     mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(_stage_points(water.vertices[used], up_axis).astype(np.float32)))

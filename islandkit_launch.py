@@ -8,19 +8,29 @@ import signal
 import sys
 
 
+#: The signal that arrived during the imports, if one did.
+_received: list[int] = []
+
+
 def _stop(signum, frame):
+    _received.append(signum)
     raise KeyboardInterrupt(signum)
 
 
 def main() -> int:
     saved = {}
-    for signum in (signal.SIGTERM, signal.SIGHUP):
+    for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         if signal.getsignal(signum) != signal.SIG_IGN:
             saved[signum] = signal.signal(signum, _stop)
     try:
         from islandkit.cli import main as run
-    except KeyboardInterrupt as exc:
-        signum = exc.args[0] if exc.args and isinstance(exc.args[0], int) else signal.SIGINT
+    except (KeyboardInterrupt, ImportError):
+        # An interrupt inside a C extension's import can come out as that module's ImportError
+        # (numpy: "PyCapsule_Import could not import module 'datetime'"): what counts is that a
+        # signal arrived. An ImportError with no signal is a broken install and keeps its traceback.
+        if not _received:
+            raise
+        signum = _received[0]
         if signum == signal.SIGINT:
             print("islandkit: interrupted", file=sys.stderr)
         else:

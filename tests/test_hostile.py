@@ -548,3 +548,54 @@ def test_a_tiny_canvas_is_refused_by_validation(capsys):
     assert main(["generate", "--canvas-size", "1e-300", "--cells", "100"]) == 2
     err = capsys.readouterr().err
     assert one_line(err) and "canvas.size = 1e-300: must be a finite number in [0.001, 1e+07]" in err
+
+
+def test_an_interrupt_that_a_c_extension_turns_into_an_import_error_is_still_one_line(monkeypatch, capsys):
+    # numpy's C core, interrupted while it imports datetime, raises ImportError from the
+    # KeyboardInterrupt (seen once in CI): the launcher must still say "interrupted", exit 130.
+    import builtins
+    import os
+
+    import islandkit_launch
+
+    real_import = builtins.__import__
+
+    def interrupted_import(name, *args, **kwargs):
+        if name == "islandkit.cli":
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(1)
+            except KeyboardInterrupt as exc:
+                raise ImportError('PyCapsule_Import could not import module "datetime"') from exc
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", interrupted_import)
+    monkeypatch.setattr(islandkit_launch, "_received", [])
+    saved = signal.getsignal(signal.SIGINT)
+    try:
+        assert islandkit_launch.main() == 130
+    finally:
+        signal.signal(signal.SIGINT, saved)
+    assert capsys.readouterr().err == "islandkit: interrupted\n"
+
+
+def test_an_import_error_without_a_signal_keeps_its_traceback(monkeypatch):
+    import builtins
+
+    import islandkit_launch
+
+    real_import = builtins.__import__
+
+    def broken_import(name, *args, **kwargs):
+        if name == "islandkit.cli":
+            raise ImportError("a broken install")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", broken_import)
+    monkeypatch.setattr(islandkit_launch, "_received", [])
+    saved = signal.getsignal(signal.SIGINT)
+    try:
+        with pytest.raises(ImportError, match="a broken install"):
+            islandkit_launch.main()
+    finally:
+        signal.signal(signal.SIGINT, saved)

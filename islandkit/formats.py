@@ -32,7 +32,7 @@ from typing import Any, Callable, Hashable, Iterable, Iterator, TypeVar
 from .blas import single_blas_thread
 from .options import ExportOptionError, ExportOptions, OptionSpec, set_default_specs
 from .progress import reporting
-from .publish import ExportError, check_name, check_out_dir, check_targets, publish, staging_dir
+from .publish import ExportError, check_name, check_out_dir, check_targets, publish, stall_after_staging, staging_dir
 
 __all__ = [
     "Format",
@@ -418,6 +418,7 @@ def export_many(
             finally:
                 _later.reset(token)
             _evict(later)
+            stall_after_staging(k + 1)
             if progress is not None:
                 progress(f"export {fmt.name}", 1, 1)
         return publish(stage, staged, out_dir)

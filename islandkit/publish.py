@@ -61,6 +61,9 @@ UNOWNED_STAGE_SECONDS = 600
 #: Test-only fault hook: the publish stops for a minute after this many renames (after printing a
 #: line on stderr), so a test can kill -9 it in the publish window. Never set it in production.
 _HOOK_PUBLISH_STALL = "ISLANDKIT_TEST_PUBLISH_STALL_AFTER"
+# The same for the staging side: stall (60 s) once N formats are staged, so a signal test can catch a
+# small, quick export mid-way instead of racing a big one.
+_HOOK_STAGE_STALL = "ISLANDKIT_TEST_STAGE_STALL_AFTER"
 
 
 #: Longest file name (one path component) Linux file systems take, in bytes.
@@ -402,6 +405,15 @@ def _check_target(out_fd: int, parts: tuple[str, ...], out_dir: Path) -> None:
     finally:
         for fd in fds:
             os.close(fd)
+
+
+def stall_after_staging(formats_staged: int) -> None:
+    """The :data:`_HOOK_STAGE_STALL` test hook: sleep a minute once ``formats_staged`` formats are staged."""
+    stall = os.environ.get(_HOOK_STAGE_STALL, "")
+    if stall.isdigit() and formats_staged == int(stall):
+        print(f"islandkit: test hook {_HOOK_STAGE_STALL}: stalled after {formats_staged} formats", file=sys.stderr,
+              flush=True)
+        time.sleep(60)
 
 
 def _rename_all(out_fd: int, stage_fd: int, files: list[str], out_dir: Path, skip_missing: bool = False) -> None:

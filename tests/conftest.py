@@ -5,7 +5,7 @@ import pytest
 
 import islandkit
 from helpers import BATCH_TEST_HOOKS
-from islandkit.publish import _HOOK_PUBLISH_STALL
+from islandkit.publish import _HOOK_PUBLISH_STALL, _HOOK_STAGE_STALL
 
 
 @pytest.fixture(scope="session")
@@ -37,5 +37,5 @@ def all_land_island() -> islandkit.Island:
 @pytest.fixture(autouse=True)
 def _no_batch_hooks(monkeypatch):
     """The worker's and the publish's fault-injection variables are set only by the tests that set them."""
-    for var in (*BATCH_TEST_HOOKS, _HOOK_PUBLISH_STALL):
+    for var in (*BATCH_TEST_HOOKS, _HOOK_PUBLISH_STALL, _HOOK_STAGE_STALL):
         monkeypatch.delenv(var, raising=False)

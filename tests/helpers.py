@@ -394,28 +394,37 @@ BPY_VENV_PYTHON = REPO / ".tools" / "bpyvenv" / "bin" / "python"
 IMPORTER_TIMEOUT = 300  # seconds; imports take 1-3 s here, a first start on a cold disk can take much longer
 
 
-def _blender_driver(command: list[str], path: Path) -> dict:
+def _blender_driver(command: list[str], *paths: Path) -> list[dict]:
     with tempfile.TemporaryDirectory(prefix="islandkit_blender_") as tmp:
         out = Path(tmp) / "summary.json"
-        run = subprocess.run([*command, str(path), str(out)], capture_output=True, text=True,
-                             timeout=IMPORTER_TIMEOUT)
+        run = subprocess.run([*command, *map(str, paths), str(out)], capture_output=True, text=True,
+                             timeout=IMPORTER_TIMEOUT * len(paths))
         log = (run.stdout + run.stderr)[-3000:]
+        names = ", ".join(p.name for p in paths)
         if not out.exists():
-            pytest.fail(f"{command[0]} wrote no summary for {path.name} (exit {run.returncode}):\n{log}")
-        summary = json.loads(out.read_text())
-    if summary["error"] is not None:
-        pytest.fail(f"{command[0]} could not import {path.name}: {summary['error']}\n"
-                    + "\n".join(summary.get("traceback", [])) + f"\n{log}")
-    return summary
+            pytest.fail(f"{command[0]} wrote no summary for {names} (exit {run.returncode}):\n{log}")
+        summaries = json.loads(out.read_text())
+    summaries = summaries if len(paths) > 1 else [summaries]
+    for path, summary in zip(paths, summaries):
+        if summary["error"] is not None:
+            pytest.fail(f"{command[0]} could not import {path.name}: {summary['error']}\n"
+                        + "\n".join(summary.get("traceback", [])) + f"\n{log}")
+    return summaries
 
 
-def blender_summary(path: Path) -> dict:
-    """What the ``blender`` executable on PATH (glTF, OBJ, STL, PLY importers) makes of ``path``."""
+def blender_summaries(*paths: Path) -> list[dict]:
+    """What the ``blender`` executable on PATH (glTF, OBJ, STL, PLY importers) makes of each of
+    ``paths``, each imported into an empty scene, in one Blender process."""
     blender = shutil.which("blender")
     if blender is None:
         pytest.skip("blender is not on PATH (Debian: apt-get install blender python3-numpy)")
     return _blender_driver([blender, "-b", "--factory-startup", "--python-exit-code", "1",
-                            "--python", str(TOOLS / "blender_summary.py"), "--"], path)
+                            "--python", str(TOOLS / "blender_summary.py"), "--"], *paths)
+
+
+def blender_summary(path: Path) -> dict:
+    """What the ``blender`` executable on PATH (glTF, OBJ, STL, PLY importers) makes of ``path``."""
+    return blender_summaries(path)[0]
 
 
 def bpy_python() -> Path | None:
@@ -432,7 +441,7 @@ def bpy_summary(path: Path) -> dict:
     if python is None:
         pytest.skip(f"no Python with bpy: set BPY_PYTHON, or python3 -m venv {REPO / '.tools' / 'bpyvenv'} "
                     f"&& {BPY_VENV_PYTHON} -m pip install 'bpy==4.5.*'")
-    return _blender_driver([str(python), str(TOOLS / "blender_summary.py")], path)
+    return _blender_driver([str(python), str(TOOLS / "blender_summary.py")], path)[0]
 
 
 def godot_summary(path: Path) -> dict:

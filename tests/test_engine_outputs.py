@@ -361,7 +361,7 @@ def test_blender_imports_the_quantized_gltf_at_the_right_size(small_island, tmp_
     the shared vertices kept (one Blender vertex each) and, with no NORMAL in the file, every face
     shaded flat, as glTF asks of readers; tiled, the tiles are the island's triangles."""
     from exporters.mesh.shared import build_shared_mesh
-    from helpers import blender_summary
+    from helpers import blender_summaries
 
     terraced = {"mesh_style": "terraced"}
     plain = exporters.export(small_island, "gltf", tmp_path / "p", "x", texture_size=32, **terraced)[0]
@@ -369,7 +369,7 @@ def test_blender_imports_the_quantized_gltf_at_the_right_size(small_island, tmp_
                              **terraced)[0]
     tiled = exporters.export(small_island, "gltf", tmp_path / "t", "x", texture_size=32, gltf_quantize=True,
                              tiles=2, collision=True, **terraced)[0]
-    a, b, t = blender_summary(plain), blender_summary(quant), blender_summary(tiled)
+    a, b, t = blender_summaries(plain, quant, tiled)
     for summary in (b, t):
         np.testing.assert_allclose(summary["bbox"]["dimensions"], a["bbox"]["dimensions"], rtol=1e-3)
         np.testing.assert_allclose(summary["bbox"]["min"], a["bbox"]["min"], atol=1e-3 * 1500)

@@ -19,8 +19,8 @@ import pytest
 import exporters
 from helpers import REPO, dask_cluster_on_localhost, free_port
 from islandkit.cli import main
-from islandkit.publish import (JOURNAL_FILE, OWNER_FILE, STAGING_PREFIX, ExportError, _HOOK_PUBLISH_STALL, publish,
-                               recover, staging_dir)
+from islandkit.publish import (JOURNAL_FILE, OWNER_FILE, STAGING_PREFIX, ExportError, _HOOK_PUBLISH_STALL,
+                               _HOOK_STAGE_STALL, publish, recover, staging_dir)
 
 SMALL = ["--seed", "1", "--cells", "200", "--lloyd", "1", "--texture-size", "64", "-q"]
 BIG = ["--cells", "40000", "--lloyd", "2", "--texture-size", "1024"]
@@ -181,7 +181,8 @@ def test_a_plugin_returning_a_bad_path_publishes_nothing(tmp_path, small_island,
 
 def test_kill_9_in_the_publish_window_is_rolled_forward_by_the_next_run(tmp_path):
     out, reference = tmp_path / "out", tmp_path / "reference"
-    common = ["-f", "all", "--cells", "300", "--lloyd", "2", "--texture-size", "64", "--name", "isle", "-q"]
+    common = ["-f", "all", "--cells", "300", "--lloyd", "2", "--texture-size", "64", "--preview-size", "128", "--name",
+              "isle", "-q"]
     assert run_cli("export", "--seed", "1", *common, "--out", str(out)).returncode == 0
     assert run_cli("export", "--seed", "2", *common, "--out", str(reference)).returncode == 0
     old, new = files_below(out), files_below(reference)
@@ -480,9 +481,11 @@ def test_ctrl_c_during_the_start_up_imports_is_one_line():
 @pytest.mark.parametrize("signum, code", [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
 def test_sigterm_and_sighup_clean_up_and_say_so(tmp_path, signum, code):
     out = tmp_path / "out"
-    proc = islandkit("export", "-f", "all", "--seed", "2", *BIG, "--out", str(out), "-q")
-    wait_for(lambda: any(p.is_file() and p.name != OWNER_FILE for s in out.glob(f"{STAGING_PREFIX}*")
-                         for p in s.rglob("*")), what="a staged file")
+    # Held by the test hook after two formats are staged: the signal lands mid-export every time.
+    proc = islandkit("export", "-f", "all", *SMALL, "--out", str(out), env={_HOOK_STAGE_STALL: "2"})
+    line = proc.stderr.readline()
+    assert "stalled after 2 formats" in line, line
+    assert any(p.is_file() and p.name != OWNER_FILE for s in out.glob(f"{STAGING_PREFIX}*") for p in s.rglob("*"))
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == code and err == f"islandkit: terminated by {signal.Signals(signum).name}\n", err

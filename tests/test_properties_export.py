@@ -55,6 +55,8 @@ export_options = st.fixed_dictionaries(
         "mesh_style": st.sampled_from(["terraced", "smooth"]),
         "sea": st.booleans(),
         "up_axis": st.sampled_from(["Y", "Z"]),
+        # Up to 256 px: the labels appear from LABEL_MIN_SIZE (256) on, and the map's cost grows with its area.
+        "preview_size": st.integers(16, 256),
     }
 )
 
@@ -91,7 +93,7 @@ def export_all(island, out: Path, options: dict) -> dict[str, Path]:
                    "river_threshold": 1e-4, "min_lake_cells": 1},
          options={"texture_size": 16, "heightmap_size": 33, "outline": True, "show_freshwater": True,
                   "height_scale": 0.01, "depth_scale": 0.01, "meters_per_unit": 0.01, "mesh_style": "smooth",
-                  "sea": True, "up_axis": "Z"})
+                  "sea": True, "up_axis": "Z", "preview_size": 16})
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(settings=island_settings, options=export_options)
 def test_every_format_exports_valid_files(settings, options, tmp_path_factory):
@@ -131,7 +133,7 @@ def _digests(args: list[str], out: Path) -> dict[str, str]:
 @pytest.mark.parametrize("seed, style", [(3, "terraced"), (4, "smooth")])
 def test_every_format_is_byte_identical_across_processes(seed, style, tmp_path):
     args = ["--seed", str(seed), "--cells", "500", "--lloyd", "5", "--texture-size", "128",
-            "--heightmap-size", "65", "--mesh-style", style, "--sea"]
+            "--heightmap-size", "65", "--preview-size", "256", "--mesh-style", style, "--sea"]
     first = _digests(args, tmp_path / "a")
     second = _digests(args, tmp_path / "b")
     assert first == second

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from helpers import read_glb
+from islandkit.publish import _HOOK_STAGE_STALL
 
 REPO = Path(__file__).resolve().parents[1]
 BIG = ["--cells", "40000", "--lloyd", "2", "--texture-size", "1024"]
@@ -23,8 +24,8 @@ def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def islandkit(*args: str, **kwargs) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
+def islandkit(*args: str, env: dict | None = None, **kwargs) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(REPO), **(env or {})}
     return subprocess.Popen([sys.executable, "-m", "islandkit", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, preexec_fn=_default_sigint, **kwargs)
 
@@ -48,10 +49,14 @@ def final_files(out: Path) -> dict[str, bytes]:
 def test_sigkill_mid_export_leaves_old_files_whole_and_no_truncated_ones(tmp_path):
     out = tmp_path / "out"
     first = islandkit("export", "-f", "all", "--seed", "1", "--cells", "300", "--lloyd", "2",
-                      "--texture-size", "64", "--out", str(out), "--name", "isle", "-q")
+                      "--texture-size", "64", "--preview-size", "128", "--out", str(out), "--name", "isle", "-q")
     assert first.wait(timeout=120) == 0, first.stderr.read()
     before = final_files(out)
-    victim = islandkit("export", "-f", "all", "--seed", "2", *BIG, "--out", str(out), "--name", "isle", "-q")
+    # Held by the test hook with three formats staged, so the kill lands mid-export every time.
+    victim = islandkit("export", "-f", "all", "--seed", "2", "--cells", "300", "--lloyd", "2", "--texture-size", "64",
+                       "--preview-size", "128", "--out", str(out), "--name", "isle", "-q", env={_HOOK_STAGE_STALL: "3"})
+    line = victim.stderr.readline()
+    assert "stalled after 3 formats" in line, line
     wait_for_staged_file(out)
     victim.send_signal(signal.SIGKILL)
     assert victim.wait(timeout=30) == -signal.SIGKILL

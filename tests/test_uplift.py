@@ -191,7 +191,8 @@ def test_the_uplift_preset_exports_every_format_and_each_validates(tmp_path):
     config = islandkit.IslandConfig(seed=4).with_preset("uplift").replace(cells=3000, lloyd=10)
     isl = islandkit.generate(config)
     assert isl.products["landscape_report"]["method"] == "steady state" and isl.rivers
-    written = {p.name: p for p in exporters.export(isl, "all", tmp_path, "u", texture_size=256, heightmap_size=129)}
+    written = {p.name: p for p in exporters.export(isl, "all", tmp_path, "u", texture_size=256, heightmap_size=129,
+                                                   preview_size=256)}
     regions = json.loads(written["u.regions.json"].read_text(encoding="utf-8"))
     assert list(regions_validator().iter_errors(regions)) == []
     assert regions["config"]["terrain"]["landscape"] == "uplift"

@@ -157,10 +157,13 @@ class _StreamCount:
             return False
         import numpy as np
 
-        tokens = block.replace(b",", b" ").split()
-        if not tokens or max(map(len, tokens)) > 15:  # 16 digits may pass MAX_SEED: the exact path says so
-            return not tokens and self._count_lines(lines)
-        seeds = np.unique(np.array(tokens).astype(np.int64))
+        if not block.strip(b", \t\n\r\x0b\x0c"):
+            return self._count_lines(lines)
+        if _LONG.search(block):  # 16 digits may pass MAX_SEED: the exact path says so
+            return False
+        # numpy's text scanner and a sort: a tenth of the time of int() per token and np.unique's hash.
+        seeds = np.sort(np.fromstring(block.replace(b",", b" "), dtype=np.int64, sep=" "))
+        seeds = seeds[np.diff(seeds, prepend=seeds[0] - 1) != 0]
         starts = np.flatnonzero(np.diff(seeds, prepend=seeds[0] - 2) != 1)
         ends = np.append(starts[1:], len(seeds)) - 1
         self.intervals.extend(zip(seeds[starts].tolist(), seeds[ends].tolist()))
@@ -175,6 +178,7 @@ class _StreamCount:
 
 
 _PLAIN = re.compile(rb"[0-9,\s]*")
+_LONG = re.compile(rb"[0-9]{16}")
 
 
 def _check_count(intervals: list[tuple[int, int]], where: str = "") -> None:

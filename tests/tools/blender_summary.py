@@ -5,6 +5,9 @@ Runs inside a Blender executable or inside the PyPI ``bpy`` module::
     blender -b --factory-startup --python-exit-code 1 --python tests/tools/blender_summary.py -- FILE OUT.json
     python tests/tools/blender_summary.py FILE OUT.json          # a Python with ``bpy`` installed
 
+With several FILEs before OUT.json, each is imported into an empty scene in turn and OUT.json holds
+a list of their summaries.
+
 ``.glb``/``.gltf`` go through ``bpy.ops.import_scene.gltf``, ``.usd``/``.usda``/``.usdc``/``.usdz``
 through ``bpy.ops.wm.usd_import``, ``.obj``/``.stl``/``.ply`` through Blender's own mesh importers.
 OUT.json gets: Blender version, operator result (or the error),
@@ -148,14 +151,15 @@ def summarise(path):
 
 def main():
     argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else sys.argv[1:]
-    if len(argv) != 2:
+    if len(argv) < 2:
         print(__doc__, file=sys.stderr)
         sys.exit(2)
-    path, out_json = os.path.abspath(argv[0]), argv[1]
-    summary = summarise(path)
+    paths, out_json = [os.path.abspath(a) for a in argv[:-1]], argv[-1]
+    # Several files in one Blender (each into an empty scene) save its start-up per file.
+    summaries = [summarise(path) for path in paths]
     with open(out_json, "w") as f:
-        json.dump(summary, f, indent=1)
-    sys.exit(0 if summary["error"] is None else 1)
+        json.dump(summaries[0] if len(paths) == 1 else summaries, f, indent=1)
+    sys.exit(0 if all(s["error"] is None for s in summaries) else 1)
 
 
 if __name__ == "__main__":

@@ -122,10 +122,14 @@ def test_3d_formats_pass_the_real_validators(settings, options, tmp_path_factory
     assert len(written) == 6
 
 
-def _digests(args: list[str], out: Path) -> dict[str, str]:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    subprocess.run([sys.executable, "-m", "islandkit", "export", "-f", "all", "--out", str(out), "--name", "d",
-                    "-q", *args], check=True, env=env, capture_output=True, timeout=300)
+def _digests(args: list[str], out: Path, in_process: bool = False) -> dict[str, str]:
+    command = ["export", "-f", "all", "--out", str(out), "--name", "d", "-q", *args]
+    if in_process:
+        assert cli_main(command) == 0
+    else:
+        env = {**os.environ, "PYTHONPATH": str(REPO)}
+        subprocess.run([sys.executable, "-m", "islandkit", *command], check=True, env=env, capture_output=True,
+                       timeout=300)
     return {str(p.relative_to(out)): hashlib.sha256(p.read_bytes()).hexdigest()
             for p in sorted(out.rglob("*")) if p.is_file()}
 
@@ -138,7 +142,8 @@ def test_every_format_is_byte_identical_across_processes(seed, style, tmp_path):
     second = _digests(args, tmp_path / "b")
     assert first == second
     assert len(first) == 24  # 17 for the seed's island, 4 more mask files for the default's 22 biomes, html, preview, normal map
-    other = _digests([*args[:1], str(seed + 100), *args[2:]], tmp_path / "c")
+    # Another seed changes every file; this one needs no process of its own.
+    other = _digests([*args[:1], str(seed + 100), *args[2:]], tmp_path / "c", in_process=True)
     assert all(other[k] != first[k] for k in first if k.endswith((".json", ".glb", ".usdc", ".png", ".html")))
 
 

@@ -487,10 +487,9 @@ print(h.hexdigest())
 
 
 def test_natural_islands_are_identical_across_processes():
-    runs = [subprocess.run([sys.executable, "-c", _DIGEST], capture_output=True, text=True, timeout=300, cwd=REPO)
-            for _ in range(2)]
-    assert all(r.returncode == 0 for r in runs), runs[0].stderr
-    assert runs[0].stdout == runs[1].stdout
+    # A fresh process (its own hash seed, nothing imported before) and this one agree.
+    runs = [subprocess.run([sys.executable, "-c", _DIGEST], capture_output=True, text=True, timeout=300, cwd=REPO)]
+    assert runs[0].returncode == 0, runs[0].stderr
     local = {}
     exec(compile(_DIGEST.replace("print(h.hexdigest())", "out = h.hexdigest()"), "digest", "exec"), local)
     assert local["out"] == runs[0].stdout.strip()

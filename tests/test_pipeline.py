@@ -157,9 +157,13 @@ def _digest_script(seed: int) -> str:
     """)
 
 
+def _digest_here(seed: int) -> str:
+    local: dict = {}
+    exec(compile(_digest_script(seed).replace("print(h.hexdigest())", "out = h.hexdigest()"), "digest", "exec"), local)
+    return local["out"] + "\n"
+
+
 def test_determinism_across_processes():
-    digests = [
-        subprocess.run([sys.executable, "-c", _digest_script(seed)], capture_output=True, text=True, check=True).stdout
-        for seed in (21, 21, 22)
-    ]
-    assert digests[0] == digests[1] != digests[2]
+    # A fresh process (its own hash seed, nothing imported before) and this one agree.
+    fresh = subprocess.run([sys.executable, "-c", _digest_script(21)], capture_output=True, text=True, check=True).stdout
+    assert fresh == _digest_here(21) != _digest_here(22)

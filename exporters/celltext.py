@@ -389,6 +389,24 @@ def category_rules(specs) -> list[dict]:
     return rules
 
 
+def provenance_schema(format_name: str, format_version: int) -> tuple[dict, dict]:
+    """The schema of the members every islandkit JSON file opens with (``format``, ``format_version``,
+    ``islandkit_version``, ``seed``, ``config``): ``(properties, $defs)``, the ``$defs`` holding
+    ``seed`` and ``config`` (the whole island config, :func:`config_schema`)."""
+    from islandkit.config import MAX_SEED, MIN_CELLS, config_groups
+
+    config = config_schema(config_groups())
+    config["properties"]["sites"]["properties"]["cells"]["minimum"] = MIN_CELLS
+    properties = {
+        "format": {"const": format_name},
+        "format_version": {"const": format_version},
+        "islandkit_version": {"type": "string", "pattern": "^[0-9]+\\.[0-9]+\\.[0-9]+([.+-][0-9A-Za-z.+-]+)?$"},
+        "seed": {"$ref": "#/$defs/seed"},
+        "config": {"$ref": "#/$defs/config"},
+    }
+    return properties, {"seed": {"type": "integer", "minimum": 0, "maximum": MAX_SEED}, "config": config}
+
+
 def config_schema(groups) -> dict:
     """JSON Schema of ``IslandConfig.to_dict()`` for the config groups ``{name: settings class}``:
     each setting's type, range or choices and help from its declaration

@@ -32,7 +32,7 @@ from islandkit.pipeline import optional_attributes
 
 from .celltext import (
     biome_table, water_records, ATTRIBUTE_DECIMALS, CHUNK_CELLS, COLUMNS, ROUNDED, RoundedCells, array_chunks,
-    attribute_schema, category_rules, config_schema, declared_cell_attributes, json_header, round_values, schema_text,
+    attribute_schema, category_rules, provenance_schema, declared_cell_attributes, json_header, round_values, schema_text,
     shared_columns, shared_rounded, write_streamed,
 )
 from .heightmap import HeightmapOptions, heightmap_mapping
@@ -143,7 +143,7 @@ def schema() -> dict:
     a test checks they are equal. Every subschema states its ``type``, so ajv's strict mode takes it.
     """
     from islandkit.biomes import ALL_BIOMES, BIOMES
-    from islandkit.config import MAX_SEED, MIN_CELLS, config_groups
+    from islandkit.config import MIN_CELLS
 
     specs = declared_cell_attributes()
     attributes: dict = {}
@@ -166,8 +166,9 @@ def schema() -> dict:
         "area": {"description": "Canvas units squared.", "type": "number", "exclusiveMinimum": 0},
         **attributes,
     }
+    head, provenance_defs = provenance_schema(FORMAT_NAME, FORMAT_VERSION)
     defs = {
-        "seed": {"type": "integer", "minimum": 0, "maximum": MAX_SEED},
+        "seed": provenance_defs["seed"],
         "point": {"description": "[x, y] in canvas units, x right, y down.", "type": "array", "minItems": 2,
                   "maxItems": 2, "items": {"type": "number", "minimum": 0}},
         "cell_attributes": {"description": "Every cell attribute, as declared by the stage that makes it.",
@@ -213,9 +214,8 @@ def schema() -> dict:
             },
         },
         **{f"rule_{i}": rule for i, rule in enumerate(category_rules(specs))},
-        "config": config_schema(config_groups()),
+        "config": provenance_defs["config"],
     }
-    defs["config"]["properties"]["sites"]["properties"]["cells"]["minimum"] = MIN_CELLS
     per_biome = {"type": "array", "minItems": len(BIOMES), "maxItems": n_biomes}
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -233,11 +233,7 @@ def schema() -> dict:
         "required": ["format", "format_version", "islandkit_version", "seed", "config", "canvas", "precision",
                      "biomes", "summary", "heightmap", "regions"],
         "properties": {
-            "format": {"const": FORMAT_NAME},
-            "format_version": {"const": FORMAT_VERSION},
-            "islandkit_version": {"type": "string", "pattern": "^[0-9]+\\.[0-9]+\\.[0-9]+([.+-][0-9A-Za-z.+-]+)?$"},
-            "seed": {"$ref": "#/$defs/seed"},
-            "config": {"$ref": "#/$defs/config"},
+            **head,
             "canvas": {
                 "type": "object", "additionalProperties": False,
                 "required": ["width", "height", "units", "meters_per_unit", "x_axis", "y_axis", "winding"],

@@ -49,12 +49,19 @@ class RiverPath:
     points : (k, 2) float64, canvas units; a main stem's last point is the midpoint of the edge
         between its last cell and the sea or lake cell it runs into (so it meets the water)
     width : (k,) float64, metres
-    cells : (k,) int64, the cell of every point (the shore point belongs to the last river cell)
+    cells : (c,) int64, the river's cells, source to mouth (one per point, c = k, for polylines
+        through the cells; metre polylines, ``meander_amplitude > 0``, have more points than cells);
+        the shore point belongs to the last river cell
+    flow : (k,) float64, the river's ``flow`` per point (rain x canvas units², as the ``flow``
+        cell attribute), rising downstream
+    river : int, the id of the island's ``rivers`` record it was made from
     """
 
     points: np.ndarray
     width: np.ndarray
     cells: np.ndarray
+    flow: np.ndarray | None = None
+    river: int = -1
 
 
 def river_paths(island) -> list[RiverPath]:
@@ -71,6 +78,7 @@ def river_paths(island) -> list[RiverPath]:
         points = np.asarray(river.points, dtype=np.float64)
         width = np.asarray(river.width, dtype=np.float64)
         cells = np.asarray(river.cells, dtype=np.int64)
+        flow = np.asarray(river.flow, dtype=np.float64)
         if river.joins < 0 and river.mouth_cell >= 0:
             a, b = sorted((int(cells[-1]), int(river.mouth_cell)))
             at = np.searchsorted(key, a * (island.n_cells + 1) + b, sorter=order)
@@ -82,8 +90,10 @@ def river_paths(island) -> list[RiverPath]:
             if shore is not None and not np.allclose(points[-1], shore, rtol=0, atol=1e-9):
                 points = np.vstack([points, shore])
                 width = np.append(width, width[-1])
-                cells = np.append(cells, cells[-1])
-        paths.append(RiverPath(points, width, cells))
+                flow = np.append(flow, flow[-1])
+                if len(cells) == len(points) - 1:
+                    cells = np.append(cells, cells[-1])
+        paths.append(RiverPath(points, width, cells, flow, int(river.id)))
     return paths
 
 

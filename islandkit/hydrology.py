@@ -45,7 +45,7 @@ from scipy.sparse.csgraph import connected_components
 from .flow.fill import fill_depressions, priority_flood_reference
 from .flow.graph import _check_inputs, _frozen, _land_edges, _run_starts, border_cells
 from .flow.rivers import Lake, River, _monotone_beds, _river_objects, _strahler
-from .flow.routing import SECONDS_PER_YEAR, Routing, _accumulate, _route, discharge, route
+from .flow.routing import SECONDS_PER_YEAR, Routing, _accumulate, _levels, _route, discharge, route
 from .attributes import Attribute
 from .settings import ConfigError, Settings, setting
 from .stage import Stage
@@ -62,6 +62,7 @@ __all__ = [
     "fill_depressions",
     "priority_flood_reference",
     "discharge",
+    "island_discharge",
     "hydrology",
     "ATTRIBUTES",
     "STAGE",
@@ -321,6 +322,18 @@ def drain(
         outlets=outlets, lake=lake, river=river, river_width=width, strahler=strahler, carved=carved,
         total_input=total, rivers=rivers, lakes=lakes,
     )
+
+
+def island_discharge(island) -> np.ndarray:
+    """The mean discharge through every cell of a generated island, m^3/s: what :func:`drain` made
+    its river widths from (``width_coefficient > 0``), recomputed from the island's ``downslope``,
+    ``rainfall`` (where the climate stage ran) and cell areas. (n_cells,) float64, 0 at sea; an
+    island without hydrology has no ``downslope`` and gets a KeyError naming it."""
+    land = np.asarray(island.is_land, dtype=bool)
+    down = np.asarray(island.cell_data["downslope"], dtype=np.int64)
+    _, depth = _levels(down, np.flatnonzero(land))
+    rain = island.cell_data["rainfall"] if "rainfall" in island.cell_data else None
+    return discharge(island.area, land, down, depth, rain, island.config.hydrology.uniform_rainfall)
 
 
 # -- the pipeline stage ------------------------------------------------------------------------------

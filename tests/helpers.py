@@ -50,6 +50,7 @@ __all__ = [
     # JSON Schema
     "regions_validator",
     "geojson_validator",
+    "rivers_validator",
     # USD
     "usd_validate",
     "assert_usd_valid",
@@ -240,7 +241,7 @@ def _schemas() -> dict[str, dict]:
 
     meta = _jsonschema().Draft202012Validator
     schemas = {f: json.loads((regions.SCHEMA_PATH.parent / f).read_text(encoding="utf-8"))
-               for f in ("regions.schema.json", "geojson.schema.json")}
+               for f in ("regions.schema.json", "geojson.schema.json", "rivers.schema.json")}
     for schema in schemas.values():
         meta.check_schema(schema)
     return schemas
@@ -278,6 +279,15 @@ def geojson_validator(reference: bool = False):
     import jsonschema_rs
 
     return _fast_validator(geojson, registry=jsonschema_rs.Registry([(s["$id"], s) for s in schemas.values()]))
+
+
+def rivers_validator(reference: bool = False):
+    """A draft 2020-12 validator for the shipped rivers.json schema (self-contained), itself checked."""
+    schema = _schemas()["rivers.schema.json"]
+    if reference:
+        validator = _jsonschema().Draft202012Validator
+        return validator(schema, format_checker=validator.FORMAT_CHECKER)
+    return _fast_validator(schema)
 
 
 # -- USD -----------------------------------------------------------------------------------------------

@@ -42,10 +42,22 @@ WATER_ALPHA = 0.85
 
 @dataclass(frozen=True, eq=False)
 class RiverCurve:
-    """One river as a polyline on the terrain: points (k, 3) in metres, widths (k,) in metres."""
+    """One river as a polyline on the terrain, in the mesh frame.
+
+    Attributes
+    ----------
+    points : (k, 3) float64, metres, +Y up, :data:`WATER_OFFSET` above the terrain under each point
+    widths : (k,) float64, metres
+    flow : (k,) float64, the river's ``flow`` per point, spread along the points as ``widths`` is
+    cells : (k,) int64, the cell each point lies in (its nearest site)
+    river : int, the id of the island's ``rivers`` record
+    """
 
     points: np.ndarray
     widths: np.ndarray
+    flow: np.ndarray | None = None
+    cells: np.ndarray | None = None
+    river: int = -1
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,8 +105,7 @@ def _build(island, mesh: MeshOptions, heights: HeightOptions, units: UnitsOption
     for path in river_paths(island):
         xy, y = terrain.drape(path.points)
         y = np.maximum(y, 0.0)  # a river reaching the sea meets it at sea level, not on the sea floor
-        width = np.interp(np.arange(len(xy)), np.linspace(0, len(xy) - 1, len(path.width)), path.width) \
-            if len(path.width) > 1 else np.full(len(xy), path.width[0])
+        width = _spread(path.width, len(xy))
         if len(xy) < 2:
             continue
         ribbon_v, ribbon_n, ribbon_f = _ribbon(xy, y + WATER_OFFSET, width / units.meters_per_unit)
@@ -103,12 +114,22 @@ def _build(island, mesh: MeshOptions, heights: HeightOptions, units: UnitsOption
         faces.append(ribbon_f + offset)
         kinds.append(np.ones(len(ribbon_f), dtype=np.int8))
         offset += len(ribbon_v)
-        curves.append(RiverCurve(_frame(np.column_stack([xy, y + WATER_OFFSET]), island, units), width))
+        flow = _spread(path.flow, len(xy)) if path.flow is not None else None
+        curves.append(RiverCurve(_frame(np.column_stack([xy, y + WATER_OFFSET]), island, units), width, flow,
+                                 terrain.tree.query(xy)[1].astype(np.int64), path.river))
     if not verts:
         return WaterMesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros((0, 3)),
                          np.zeros(0, dtype=np.int8), [])
     return _tidy(_frame(np.concatenate(verts), island, units), np.concatenate(normals)[:, [0, 2, 1]],
                  np.concatenate(faces).astype(np.int64), np.concatenate(kinds), curves)
+
+
+def _spread(values: np.ndarray, m: int) -> np.ndarray:
+    """Per-point ``values`` (k,) of a river path stretched evenly over the ``m`` points of its draped
+    polyline: (m,) float64 (the ribbon's widths and the curves' widths and flows alike)."""
+    if len(values) > 1:
+        return np.interp(np.arange(m), np.linspace(0, m - 1, len(values)), values)
+    return np.full(m, float(values[0]))
 
 
 #: Triangles below this area (m²) are dropped: slivers of a polygon's repeated or collinear

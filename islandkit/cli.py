@@ -144,6 +144,12 @@ TARGETS = {
                 "vertex_colors": False, "gltf_quantize": True},
     "usd": {"up_axis": "Y", "heightmap_format": "png16", "heightmap_size": 1025, "collision": True,
             "vertex_colors": True, "gltf_quantize": False},
+    # Panda3D (panda3d-gltf 1.3): its loader fails on the _CELL_ID attribute ("'NoneType' object has
+    # no attribute 'basename'"), ignores the node scale of KHR_mesh_quantization (the island comes in
+    # 32,767x too large) and draws the collision node as a visible mesh (it knows no -colonly);
+    # GeoMipTerrain reads a 2^k + 1 16-bit PNG.
+    "panda3d": {"up_axis": "Z", "heightmap_format": "png16", "heightmap_size": 1025, "collision": False,
+                "vertex_colors": False, "gltf_quantize": False, "cell_id": False},
 }
 
 

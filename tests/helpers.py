@@ -71,6 +71,8 @@ __all__ = [
     "dask_cluster_on_localhost",
     "ARKIT_USD_CORE",
     "arkit_check",
+    "panda3d_summary",
+    "tool_python",
 ]
 
 REPO = Path(__file__).resolve().parents[1]
@@ -463,6 +465,30 @@ def godot_summary(path: Path) -> dict:
     return summary
 
 
+def tool_python(name: str, packages: list[str]) -> Path:
+    """The Python of ``<repo>/.tools/NAME``, a venv holding ``packages`` (pip requirement strings),
+    made on first use one process at a time (pytest-xdist's workers may all ask at once; ``.ci/run``
+    makes it too). Skips the calling test, saying why, where it cannot be made."""
+    import fcntl
+
+    venv = REPO / ".tools" / name
+    python = venv / "bin" / "python"
+    if not python.exists():
+        venv.parent.mkdir(parents=True, exist_ok=True)
+        with open(venv.parent / f".{name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not python.exists():
+                made = subprocess.run([sys.executable, "-m", "venv", str(venv)], capture_output=True, text=True)
+                pip = made.returncode == 0 and subprocess.run(
+                    [str(venv / "bin" / "pip"), "install", "-q", *packages], capture_output=True, text=True,
+                    timeout=600)
+                if not pip or pip.returncode != 0:
+                    shutil.rmtree(venv, ignore_errors=True)  # a half-made venv would fail every later run
+                    why = (made.stderr if not pip else pip.stderr).strip().splitlines()[-1:] or ["?"]
+                    pytest.skip(f"could not install {' '.join(packages)} into {venv}: {why[0]}")
+    return python
+
+
 #: usd-core with ``UsdUtils.ComplianceChecker`` (ARKit rules); 26.11 no longer ships it.
 ARKIT_USD_CORE = "usd-core==26.5"
 ARKIT_VENV_PYTHON = REPO / ".tools" / "usd265" / "bin" / "python"
@@ -471,28 +497,28 @@ ARKIT_VENV_PYTHON = REPO / ".tools" / "usd265" / "bin" / "python"
 def arkit_check(path: Path) -> dict:
     """What usd-core 26.5's ``ComplianceChecker(arkit=True)`` says of the usdz ``path``: ``{"version",
     "errors", "failed", "warnings"}`` (tests/tools/usd_arkit_check.py). Runs in its own venv,
-    ``<repo>/.tools/usd265`` (the tests' usd-core is newer), made on first use one process at a time;
-    skips, saying why, where it cannot be made."""
-    import fcntl
-
-    venv = ARKIT_VENV_PYTHON.parents[1]
-    if not ARKIT_VENV_PYTHON.exists():
-        venv.parent.mkdir(parents=True, exist_ok=True)
-        with open(venv.parent / ".usd265.lock", "w") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)
-            if not ARKIT_VENV_PYTHON.exists():
-                made = subprocess.run([sys.executable, "-m", "venv", str(venv)], capture_output=True, text=True)
-                pip = made.returncode == 0 and subprocess.run(
-                    [str(venv / "bin" / "pip"), "install", "-q", ARKIT_USD_CORE], capture_output=True, text=True,
-                    timeout=600)
-                if not pip or pip.returncode != 0:
-                    shutil.rmtree(venv, ignore_errors=True)  # a half-made venv would fail every later run
-                    why = (made.stderr if not pip else pip.stderr).strip().splitlines()[-1:] or ["?"]
-                    pytest.skip(f"could not install {ARKIT_USD_CORE} into {venv}: {why[0]}")
-    run = subprocess.run([str(ARKIT_VENV_PYTHON), str(TOOLS / "usd_arkit_check.py"), str(path)],
+    ``<repo>/.tools/usd265`` (the tests' usd-core is newer, :func:`tool_python`)."""
+    python = tool_python("usd265", [ARKIT_USD_CORE])
+    run = subprocess.run([str(python), str(TOOLS / "usd_arkit_check.py"), str(path)],
                          capture_output=True, text=True, timeout=IMPORTER_TIMEOUT)
     if run.returncode != 0:
         pytest.fail(f"usd_arkit_check.py failed on {path.name} (exit {run.returncode}):\n{run.stderr[-3000:]}")
+    return json.loads(run.stdout.splitlines()[-1])
+
+
+#: Panda3D and its glTF loader, as a game's Python would have them (``.tools/panda3d``).
+PANDA3D_PACKAGES = ["panda3d==1.10.16", "panda3d-gltf==1.3.0"]
+
+
+def panda3d_summary(*paths: Path) -> dict:
+    """What Panda3D's glTF loader (panda3d-gltf 1.3.0) makes of each of ``paths``, in one process:
+    ``{"panda3d", "panda3d_gltf", "files": [{"file", "error", "bounds", "geom_nodes", "vertices"}, ...]}``
+    (tests/tools/panda3d_load.py; Panda3D is +Z up). Runs in ``<repo>/.tools/panda3d``."""
+    python = tool_python("panda3d", PANDA3D_PACKAGES)
+    run = subprocess.run([str(python), str(TOOLS / "panda3d_load.py"), *map(str, paths)],
+                         capture_output=True, text=True, timeout=IMPORTER_TIMEOUT)
+    if run.returncode != 0:
+        pytest.fail(f"panda3d_load.py failed (exit {run.returncode}):\n{(run.stdout + run.stderr)[-3000:]}")
     return json.loads(run.stdout.splitlines()[-1])
 
 

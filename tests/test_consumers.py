@@ -81,6 +81,39 @@ def test_no_cell_id_is_a_flag(tmp_path, capsys):
     assert "_CELL_ID" not in doc["meshes"][0]["primitives"][0]["attributes"]
 
 
+# -- Panda3D: --target panda3d -------------------------------------------------------------------------
+
+
+@pytest.mark.importer
+def test_panda3d_loads_the_panda3d_profile_at_its_size_where_the_default_and_quantized_files_fail(tmp_path, capsys):
+    # panda3d-gltf 1.3.0 crashed on every default glb ("'NoneType' object has no attribute 'basename'",
+    # on _CELL_ID) and read --gltf-quantize files 32,767x too large: --target panda3d leaves both out.
+    from helpers import panda3d_summary
+
+    small = ["--cells", "300", "--lloyd", "2", "--texture-size", "64", "--heightmap-size", "65", "-q"]
+    assert main(["export", "-f", "gltf", "-f", "png", "--target", "panda3d", "--name", "p3", "--out", str(tmp_path),
+                 *small]) == 0
+    doc, _ = read_glb(tmp_path / "p3.glb")
+    primitive = doc["meshes"][0]["primitives"][0]
+    assert "_CELL_ID" not in primitive["attributes"] and "COLOR_0" not in primitive["attributes"]
+    assert "KHR_mesh_quantization" not in doc.get("extensionsUsed", [])
+    assert not any(n["name"].endswith("-colonly") for n in doc["nodes"])  # Panda3D would draw it
+    assert (tmp_path / "p3.height.png").exists()
+    assert main(["export", "-f", "gltf", "--name", "default", "--out", str(tmp_path), *small]) == 0
+    assert main(["export", "-f", "gltf", "--gltf-quantize", "--no-cell-id", "--name", "quantized", "--out",
+                 str(tmp_path), *small]) == 0
+    report = panda3d_summary(tmp_path / "p3.glb", tmp_path / "default.glb", tmp_path / "quantized.glb")
+    assert report["panda3d_gltf"] == "1.3.0"
+    profile, default, quantized = report["files"]
+    assert profile["error"] is None and {"Island", "Water"} <= set(profile["geom_nodes"])
+    lo, hi = np.array(profile["bounds"])
+    # +Z up in Panda3D: the 1500 m canvas across x and y, the heights along z
+    assert np.allclose([lo[0], lo[1], hi[0], hi[1]], [-750, -750, 750, 750], atol=1e-3) and 0 < hi[2] < 1000
+    # what the docs say the profile avoids, as this loader does it
+    assert default["error"] is not None and "basename" in default["error"]
+    assert quantized["error"] is None and np.array(quantized["bounds"])[1][0] == pytest.approx(750 * 32767, rel=1e-3)
+
+
 # -- usdz is always Y up ----------------------------------------------------------------------------------
 
 

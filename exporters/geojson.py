@@ -150,7 +150,50 @@ def _lake_outlines(island, rounded: RoundedCells) -> list[dict]:
 
 def schema() -> dict:
     """The JSON Schema of NAME.geojson (shipped as ``exporters/schemas/geojson.schema.json``,
-    written by ``python -m exporters.geojson``); shared definitions come from the regions schema."""
+    written by ``python -m exporters.geojson``), self-contained: the definitions it shares with the
+    region list are copied in from the shipped regions schema (:func:`_self_contained`)."""
+    return _self_contained(_schema())
+
+
+def _self_contained(document: dict) -> dict:
+    """``document`` with every reference into the regions schema (``urn:islandkit:schema:regions:N#/...``)
+    resolved in itself, so that a validator needs no second schema (ajv, jsonschema and jsonschema-rs
+    alike): a reference to a member of a definition (``#/$defs/river/properties/mouth``) is replaced by
+    a copy of that member, one to a whole definition (``seed``, ``config``) by one to a copy of it in
+    this schema's ``$defs``. Reads the shipped regions schema (``python -m islandkit.dev regenerate``
+    writes that one first); its ``$defs`` and these share no name."""
+    regions = json.loads((SCHEMA_PATH.parent / "regions.schema.json").read_text(encoding="utf-8"))
+    wanted: list[tuple[str, str]] = []
+
+    def local(node, into_regions: bool):
+        if isinstance(node, list):
+            return [local(v, into_regions) for v in node]
+        if not isinstance(node, dict):
+            return node
+        ref = node.get("$ref")
+        if isinstance(ref, str) and (ref.startswith(f"{_REGIONS}#/") or (into_regions and ref.startswith("#/"))):
+            path = ref.split("#/", 1)[1].split("/")
+            if len(path) > 2:  # a member of a definition: copy it here
+                target = regions
+                for key in path:
+                    target = target[key]
+                rest = {k: v for k, v in node.items() if k != "$ref"}
+                return {**local(target, True), **local(rest, into_regions)}
+            wanted.append((path[0], path[1]))
+            return {**{k: local(v, into_regions) for k, v in node.items()}, "$ref": f"#/$defs/{path[1]}"}
+        return {k: local(v, into_regions) for k, v in node.items()}
+
+    document = local(document, False)
+    defs = document["$defs"]
+    while wanted:  # the copied definitions' own references too (config -> seed)
+        where, name = wanted.pop()
+        if name not in defs:
+            defs[name] = local(regions[where][name], True)
+    return document
+
+
+def _schema() -> dict:
+    """The schema with its shared definitions still referring to the regions schema by its ``$id``."""
     specs = declared_cell_attributes()
     attributes: dict = {}
     for spec in specs:
@@ -169,8 +212,8 @@ def schema() -> dict:
             "The RFC 7946 FeatureCollection islandkit writes: one Polygon feature per cell, a single closed exterior "
             "ring, counter-clockwise in the written coordinates. Coordinates are canvas units in a local frame "
             "(x right, y down), not WGS84; the islandkit foreign member says so. Ring closure and winding cannot be "
-            "expressed in JSON Schema; a GeoJSON validator checks them. Shared definitions come from the regions "
-            f"schema ({_REGIONS}), which must be registered beside this one. Generated from the attribute "
+            "expressed in JSON Schema; a GeoJSON validator checks them. Self-contained: the definitions shared "
+            f"with the region list are copies of the regions schema's ({_REGIONS}). Generated from the attribute "
             "declarations (python -m exporters.geojson)."),
         "type": "object",
         "additionalProperties": False,

@@ -269,18 +269,12 @@ def regions_validator(reference: bool = False):
 
 
 def geojson_validator(reference: bool = False):
-    """The islandkit GeoJSON profile schema, with the regions schema it refers to registered."""
-    schemas = _schemas()
-    geojson = schemas["geojson.schema.json"]
+    """The islandkit GeoJSON profile schema, self-contained (no other schema registered), itself checked."""
+    geojson = _schemas()["geojson.schema.json"]
     if reference:
-        from referencing import Registry, Resource
-
         validator = _jsonschema().Draft202012Validator
-        registry = Registry().with_resources([(s["$id"], Resource.from_contents(s)) for s in schemas.values()])
-        return validator(geojson, registry=registry, format_checker=validator.FORMAT_CHECKER)
-    import jsonschema_rs
-
-    return _fast_validator(geojson, registry=jsonschema_rs.Registry([(s["$id"], s) for s in schemas.values()]))
+        return validator(geojson, format_checker=validator.FORMAT_CHECKER)
+    return _fast_validator(geojson)
 
 
 def rivers_validator(reference: bool = False):

@@ -252,7 +252,7 @@ def test_a_new_random_stage_reshuffles_no_other_stage(glow_free, with_glow):
 # -- generated contracts stay in sync ------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("module", ["regions", "geojson"])
+@pytest.mark.parametrize("module", ["regions", "geojson", "rivers"])
 def test_shipped_schemas_are_the_generated_ones(module):
     mod = getattr(__import__(f"exporters.{module}"), module)
     shipped = json.loads(mod.SCHEMA_PATH.read_text(encoding="utf-8"))

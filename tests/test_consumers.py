@@ -193,7 +193,8 @@ def test_schemas_compile_in_ajv_strict_mode(tiny, tmp_path):
     regions_schema, geojson_schema = SCHEMAS / "regions.schema.json", SCHEMAS / "geojson.schema.json"
     run = ajv("compile", "--spec=draft2020", "--strict=true", "-s", str(regions_schema))
     assert run.returncode == 0, run.stderr + run.stdout
-    run = ajv("compile", "--spec=draft2020", "--strict=true", "-s", str(geojson_schema), "-r", str(regions_schema))
+    # The GeoJSON schema is self-contained: it compiles without the regions schema beside it.
+    run = ajv("compile", "--spec=draft2020", "--strict=true", "-s", str(geojson_schema))
     assert run.returncode == 0, run.stderr + run.stdout
     # And ajv (not only python-jsonschema) accepts what islandkit writes.
     exporters.export_many(tiny, ["json", "geojson"], tmp_path, "isle")
@@ -202,7 +203,7 @@ def test_schemas_compile_in_ajv_strict_mode(tiny, tmp_path):
     assert run.returncode == 0, run.stderr + run.stdout
     # ajv-cli picks its parser by extension and does not know .geojson.
     (tmp_path / "isle.geojson.json").write_bytes((tmp_path / "isle.geojson").read_bytes())
-    run = ajv("validate", "--spec=draft2020", "--strict=true", "-s", str(geojson_schema), "-r", str(regions_schema),
+    run = ajv("validate", "--spec=draft2020", "--strict=true", "-s", str(geojson_schema),
               "-d", str(tmp_path / "isle.geojson.json"))
     assert run.returncode == 0, run.stderr + run.stdout
 

@@ -16,6 +16,10 @@ another):
 - ``obj``, ``stl`` and ``ply``: :mod:`exporters.meshfiles`
 - ``html``: :mod:`exporters.html` (the offline 3D viewer page; its JavaScript in ``exporters/viewer/``,
   its mesh the ``gltf`` format's glb, reached through the registry)
+- ``rivers``: :mod:`exporters.rivers` (river splines in the glTF frame, from the water mesh's centre lines)
+
+Not a format: :mod:`exporters.blender_scene`, a script run inside Blender (or with the ``bpy``
+module) that builds one ``.blend`` from an export folder; it imports nothing of islandkit's.
 
 Shared products (neutral modules, no format; what several formats compute for each other is built
 once per export through :func:`islandkit.formats.memoized` / :func:`islandkit.formats.shared`):

@@ -193,6 +193,15 @@ def _image(path: Path, colour: bool):
     return image
 
 
+def _image_node(nodes, label: str, path: Path, location: tuple) -> object:
+    """A non-colour Image Texture node reading ``path``, labelled."""
+    node = nodes.new("ShaderNodeTexImage")
+    node.label = node.name = label
+    node.image = _image(path, colour=False)
+    node.location = location
+    return node
+
+
 def _terrain_material(objects: list, folder: Path, name: str) -> None:
     """``IslandTerrain`` on every terrain object: texture, normal map, water roughness, the masks."""
     import bpy
@@ -216,20 +225,14 @@ def _terrain_material(objects: list, folder: Path, name: str) -> None:
         links.new(base.outputs["Color"], bsdf.inputs["Base Color"])
     normal = folder / f"{name}.normal.png"
     if normal.is_file():
-        tex = nodes.new("ShaderNodeTexImage")
-        tex.label = tex.name = "Normal map"
-        tex.image = _image(normal, colour=False)
-        tex.location = (-700, -300)
+        tex = _image_node(nodes, "Normal map", normal, (-700, -300))
         node = nodes.new("ShaderNodeNormalMap")
         node.location = (-350, -300)
         links.new(tex.outputs["Color"], node.inputs["Color"])
         links.new(node.outputs["Normal"], bsdf.inputs["Normal"])
     water = folder / f"{name}.water.png"
     if water.is_file():
-        tex = nodes.new("ShaderNodeTexImage")
-        tex.label = tex.name = "Water mask"
-        tex.image = _image(water, colour=False)
-        tex.location = (-700, 0)
+        tex = _image_node(nodes, "Water mask", water, (-700, 0))
         ramp = nodes.new("ShaderNodeMapRange")  # 0 (land) -> roughness 1, 1 (water) -> 0.1
         ramp.location = (-350, 0)
         ramp.inputs["To Min"].default_value = 1.0
@@ -241,10 +244,7 @@ def _terrain_material(objects: list, folder: Path, name: str) -> None:
                    if p.name not in known and not any(p.name.endswith(s) for s in NOT_MASKS)
                    and p.name[len(name):].count(".") == 2)  # NAME.KIND.png: not another island's NAME.x.KIND.png
     for k, path in enumerate(masks):
-        tex = nodes.new("ShaderNodeTexImage")
-        tex.label = tex.name = f"Mask {path.name[len(name) + 1:-4]}"
-        tex.image = _image(path, colour=False)
-        tex.location = (-1100, 300 - 280 * k)
+        _image_node(nodes, f"Mask {path.name[len(name) + 1:-4]}", path, (-1100, 300 - 280 * k))
     material["islandkit_masks"] = [p.name for p in masks]
     for obj in objects:
         obj.data.materials.clear()

@@ -79,6 +79,7 @@ nav:
       - glTF: formats/gltf.md
       - USD and usdz: formats/usd.md
       - OBJ, STL, PLY: formats/meshfiles.md
+      - River splines: formats/rivers.md
       - 3D viewer page (html): formats/viewer.md
   - Engines:
       - Targets and recipes: engines/index.md

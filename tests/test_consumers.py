@@ -245,3 +245,13 @@ def test_gltf_and_usd_agree_on_the_terrain_roughness(tiny, tmp_path):
     stage = Usd.Stage.Open(str(tmp_path / "r.usda"))
     shader = UsdShade.Shader(stage.GetPrimAtPath("/Island/Looks/Textured/PreviewSurface"))
     assert shader.GetInput("roughness").Get() == pytest.approx(gltf_roughness)
+
+
+@pytest.mark.parametrize("command", ["export", "generate", "batch"])
+def test_preset_help_names_every_preset(command, capsys):
+    from islandkit.config import PRESETS
+
+    assert main([command, "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())  # argparse wraps lines
+    help_line = text[text.index("--preset PRESET settings applied"):][:400]
+    assert "natural" in PRESETS and all(name in help_line for name in PRESETS), help_line

@@ -25,9 +25,9 @@ whichever of these are there, and writes ``DIR/NAME.blend`` (``--out FILE``), at
   instancing the placeholder on every point; skipped when the file is absent.
 - A material ``IslandTerrain`` on the terrain: Base Color from ``NAME.png`` (else the glb's embedded
   texture), a Normal Map from ``NAME.normal.png``, Roughness from ``NAME.water.png`` (water glossy,
-  land rough), and every other mask in the folder (``NAME.masks*.png`` splat maps, and any other
-  ``NAME.*.png`` that is not the heightmap) as a non-colour image node, labelled, for a user's own
-  mixing. Images stay files beside the ``.blend`` (paths relative to it).
+  land rough), and every other mask in the folder (``NAME.masks*.png`` splat maps, ``NAME.mask.*.png``
+  terrain masks, ``NAME.layer.*.png`` weightmaps, ``NAME.scatter.*.png`` densities: any ``NAME.*.png``
+  but the heightmap and normal map) as a non-colour image node, labelled, for a user's own mixing. Images stay files beside the ``.blend`` (paths relative to it).
 
 Debian's Blender 3.4 glTF importer still uses ``numpy.bool``, which numpy 1.24 removed; this script
 puts the alias back (``numpy.bool = bool``, what it meant) before importing. It imports nothing of
@@ -240,9 +240,11 @@ def _terrain_material(objects: list, folder: Path, name: str) -> None:
         links.new(tex.outputs["Color"], ramp.inputs["Value"])
         links.new(ramp.outputs["Result"], bsdf.inputs["Roughness"])
     known = {f"{name}.png", f"{name}.water.png"}
+    # The splat masks (NAME.masks0.png ...), terrain masks (NAME.mask.flow.png ...), biome weightmaps
+    # (NAME.layer.forest.png ...) and scatter densities (NAME.scatter.conifer.png ...); tiles'
+    # files (NAME_x0_y0.*) do not match.
     masks = sorted(p for p in folder.glob(f"{name}.*.png")
-                   if p.name not in known and not any(p.name.endswith(s) for s in NOT_MASKS)
-                   and p.name[len(name):].count(".") == 2)  # NAME.KIND.png: not another island's NAME.x.KIND.png
+                   if p.name not in known and not any(p.name.endswith(s) for s in NOT_MASKS))
     for k, path in enumerate(masks):
         _image_node(nodes, f"Mask {path.name[len(name) + 1:-4]}", path, (-1100, 300 - 280 * k))
     material["islandkit_masks"] = [p.name for p in masks]

@@ -33,6 +33,8 @@ def folder(tmp_path_factory):
     island = islandkit.generate(seed=4, cells=800, lloyd=2)
     exporters.export_many(island, ["gltf", "rivers", "png"], out, "isle",
                           ExportOptions(texture_size=128, heightmap_size=65))
+    # a terrain mask as the masks format names them (NAME.mask.KIND.png): loaded like the splat masks
+    shutil.copy(out / "isle.water.png", out / "isle.mask.lake.png")
     (out / "isle.scatter.json").write_text(json.dumps({
         "format": "islandkit.scatter", "format_version": 1, "frame": {"units": "metres", "up": "+z"},
         "species": SPECIES, "columns": COLUMNS, "count": len(ROWS), "placements": ROWS}))
@@ -65,7 +67,7 @@ def test_the_bpy_wheel_builds_a_blend_with_terrain_water_rivers_scatter_and_the_
     images = summary["materials"]["IslandTerrain"]
     linked = {v["file"] for v in images.values() if v["linked"]}
     assert linked == {"isle.png", "isle.normal.png", "isle.water.png"}
-    assert {v["file"] for v in images.values()} >= {f"isle.masks{k}.png" for k in range(2)}
+    assert {v["file"] for v in images.values()} >= {f"isle.masks{k}.png" for k in range(2)} | {"isle.mask.lake.png"}
     assert "isle.height.png" not in {v["file"] for v in images.values()}
     # one curve per river, every point, lying on the imported water: a ribbon's vertices stand half
     # its width either side of the centre line, so none is further from a curve point than that

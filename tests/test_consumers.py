@@ -81,6 +81,39 @@ def test_no_cell_id_is_a_flag(tmp_path, capsys):
     assert "_CELL_ID" not in doc["meshes"][0]["primitives"][0]["attributes"]
 
 
+# -- Panda3D: --target panda3d -------------------------------------------------------------------------
+
+
+@pytest.mark.importer
+def test_panda3d_loads_the_panda3d_profile_at_its_size_where_the_default_and_quantized_files_fail(tmp_path, capsys):
+    # panda3d-gltf 1.3.0 crashed on every default glb ("'NoneType' object has no attribute 'basename'",
+    # on _CELL_ID) and read --gltf-quantize files 32,767x too large: --target panda3d leaves both out.
+    from helpers import panda3d_summary
+
+    small = ["--cells", "300", "--lloyd", "2", "--texture-size", "64", "--heightmap-size", "65", "-q"]
+    assert main(["export", "-f", "gltf", "-f", "png", "--target", "panda3d", "--name", "p3", "--out", str(tmp_path),
+                 *small]) == 0
+    doc, _ = read_glb(tmp_path / "p3.glb")
+    primitive = doc["meshes"][0]["primitives"][0]
+    assert "_CELL_ID" not in primitive["attributes"] and "COLOR_0" not in primitive["attributes"]
+    assert "KHR_mesh_quantization" not in doc.get("extensionsUsed", [])
+    assert not any(n["name"].endswith("-colonly") for n in doc["nodes"])  # Panda3D would draw it
+    assert (tmp_path / "p3.height.png").exists()
+    assert main(["export", "-f", "gltf", "--name", "default", "--out", str(tmp_path), *small]) == 0
+    assert main(["export", "-f", "gltf", "--gltf-quantize", "--no-cell-id", "--name", "quantized", "--out",
+                 str(tmp_path), *small]) == 0
+    report = panda3d_summary(tmp_path / "p3.glb", tmp_path / "default.glb", tmp_path / "quantized.glb")
+    assert report["panda3d_gltf"] == "1.3.0"
+    profile, default, quantized = report["files"]
+    assert profile["error"] is None and {"Island", "Water"} <= set(profile["geom_nodes"])
+    lo, hi = np.array(profile["bounds"])
+    # +Z up in Panda3D: the 1500 m canvas across x and y, the heights along z
+    assert np.allclose([lo[0], lo[1], hi[0], hi[1]], [-750, -750, 750, 750], atol=1e-3) and 0 < hi[2] < 1000
+    # what the docs say the profile avoids, as this loader does it
+    assert default["error"] is not None and "basename" in default["error"]
+    assert quantized["error"] is None and np.array(quantized["bounds"])[1][0] == pytest.approx(750 * 32767, rel=1e-3)
+
+
 # -- usdz is always Y up ----------------------------------------------------------------------------------
 
 
@@ -160,7 +193,8 @@ def test_schemas_compile_in_ajv_strict_mode(tiny, tmp_path):
     regions_schema, geojson_schema = SCHEMAS / "regions.schema.json", SCHEMAS / "geojson.schema.json"
     run = ajv("compile", "--spec=draft2020", "--strict=true", "-s", str(regions_schema))
     assert run.returncode == 0, run.stderr + run.stdout
-    run = ajv("compile", "--spec=draft2020", "--strict=true", "-s", str(geojson_schema), "-r", str(regions_schema))
+    # The GeoJSON schema is self-contained: it compiles without the regions schema beside it.
+    run = ajv("compile", "--spec=draft2020", "--strict=true", "-s", str(geojson_schema))
     assert run.returncode == 0, run.stderr + run.stdout
     # And ajv (not only python-jsonschema) accepts what islandkit writes.
     exporters.export_many(tiny, ["json", "geojson"], tmp_path, "isle")
@@ -169,7 +203,7 @@ def test_schemas_compile_in_ajv_strict_mode(tiny, tmp_path):
     assert run.returncode == 0, run.stderr + run.stdout
     # ajv-cli picks its parser by extension and does not know .geojson.
     (tmp_path / "isle.geojson.json").write_bytes((tmp_path / "isle.geojson").read_bytes())
-    run = ajv("validate", "--spec=draft2020", "--strict=true", "-s", str(geojson_schema), "-r", str(regions_schema),
+    run = ajv("validate", "--spec=draft2020", "--strict=true", "-s", str(geojson_schema),
               "-d", str(tmp_path / "isle.geojson.json"))
     assert run.returncode == 0, run.stderr + run.stdout
 
@@ -211,3 +245,13 @@ def test_gltf_and_usd_agree_on_the_terrain_roughness(tiny, tmp_path):
     stage = Usd.Stage.Open(str(tmp_path / "r.usda"))
     shader = UsdShade.Shader(stage.GetPrimAtPath("/Island/Looks/Textured/PreviewSurface"))
     assert shader.GetInput("roughness").Get() == pytest.approx(gltf_roughness)
+
+
+@pytest.mark.parametrize("command", ["export", "generate", "batch"])
+def test_preset_help_names_every_preset(command, capsys):
+    from islandkit.config import PRESETS
+
+    assert main([command, "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())  # argparse wraps lines
+    help_line = text[text.index("--preset PRESET settings applied"):][:400]
+    assert "natural" in PRESETS and all(name in help_line for name in PRESETS), help_line

@@ -18,6 +18,7 @@ from PIL import Image
 import exporters
 import islandkit
 from islandkit.cli import main as cli_main
+from islandkit.formats import get_format
 from exporters.mesh import build_mesh, weld
 
 from helpers import gltf_validator_report, read_glb, regions_validator, usd_validate
@@ -141,7 +142,10 @@ def test_every_format_is_byte_identical_across_processes(seed, style, tmp_path):
     first = _digests(args, tmp_path / "a")
     second = _digests(args, tmp_path / "b")
     assert first == second
-    assert len(first) == 24  # 17 for the seed's island, 4 more mask files for the default's 22 biomes, html, preview, normal map
+    # Every format of "all" is in the set (its files are named by its suffixes), so none is left unchecked.
+    for fmt in exporters.resolve_formats(["all"]):
+        suffixes = get_format(fmt).suffixes
+        assert any(name.endswith(suffixes) for name in first), f"{fmt} wrote none of {suffixes}"
     # Another seed changes every file; this one needs no process of its own.
     other = _digests([*args[:1], str(seed + 100), *args[2:]], tmp_path / "c", in_process=True)
     assert all(other[k] != first[k] for k in first if k.endswith((".json", ".glb", ".usdc", ".png", ".html")))

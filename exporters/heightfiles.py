@@ -10,9 +10,11 @@ on the canvas corners, row 0 at canvas y = 0).
 - ``NAME.height.json``: the sidecar: size, the metres mapping of
   :func:`exporters.heightmap.heightmap_mapping`, the ground size, and the settings to type into
   Unity's and Unreal's import dialogs (:func:`sidecar`).
-- ``NAME.height.exr``: one FLOAT channel ``Y``, metres above sea level (no mapping needed; it is in
-  string header attributes ``islandkit:height_min_m`` etc. anyway, exact reprs), ZIP-compressed scanlines, written with the ASWF ``OpenEXR``
-  bindings (PyPI ``OpenEXR``).
+- ``NAME.height.exr``: one FLOAT channel ``Y`` (heightmap_format exr; with exr16 one HALF channel,
+  16-bit float: 11 significant bits, so steps of 1/16 m between 64 and 128 m, 1/8 m up to 256 m),
+  metres above sea level (no mapping needed; it is in string header attributes
+  ``islandkit:height_min_m`` etc. anyway, exact reprs), ZIP-compressed scanlines, written with the
+  ASWF ``OpenEXR`` bindings (PyPI ``OpenEXR``).
 
 For ``tiles`` K > 1, :func:`exr_tiles` and :func:`raw_tiles` give every tile (column i, row j;
 :mod:`exporters.tiles`) the same files, ``NAME_x{i}_y{j}.height.exr`` / ``.height.r16`` /
@@ -27,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["r16_bytes", "sidecar", "sidecar_bytes", "write_exr", "exr_tiles", "raw_tiles", "tile_sidecar",
+__all__ = ["r16_bytes", "sidecar", "sidecar_bytes", "write_exr", "write_channel_exr", "exr_tiles", "raw_tiles", "tile_sidecar",
            "UNREAL_Z_RANGE_AT_100"]
 
 #: Unreal: at Z scale 100 the 16-bit range spans 512 m (value 32768 at the landscape actor's Z).
@@ -57,8 +59,9 @@ def sidecar(mapping: dict, name: str, formats: tuple[str, ...], canvas: float, m
     files = {}
     if "r16" in formats:
         files["r16"] = f"{name}.height.r16"
-    if "exr" in formats:
-        files["exr"] = f"{name}.height.exr"
+    exr = next((kind for kind in formats if kind in ("exr", "exr16")), None)
+    if exr is not None:
+        files[exr] = f"{name}.height.exr"
     if "png16" in formats:
         files["png16"] = f"{name}.height.png"
     mapping = {k: v for k, v in mapping.items() if k != "file_suffix"}
@@ -70,7 +73,8 @@ def sidecar(mapping: dict, name: str, formats: tuple[str, ...], canvas: float, m
         "size": size,
         "r16_layout": "uint16 little-endian, row-major, row 0 first (canvas y = 0, the texture's top), "
                       "no header: size * size * 2 bytes",
-        "exr_layout": "one FLOAT channel Y, metres above sea level, row 0 first",
+        "exr_layout": ("one HALF (16-bit float) channel Y" if exr == "exr16" else "one FLOAT channel Y")
+                      + ", metres above sea level, row 0 first",
         "mapping": mapping,
         "metres_per_pixel": mpp,
         "ground_size_m": ground,
@@ -120,7 +124,7 @@ def tile_sidecar(content: dict, name: str, i: int, j: int, k: int, rows: tuple[i
 
 
 def exr_tiles(folder: Path, name: str, metres: np.ndarray, mapping: dict, text: dict[str, str],
-              k: int) -> list[tuple[Path, None]]:
+              k: int, *, half: bool = False) -> list[tuple[Path, None]]:
     """Write ``NAME_x{i}_y{j}.height.exr`` of every tile of ``metres`` (the untiled (N, N) grid,
     :func:`exporters.tiles.heightmap_ranges`); ``[(path, None)]``, nothing when ``k`` is 1."""
     from .tiles import heightmap_ranges, tile_indices, tile_suffix
@@ -135,19 +139,19 @@ def exr_tiles(folder: Path, name: str, metres: np.ndarray, mapping: dict, text: 
                  "islandkit:tile_pixels": f"rows {r0}..{r1 - 1}, columns {c0}..{c1 - 1} of the untiled heightmap "
                                           "(neighbouring tiles share their border row and column)"}
         path = Path(folder) / f"{name}{tile_suffix(i, j)}.height.exr"
-        write_exr(path, metres[r0:r1, c0:c1], mapping, {**text, **where})
+        write_exr(path, metres[r0:r1, c0:c1], mapping, {**text, **where}, half=half)
         out.append((path, None))
     return out
 
 
 def raw_tiles(folder: Path, name: str, formats: tuple[str, ...], values: np.ndarray, mapping: dict, canvas: float,
               meters_per_unit: float, provenance: dict, k: int) -> list[tuple[Path, bytes]]:
-    """``NAME_x{i}_y{j}.height.r16`` (with r16) and ``.height.json`` (with r16 or exr) of every tile
+    """``NAME_x{i}_y{j}.height.r16`` (with r16) and ``.height.json`` (with r16, exr or exr16) of every tile
     of ``values`` (the untiled (N, N) uint16 grid), as ``[(path, bytes)]``; ``mapping`` to
     ``provenance`` are :func:`sidecar`'s arguments for the untiled file. Nothing when ``k`` is 1."""
     from .tiles import heightmap_ranges, tile_indices, tile_suffix
 
-    if k == 1 or not ({"r16", "exr"} & set(formats)):
+    if k == 1 or not ({"r16", "exr", "exr16"} & set(formats)):
         return []
     ranges = heightmap_ranges(values.shape[0], k)
     side = ranges[0][1] - ranges[0][0]
@@ -167,24 +171,33 @@ def sidecar_bytes(content: dict) -> bytes:
     return (json.dumps(content, indent=1, ensure_ascii=False, allow_nan=False) + "\n").encode("utf-8")
 
 
-def write_exr(path: Path, metres: np.ndarray, mapping: dict, text: dict[str, str]) -> Path:
-    """Write ``metres`` (N, N) as a single-channel 32-bit float EXR; the mapping and ``text`` go
-    into string/double header attributes named ``islandkit:...``."""
-    try:
-        import OpenEXR
-    except ImportError:
-        from islandkit.publish import ExportError
-
-        raise ExportError("heightmap_format exr needs the Python package OpenEXR (pip install OpenEXR)") from None
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    for key, value in text.items():
-        header[key] = str(value)
+def write_exr(path: Path, metres: np.ndarray, mapping: dict, text: dict[str, str], *, half: bool = False) -> Path:
+    """Write ``metres`` (N, N) as a single-channel EXR, 32-bit float (or with ``half`` 16-bit half
+    float, heightmap_format exr16); the mapping and ``text`` go into string header attributes
+    named ``islandkit:...``."""
+    header = dict(text)
     header["islandkit:units"] = "metres above sea level"
     # As strings (repr, exact), like the PNG's tEXt chunks: OpenEXR's float attributes are 32-bit.
     for key in ("height_min_m", "height_max_m", "metres_per_value", "pixel_spacing"):
         header[f"islandkit:{key}"] = repr(float(mapping[key]))
     header["islandkit:pixel_to_canvas"] = mapping["pixel_to_canvas"]
-    pixels = np.ascontiguousarray(metres, dtype=np.float32)
+    return write_channel_exr(path, metres, header, half=half)
+
+
+def write_channel_exr(path: Path, values: np.ndarray, text: dict[str, str], *, half: bool = False) -> Path:
+    """Write ``values`` (h, w) as a one-channel (``Y``) scanline EXR, ZIP-compressed, FLOAT or with
+    ``half`` HALF pixels (numpy float16: 11 significant bits, about 3 decimal digits), ``text`` as
+    string header attributes. Shared by the heightmap and the masks format's EXR files."""
+    try:
+        import OpenEXR
+    except ImportError:
+        from islandkit.publish import ExportError
+
+        raise ExportError("EXR files need the Python package OpenEXR (pip install OpenEXR)") from None
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    for key, value in text.items():
+        header[key] = str(value)
+    pixels = np.ascontiguousarray(values, dtype=np.float16 if half else np.float32)
     with OpenEXR.File(header, {"Y": pixels}) as exr:
         exr.write(str(path))
     return Path(path).resolve()

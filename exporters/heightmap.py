@@ -20,7 +20,7 @@ from .heights import HeightOptions, elevation_to_metres
 from .trigrid import linear_on_delaunay, linear_on_triangles
 
 __all__ = ["HeightmapOptions", "HEIGHTMAP_SIZES", "surface_elevation", "heightmap_points", "surface_triangulation", "SurfaceTriangulation", "heightmap_axis", "heightmap_metres", "heightmap",
-           "heightmap_mapping", "heightmap_values", "heightmap_formats", "heightmap_file_suffixes", "HEIGHTMAP_FORMATS", "UNITY_HEIGHTMAP_SIZES",
+           "heightmap_mapping", "heightmap_values", "heightmap_formats", "heightmap_file_suffixes", "exr_kind", "EXR_KINDS", "HEIGHTMAP_FORMATS", "UNITY_HEIGHTMAP_SIZES",
            "UNREAL_HEIGHTMAP_SIZES", "MAX_VALUE"]
 
 #: Heightmap sides Unity terrain accepts: 2**k + 1 from 33 to 4097.
@@ -32,8 +32,11 @@ UNREAL_HEIGHTMAP_SIZES = (505, 1009, 2017, 4033, 8129)
 #: Every heightmap side some engine takes as is: Unity's 2**k + 1 and Unreal's recommended sizes.
 HEIGHTMAP_SIZES = tuple(sorted(UNITY_HEIGHTMAP_SIZES + UNREAL_HEIGHTMAP_SIZES))
 #: What ``heightmap_format`` takes: png16 (NAME.height.png), r16 (NAME.height.r16 + NAME.height.json),
-#: exr (NAME.height.exr, 32-bit float metres; needs the OpenEXR package).
-HEIGHTMAP_FORMATS = ("png16", "r16", "exr")
+#: exr (NAME.height.exr, 32-bit float metres), exr16 (NAME.height.exr, 16-bit half float metres);
+#: both EXR kinds need the OpenEXR package and write the same file, so only one of them at a time.
+HEIGHTMAP_FORMATS = ("png16", "r16", "exr", "exr16")
+#: The heightmap kinds written as EXR, and the EXR pixel type of each.
+EXR_KINDS = {"exr": "float", "exr16": "half"}
 MAX_VALUE = 65535
 
 
@@ -47,7 +50,8 @@ class HeightmapOptions(OptionSpec):
                                               + ", ".join(map(str, HEIGHTMAP_SIZES)),
                                  metavar="PX")
     heightmap_format: str = option("png16", "png: heightmap files, png16 (NAME.height.png), r16 (NAME.height.r16 "
-                                   "raw + NAME.height.json), exr (NAME.height.exr metres); several as a comma list",
+                                   "raw + NAME.height.json), exr (NAME.height.exr, float metres), exr16 (NAME.height.exr, half "
+                                   "float metres); several as a comma list",
                                    metavar="FMT", repeatable=True)
 
     def __post_init__(self) -> None:
@@ -62,9 +66,9 @@ class HeightmapOptions(OptionSpec):
 
 
 def heightmap_file_suffixes(formats: tuple[str, ...]) -> tuple[str, ...]:
-    """What follows NAME in the heightmap files of ``formats`` (png16, r16, exr) beyond
+    """What follows NAME in the heightmap files of ``formats`` (png16, r16, exr, exr16) beyond
     ``.height.png``: ``.height.r16``, ``.height.exr`` and their sidecar ``.height.json``."""
-    out = [f".height.{kind}" for kind in formats if kind != "png16"]
+    out = [".height.exr" if kind in EXR_KINDS else f".height.{kind}" for kind in formats if kind != "png16"]
     return tuple(out + [".height.json"]) if out else ()
 
 
@@ -74,7 +78,8 @@ def heightmap_formats(text: str) -> tuple[str, ...]:
     Raises
     ------
     ExportOptionError
-        When it is empty or names something other than png16, r16, exr.
+        When it is empty, names something other than png16, r16, exr, exr16, or both exr and
+        exr16 (they write the same NAME.height.exr).
     """
     from islandkit.options import ExportOptionError
 
@@ -82,7 +87,15 @@ def heightmap_formats(text: str) -> tuple[str, ...]:
     if not names or any(n not in HEIGHTMAP_FORMATS for n in names):
         raise ExportOptionError(f"heightmap_format = {text!r}: must be a comma list of "
                                 + ", ".join(HEIGHTMAP_FORMATS))
+    if set(EXR_KINDS) <= set(names):
+        raise ExportOptionError(f"heightmap_format = {text!r}: exr (32-bit float) and exr16 (16-bit half float) "
+                                "both write NAME.height.exr; choose one")
     return tuple(dict.fromkeys(names))
+
+
+def exr_kind(formats: tuple[str, ...]) -> str | None:
+    """The EXR kind among ``formats`` (``"exr"`` or ``"exr16"``), or None when no EXR is asked for."""
+    return next((kind for kind in formats if kind in EXR_KINDS), None)
 
 
 def surface_elevation(island) -> np.ndarray:

@@ -8,8 +8,9 @@ Files, for ``name``:
   grid and its mapping are :mod:`exporters.heightmap`'s). The tEXt chunks
   ``islandkit:height_min_m``, ``islandkit:height_max_m``, ``islandkit:metres_per_value`` and
   ``islandkit:sea_level_value`` record the mapping.
-- with ``heightmap_format`` r16 / exr (a comma list; default png16 alone): ``NAME.height.r16``
-  (the same values as little-endian 16-bit RAW) and ``NAME.height.exr`` (32-bit float metres),
+- with ``heightmap_format`` r16 / exr / exr16 (a comma list; default png16 alone): ``NAME.height.r16``
+  (the same values as little-endian 16-bit RAW) and ``NAME.height.exr`` (32-bit float metres, or
+  with exr16 16-bit half float metres),
   described by ``NAME.height.json`` (:mod:`exporters.heightfiles`). These files depend on the
   option, so they are not among the format's declared suffixes.
 - ``NAME.normal.png``: 16-bit RGB at ``heightmap_size``, the normal of the heightmap surface at
@@ -45,7 +46,9 @@ from islandkit.progress import report
 from islandkit.threads import island_executor
 
 from . import heightfiles
-from .heightmap import HeightmapOptions, heightmap_formats, heightmap_mapping, heightmap_metres, heightmap_values
+from .heightmap import (
+    HeightmapOptions, exr_kind, heightmap_formats, heightmap_mapping, heightmap_metres, heightmap_values,
+)
 from .heights import HeightOptions, UnitsOptions
 from .tiles import TileOptions, check_tile_names, check_tiles, heightmap_ranges, texture_ranges, tile_indices, tile_suffix
 from .texture import (
@@ -76,11 +79,12 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
         mapping = heightmap_mapping(island, options)
         grid = heightmap_metres(island, options.heightmap_size, options)
         out: list[tuple[Path, bytes | None]] = []
-        if "exr" in kinds:
-            exr = folder / f"{name}.height.exr"
-            heightfiles.write_exr(exr, grid, mapping, base)
-            out.append((exr, None))
-            out.extend(heightfiles.exr_tiles(folder, name, grid, mapping, base, tiles))
+        exr = exr_kind(kinds)
+        if exr is not None:
+            half = exr == "exr16"
+            heightfiles.write_exr(folder / f"{name}.height.exr", grid, mapping, base, half=half)
+            out.append((folder / f"{name}.height.exr", None))
+            out.extend(heightfiles.exr_tiles(folder, name, grid, mapping, base, tiles, half=half))
         values = heightmap_values(grid, mapping)
         if tiles > 1 and "png16" in kinds:
             tiled["height"] = (values, mapping)
@@ -88,7 +92,7 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
             out.append((folder / f"{name}.height.png", png_bytes(values, {**base, **_mapping_text(mapping)})))
         if "r16" in kinds:
             out.append((folder / f"{name}.height.r16", heightfiles.r16_bytes(values)))
-        if "r16" in kinds or "exr" in kinds:
+        if "r16" in kinds or exr is not None:
             meta = heightfiles.sidecar(mapping, name, kinds, island.canvas_size,
                                        getattr(options, "meters_per_unit", 1.0), provenance.record(island))
             out.append((folder / f"{name}.height.json", heightfiles.sidecar_bytes(meta)))

@@ -24,7 +24,7 @@ import numpy as np
 from islandkit.options import ExportOptionError, OptionSpec, option
 
 __all__ = ["TileOptions", "MAX_TILES", "tile_suffix", "tile_name", "tile_indices", "texture_ranges",
-           "heightmap_ranges", "check_tiles", "check_tile_names", "tile_file_suffixes", "TILED_FILES", "face_tiles", "TileMesh", "tile_meshes"]
+           "heightmap_ranges", "check_tiles", "check_heightmap_tiles", "check_tile_names", "tile_file_suffixes", "TILED_FILES", "face_tiles", "TileMesh", "tile_meshes"]
 
 MAX_TILES = 16
 
@@ -109,6 +109,19 @@ def check_tiles(options) -> None:
             f"tiles = {k}: heightmap_size - 1 = {size - 1} is not divisible by {k} (tiles share their border "
             f"pixels); with heightmap_size {size} tiles may be 1{''.join(', ' + str(t) for t in works)}; "
             f"with tiles {k} heightmap_size may be " + (", ".join(map(str, sizes)) or "none"))
+
+
+def check_heightmap_tiles(options) -> None:
+    """Raise :class:`ExportOptionError` unless ``options.tiles`` divides ``heightmap_size - 1``: the
+    check of formats that cut only images at heightmap size (masks, layers), whose tiles share
+    their border pixels."""
+    k = getattr(options, "tiles", 1)
+    size = options.heightmap_size
+    if k > 1 and (size - 1) % k:
+        works = [t for t in range(2, MAX_TILES + 1) if (size - 1) % t == 0]
+        raise ExportOptionError(
+            f"tiles = {k}: heightmap_size - 1 = {size - 1} is not divisible by {k} (tiles share their border "
+            f"pixels); with heightmap_size {size} tiles may be 1{''.join(', ' + str(t) for t in works)}")
 
 
 def tile_file_suffixes(k: int, heightmap_formats: tuple[str, ...] = ("png16",)) -> tuple[str, ...]:

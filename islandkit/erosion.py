@@ -51,7 +51,7 @@ from .stage import Stage
 from .terrain import ELEVATION
 from .flow.graph import owner_of_entries
 
-__all__ = ["ErosionConfig", "FLOW_EXPONENT", "erode", "erosion_passes", "STAGE"]
+__all__ = ["ErosionConfig", "FLOW_EXPONENT", "erode", "erode_with_depth", "erosion_passes", "STAGE"]
 
 
 @dataclass(frozen=True)
@@ -77,10 +77,24 @@ FLOW_EXPONENT = 1.0
 
 def erode(sites, canvas_size, area, is_land, elevation, cells, rainfall, settings: ErosionConfig):
     """The eroded elevation ((n,) float64, land in (0, 1]), or None when ``erosion_passes`` is 0."""
-    z = None
-    for z in erosion_passes(sites, canvas_size, area, is_land, elevation, cells, rainfall, settings):
+    out = erode_with_depth(sites, canvas_size, area, is_land, elevation, cells, rainfall, settings)
+    return None if out is None else out[0]
+
+
+def erode_with_depth(sites, canvas_size, area, is_land, elevation, cells, rainfall, settings: ErosionConfig):
+    """The stage: :func:`erode`'s elevation and the depth every cell lost, or None when
+    ``erosion_passes`` is 0 (or there is no land).
+
+    The depth ((n,) float64, elevation units, >= 0; the product ``erosion_depth``) is what the
+    passes' incision and talus took off, summed over the passes; with ``uplift`` the rock the
+    uplift added first counts as removed too, and a rescale of the land (its highest cell past 1)
+    scales the depth with it, so it stays in the units of the final elevation. The terrain masks
+    (:mod:`exporters.terrainmasks`) write it in metres.
+    """
+    out = None
+    for out in _passes(sites, canvas_size, area, is_land, elevation, cells, rainfall, settings):
         pass
-    return z
+    return out
 
 
 def erosion_passes(sites, canvas_size, area, is_land, elevation, cells, rainfall, settings: ErosionConfig):
@@ -100,6 +114,13 @@ def erosion_passes(sites, canvas_size, area, is_land, elevation, cells, rainfall
     Yields nothing when ``erosion_passes`` is 0 or there is no land. Without ``uplift`` no cell
     ever ends a pass higher than it started it.
     """
+    for z, _ in _passes(sites, canvas_size, area, is_land, elevation, cells, rainfall, settings):
+        yield z
+
+
+def _passes(sites, canvas_size, area, is_land, elevation, cells, rainfall, settings: ErosionConfig):
+    """:func:`erosion_passes`, each elevation with the depth removed so far ((n,) float64, a new
+    array each time, in the units of that elevation)."""
     land = np.asarray(is_land, dtype=bool)
     if settings.erosion_passes == 0 or not land.any():
         return
@@ -117,9 +138,11 @@ def erosion_passes(sites, canvas_size, area, is_land, elevation, cells, rainfall
     # talus is elevation units per 1 % of the canvas: the slope in elevation per canvas unit.
     talus = _TalusGraph(sites, land, src, dst, 100.0 * settings.talus / canvas_size)
     no_springs = np.zeros(n, dtype=bool)
+    removed = np.zeros(n)
     for _ in range(settings.erosion_passes):
         if settings.uplift > 0.0:
             z = np.where(interior, z + settings.uplift, z)
+        before = z
         r = route(sites, area, land, z, no_springs, off, nbr, cells.is_border, 0.0, rainfall)
         # A lake's outlet is its dam: incising it would drain the lake within a few passes.
         flooded = land & (r.filled > z)
@@ -130,10 +153,12 @@ def erosion_passes(sites, canvas_size, area, is_land, elevation, cells, rainfall
         # Talus on the new surface with the lakes still full, so their shores are not cut back
         # as if the water were gone.
         z = talus.limit(z, np.where(flooded, np.maximum(r.filled, z), z))
+        removed = removed + (before - z)  # both steps only lower cells
         top = float(z[land].max())
         if top > 1.0:  # only with uplift; scale down, never up
             z[land] = z[land] / top
-        yield z.copy()
+            removed = removed / top
+        yield z.copy(), removed.copy()
 
 
 def _incise(z, land, sites, size, r, sill, settings):
@@ -204,6 +229,7 @@ class _TalusGraph:
         return out
 
 
-STAGE = Stage("erosion", erode, reads=("sites", "canvas_size", "area", "is_land", "elevation", "cells"),
-              optional_reads=("rainfall",), writes=(ELEVATION,), updates=("elevation",), group="erosion", settings=ErosionConfig,
+STAGE = Stage("erosion", erode_with_depth, reads=("sites", "canvas_size", "area", "is_land", "elevation", "cells"),
+              optional_reads=("rainfall",), writes=(ELEVATION, "erosion_depth"), updates=("elevation",), group="erosion",
+              settings=ErosionConfig,
               optional=True)

@@ -22,12 +22,13 @@ from .colors import srgb_to_linear
 from .islandmesh import BASE, TOP, WALL, IslandMesh, weld
 from .assembly import BASE_COLOR
 from .walls import WALL_UV_INSET
-from .terrain import BASE_MARGIN, MESH_STYLES, MeshOptions, build_mesh
+from .terrain import BASE_MARGIN, MESH_STYLES, MeshOptions, PrintOptions, build_mesh
 from .sea import SEA_ALPHA, SEA_COLOR, build_sea_surface
 from .scene import island_scene
 
 __all__ = [
     "MeshOptions",
+    "PrintOptions",
     "MESH_STYLES",
     "IslandMesh",
     "build_mesh",

@@ -45,7 +45,7 @@ from .assembly import _assemble, _Part
 from .islandmesh import BASE, TOP, IslandMesh
 from .walls import _terraced_walls, _walls
 
-__all__ = ["MeshOptions", "MESH_STYLES", "build_mesh", "BASE_MARGIN"]
+__all__ = ["MeshOptions", "PrintOptions", "MESH_STYLES", "build_mesh", "BASE_MARGIN"]
 
 #: The surface styles (see the module docstring).
 MESH_STYLES = ("terraced", "smooth")
@@ -59,6 +59,16 @@ class MeshOptions(OptionSpec):
                              "normals) or terraced (a flat prism per cell)", choices=MESH_STYLES, metavar="STYLE")
     sea: bool = option(False, "add a flat sea-level surface mesh")
 
+
+@dataclass(frozen=True)
+class PrintOptions(OptionSpec):
+    """The STL as a solid for 3D printing."""
+
+    print_base: float = option(0.0, "stl: a flat base this thick under the lowest point of the surface, for 3D "
+                               "printing (in the file's units, metres, which slicers read as millimetres; 0: the "
+                               "usual base below the deepest possible sea floor)", low=0.0, high=1e6, metavar="MM")
+
+
 #: The base lies this fraction of ``height_scale`` below the deepest possible sea floor
 #: (elevation -1), so even the deepest border cell keeps a visible skirt.
 BASE_MARGIN = 0.02
@@ -66,7 +76,7 @@ BASE_MARGIN = 0.02
 # -- building ---------------------------------------------------------------------------------------
 
 
-def build_mesh(island, options) -> IslandMesh:
+def build_mesh(island, options, *, print_base: float = 0.0) -> IslandMesh:
     """The island solid in ``options.mesh_style`` (``terraced`` or ``smooth``).
 
     Parameters
@@ -74,18 +84,26 @@ def build_mesh(island, options) -> IslandMesh:
     island : islandkit.Island
     options : ExportOptions (reads :class:`MeshOptions`, :class:`~exporters.heights.HeightOptions`,
         :class:`~exporters.heights.UnitsOptions` and :class:`~exporters.texture.PaletteOptions`)
+    print_base : metres, > 0: the flat base (skirt and bottom cap) lies this far below the lowest
+        point of the surface, instead of :data:`BASE_MARGIN` below the deepest possible sea floor:
+        the STL's ``print_base`` (:class:`PrintOptions`), a solid of known base thickness to print
 
     Within one export the mesh is built once, keyed by those frozen option groups, and shared by
     the formats that need it.
     """
     specs = tuple(options.spec(cls) for cls in (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions))
-    return memoized(island, ("mesh", *specs), lambda: _build_mesh(island, *specs))
+    extra = (float(print_base),) if print_base > 0.0 else ()
+    return memoized(island, ("mesh", *specs, *extra), lambda: _build_mesh(island, *specs, print_base=print_base))
 
 
 def _build_mesh(island, mesh: MeshOptions, heights: HeightOptions, units: UnitsOptions,
-                colours: PaletteOptions) -> IslandMesh:
+                colours: PaletteOptions, print_base: float = 0.0) -> IslandMesh:
     height = elevation_to_metres(island.elevation, heights)
-    base = -(heights.depth_scale + BASE_MARGIN) * heights.height_scale
+    if print_base > 0.0:
+        # Every surface vertex is a cell's height or a mean of them: none lies below the lowest cell.
+        base = float(height.min()) - print_base
+    else:
+        base = -(heights.depth_scale + BASE_MARGIN) * heights.height_scale
     colors = _cell_colors(island, colours.show_freshwater)
     # Progress as its own stage: the mesh is built by whichever 3D format comes first.
     report("mesh", 0, 4)

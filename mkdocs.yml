@@ -73,6 +73,7 @@ nav:
   - Formats:
       - Overview: formats/index.md
       - PNG, heightmaps, masks: formats/png.md
+      - Terrain masks and layers: formats/masks.md
       - Map preview: formats/preview.md
       - Region list (JSON): formats/json.md
       - GeoJSON: formats/geojson.md

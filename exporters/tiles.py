@@ -33,7 +33,7 @@ MAX_TILES = 16
 class TileOptions(OptionSpec):
     """Splitting the outputs into K x K tiles."""
 
-    tiles: int = option(1, "split png files and the glTF/USD terrain into K x K tiles (1: no tiles)",
+    tiles: int = option(1, "split png, masks and layers files and the glTF/USD terrain into K x K tiles (1: no tiles)",
                         low=1, high=MAX_TILES, metavar="K")
 
     def file_suffixes(self, options, declared: tuple[str, ...]) -> tuple[str, ...]:

@@ -135,9 +135,14 @@ def test_every_format_is_byte_identical_across_processes(seed, style, tmp_path):
     first = _digests(args, tmp_path / "a")
     second = _digests(args, tmp_path / "b")
     assert first == second
-    assert len(first) == 24  # 17 for the seed's island, 4 more mask files for the default's 22 biomes, html, preview, normal map
+    # 17 for the seed's island, 4 more mask files for the default's 22 biomes, html, preview, normal
+    # map; the masks format's 7 masks and sidecar; one layer file per biome on the island and a sidecar.
+    layers = sum(".layer." in k for k in first)
+    assert layers >= 2 and len(first) == 24 + 8 + layers + 1
     other = _digests([*args[:1], str(seed + 100), *args[2:]], tmp_path / "c")
-    assert all(other[k] != first[k] for k in first if k.endswith((".json", ".glb", ".usdc", ".png", ".html")))
+    common = [k for k in first if k in other]  # the layer files depend on the biomes each island has
+    assert len(common) >= len(first) - layers
+    assert all(other[k] != first[k] for k in common if k.endswith((".json", ".glb", ".usdc", ".png", ".html")))
 
 
 engine_options = st.fixed_dictionaries(

@@ -59,7 +59,7 @@ from pathlib import Path
 import numpy as np
 
 from islandkit import provenance
-from islandkit.formats import ExportOptionError, Format, shared
+from islandkit.formats import ExportOptionError, Format
 from islandkit.progress import report
 from islandkit.publish import check_name
 
@@ -69,7 +69,7 @@ from .heights import HeightOptions, UnitsOptions, elevation_to_metres
 from .tiles import TileOptions, check_heightmap_tiles, heightmap_ranges, tile_indices, tile_suffix
 
 __all__ = ["MASKS", "MaskInfo", "MIN_TAN_SLOPE", "cell_drainage_area", "cell_wetness", "cell_erosion",
-           "cell_deposition", "slope_degrees", "mask_grids", "encode16", "write", "FORMAT"]
+           "cell_deposition", "slope_degrees", "mask_grids", "mask_grid", "mask_mapping", "encode16", "write", "FORMAT"]
 
 #: The least ``tan(slope)`` the wetness index divides by (0.057 degrees): flats and lakes are
 #: wet, not infinitely so.
@@ -178,44 +178,60 @@ def slope_degrees(metres: np.ndarray, spacing: float) -> np.ndarray:
     return np.degrees(np.arctan(np.hypot(dx, dy)))
 
 
-_GROUPS = (HeightmapOptions, HeightOptions, UnitsOptions)
-
 
 def mask_grids(island, options) -> dict[str, np.ndarray]:
-    """Every mask of :data:`MASKS` at heightmap size, in its own unit: ``{name: (N, N) float64}``,
-    computed once per export."""
-    return shared(island, "terrain_masks", _mask_grids, options, _GROUPS)
+    """Every mask of :data:`MASKS` at heightmap size, in its own unit: ``{name: (N, N) float64}``
+    (reads :class:`~exporters.heightmap.HeightmapOptions`, :class:`~exporters.heights.HeightOptions`
+    and :class:`~exporters.heights.UnitsOptions`). The format itself makes one grid at a time
+    (:func:`mask_grid`), so an 8129-pixel export holds one of them, not seven."""
+    grid = _MaskGrid(island, options)
+    return {info.name: grid(info.name) for info in MASKS}
 
 
-def _mask_grids(island, options) -> dict[str, np.ndarray]:
-    size = options.spec(HeightmapOptions).heightmap_size
-    heights = options.spec(HeightOptions)
-    mpu = options.spec(UnitsOptions).meters_per_unit
-    canvas = float(island.canvas_size)
-    axis = heightmap_axis(canvas, size)
-    surface = surface_triangulation(island, options)
-    weights = surface.weights(axis, axis)
-    per_point = surface.point_cell
+def mask_grid(island, options, name: str) -> np.ndarray:
+    """One mask of :data:`MASKS` at heightmap size, in its own unit: (N, N) float64."""
+    return _MaskGrid(island, options)(name)
 
-    def linear(per_cell: np.ndarray) -> np.ndarray:
-        grid = weights.interpolate(np.asarray(per_cell, dtype=np.float64)[per_point])
-        lo, hi = float(np.min(per_cell)), float(np.max(per_cell))
-        return np.clip(grid, lo, hi, out=grid)  # a linear interpolant stays within its data: rounding only
 
-    spacing = canvas * mpu / (size - 1)
-    grids = {
-        "flow": linear(np.log10(cell_drainage_area(island, mpu))),
-        "wetness": linear(cell_wetness(island, heights, mpu)),
-        "slope": slope_degrees(weights.interpolate(surface.values), spacing),
-        "erosion": linear(cell_erosion(island, heights)),
-        "deposition": linear(cell_deposition(island, heights)),
-        "river_distance": _river_distance(island, axis, spacing),
-        "lake": linear((np.asarray(island.lake) >= 0).astype(np.float64) if "lake" in island.cell_data
-                       else np.zeros(island.n_cells)),
-    }
-    for grid in grids.values():
-        grid.flags.writeable = False
-    return grids
+class _MaskGrid:
+    """The heightmap grid's triangle weights, computed once, and each mask on demand."""
+
+    def __init__(self, island, options) -> None:
+        self.island = island
+        self.size = options.spec(HeightmapOptions).heightmap_size
+        self.heights = options.spec(HeightOptions)
+        self.mpu = options.spec(UnitsOptions).meters_per_unit
+        canvas = float(island.canvas_size)
+        self.axis = heightmap_axis(canvas, self.size)
+        self.spacing = canvas * self.mpu / (self.size - 1)
+        self.surface = surface_triangulation(island, options)
+        self.weights = self.surface.weights(self.axis, self.axis)
+
+    def linear(self, per_cell: np.ndarray) -> np.ndarray:
+        """Per-cell values linear over the heightmap's triangles: (N, N) float64."""
+        per_cell = np.asarray(per_cell, dtype=np.float64)
+        grid = self.weights.interpolate(per_cell[self.surface.point_cell])
+        # A linear interpolant stays within its data: the clip removes rounding only.
+        return np.clip(grid, float(per_cell.min()), float(per_cell.max()), out=grid)
+
+    def __call__(self, name: str) -> np.ndarray:
+        island, heights, mpu = self.island, self.heights, self.mpu
+        if name == "flow":
+            return self.linear(np.log10(cell_drainage_area(island, mpu)))
+        if name == "wetness":
+            return self.linear(cell_wetness(island, heights, mpu))
+        if name == "slope":
+            return slope_degrees(self.weights.interpolate(self.surface.values), self.spacing)
+        if name == "erosion":
+            return self.linear(cell_erosion(island, heights))
+        if name == "deposition":
+            return self.linear(cell_deposition(island, heights))
+        if name == "river_distance":
+            return _river_distance(island, self.axis, self.spacing)
+        if name == "lake":
+            lake = island.cell_data.get("lake")
+            return self.linear(np.zeros(island.n_cells) if lake is None else (np.asarray(lake) >= 0).astype(np.float64))
+        raise KeyError(f"no mask {name!r}; the masks are {', '.join(m.name for m in MASKS)}")
 
 
 def _river_distance(island, axis: np.ndarray, spacing: float) -> np.ndarray:
@@ -236,8 +252,8 @@ def _river_distance(island, axis: np.ndarray, spacing: float) -> np.ndarray:
             # half a pixel of is marked.
             seg = np.diff(p, axis=0)
             steps = np.maximum(np.ceil(np.hypot(*seg.T) * 4.0).astype(np.int64), 1)
-            t = np.concatenate([np.arange(s) / s for s in steps.tolist()])
             start = np.repeat(np.arange(len(seg)), steps)
+            t = (np.arange(start.size) - np.repeat(np.cumsum(steps) - steps, steps)) / steps[start]
             dense = np.vstack([p[start] + seg[start] * t[:, None], p[-1:]])
         ij = np.clip(np.rint(dense).astype(np.int64), 0, size - 1)
         on_river[ij[:, 1], ij[:, 0]] = True
@@ -296,40 +312,45 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
             check_name(name, tuple(tile_suffix(k - 1, k - 1) + s for _, s in files))
         except ValueError as exc:
             raise ExportOptionError(f"tiles = {k}: {exc}") from None
-    grids = mask_grids(island, options)
+    grid_of = _MaskGrid(island, options)
     size = options.heightmap_size
     base = provenance.text_chunks(island)
-    mappings = {info.name: mask_mapping(info, grids[info.name]) for info in MASKS}
     ranges = heightmap_ranges(size, k) if k > 1 else [(0, size)]
     cuts = [(None, (0, size), (0, size))] + ([((i, j), ranges[j], ranges[i]) for i, j in tile_indices(k)]
                                              if k > 1 else [])
     paths: list[Path] = []
+    mappings, stats = {}, {}
+    for step, info in enumerate(MASKS):
+        grid = grid_of(info.name)  # one mask at a time: the others are not held meanwhile
+        offset, scale = mappings[info.name] = mask_mapping(info, grid)
+        stats[info.name] = (float(grid.min()), float(grid.max()))
+        text = {**base, **_mask_text(info, offset, scale)}
+        for tile, (r0, r1), (c0, c1) in cuts:
+            stem = name if tile is None else f"{name}{tile_suffix(*tile)}"
+            where = {} if tile is None else {
+                "islandkit:tile": f"x={tile[0]} y={tile[1]} of {k} x {k}",
+                "islandkit:tile_pixels": f"rows {r0}..{r1 - 1}, columns {c0}..{c1 - 1} of the untiled mask "
+                                         "(neighbouring tiles share their border row and column)"}
+            part = grid[r0:r1, c0:c1]
+            for mask, suffix in files:
+                if mask != info.name:
+                    continue
+                path = folder / f"{stem}{suffix}"
+                if suffix.endswith(".png"):
+                    path.write_bytes(png_bytes(encode16(part, offset, scale), {**text, **where}))
+                    paths.append(path.resolve())
+                else:
+                    paths.append(heightfiles.write_channel_exr(
+                        path, part, {**text, **where, "islandkit:units": info.unit or "1"}, half=exr == "exr16"))
+        del grid
+        report("export masks", step + 1, len(MASKS))
     tiles_meta = []
-    for step, (tile, (r0, r1), (c0, c1)) in enumerate(cuts):
-        stem = name if tile is None else f"{name}{tile_suffix(*tile)}"
-        where = {} if tile is None else {
-            "islandkit:tile": f"x={tile[0]} y={tile[1]} of {k} x {k}",
-            "islandkit:tile_pixels": f"rows {r0}..{r1 - 1}, columns {c0}..{c1 - 1} of the untiled mask "
-                                     "(neighbouring tiles share their border row and column)"}
-        for mask, suffix in files:
-            info = _BY_NAME[mask]
-            part = grids[mask][r0:r1, c0:c1]
-            offset, scale = mappings[mask]
-            text = {**base, **_mask_text(info, offset, scale), **where}
-            path = folder / f"{stem}{suffix}"
-            if suffix.endswith(".png"):
-                path.write_bytes(png_bytes(encode16(part, offset, scale), text))
-                paths.append(path.resolve())
-            else:
-                paths.append(heightfiles.write_channel_exr(path, part, {**text, "islandkit:units": info.unit or "1"},
-                                                           half=exr == "exr16"))
-        if tile is not None:
-            tiles_meta.append({"x": tile[0], "y": tile[1], "rows": [r0, r1 - 1], "columns": [c0, c1 - 1],
-                               "files": {m: f"{stem}{s}" for m, s in files if s.endswith(".png")} if png else {},
-                               **({"exr_files": {m: f"{stem}{s}" for m, s in files if s.endswith(".exr")}}
-                                  if exr else {})})
-        report("export masks", step + 1, len(cuts))
-    meta = _sidecar(island, name, options, grids, mappings, files, png, exr, tiles_meta)
+    for tile, (r0, r1), (c0, c1) in cuts[1:]:
+        stem = f"{name}{tile_suffix(*tile)}"
+        tiles_meta.append({"x": tile[0], "y": tile[1], "rows": [r0, r1 - 1], "columns": [c0, c1 - 1],
+                           "files": {m: f"{stem}{s}" for m, s in files if s.endswith(".png")},
+                           "exr_files": {m: f"{stem}{s}" for m, s in files if s.endswith(".exr")}})
+    meta = _sidecar(island, name, options, stats, mappings, files, png, exr, tiles_meta)
     sidecar = folder / f"{name}.masks.json"
     sidecar.write_bytes(heightfiles.sidecar_bytes(meta))
     paths.append(sidecar.resolve())
@@ -344,16 +365,15 @@ def _mask_text(info: MaskInfo, offset: float, scale: float) -> dict[str, str]:
                                          "(j * S / (N - 1), i * S / (N - 1))"}
 
 
-def _sidecar(island, name, options, grids, mappings, files, png, exr, tiles_meta) -> dict:
+def _sidecar(island, name, options, stats, mappings, files, png, exr, tiles_meta) -> dict:
     size = options.heightmap_size
     mpp = float(island.canvas_size) * options.meters_per_unit / (size - 1)
     masks = {}
     for info in MASKS:
         offset, scale = mappings[info.name]
-        grid = grids[info.name]
         masks[info.name] = {
             "unit": info.unit, "description": info.description,
-            "min": float(grid.min()), "max": float(grid.max()),
+            "min": stats[info.name][0], "max": stats[info.name][1],
             "png16": {"offset": offset, "scale": scale, "range": [offset, offset + scale * _MAX],
                       "decode": "quantity = value * scale + offset"} if png else None,
             "files": {kind: f"{name}{s}" for m, s in files if m == info.name
@@ -380,5 +400,5 @@ FORMAT = Format(
     "masks", tuple(f".mask.{m.name}.png" for m in MASKS) + (".masks.json",),
     "terrain and water masks at heightmap size: flow, wetness, slope, erosion, deposition, river distance, lake",
     write, options=(HeightmapOptions, HeightOptions, UnitsOptions, TileOptions), check=check_heightmap_tiles,
-    uses=("terrain_masks",), order=12,
+    uses=(), order=12,
 )

@@ -62,6 +62,7 @@ from islandkit import provenance
 from islandkit.formats import ExportOptionError, Format
 from islandkit.progress import report
 from islandkit.publish import check_name
+from islandkit.threads import island_executor
 
 from . import heightfiles
 from .heightmap import HeightmapOptions, exr_kind, heightmap_axis, heightmap_formats, surface_elevation, surface_triangulation
@@ -320,30 +321,38 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
                                              if k > 1 else [])
     paths: list[Path] = []
     mappings, stats = {}, {}
-    for step, info in enumerate(MASKS):
-        grid = grid_of(info.name)  # one mask at a time: the others are not held meanwhile
-        offset, scale = mappings[info.name] = mask_mapping(info, grid)
-        stats[info.name] = (float(grid.min()), float(grid.max()))
-        text = {**base, **_mask_text(info, offset, scale)}
-        for tile, (r0, r1), (c0, c1) in cuts:
-            stem = name if tile is None else f"{name}{tile_suffix(*tile)}"
-            where = {} if tile is None else {
-                "islandkit:tile": f"x={tile[0]} y={tile[1]} of {k} x {k}",
-                "islandkit:tile_pixels": f"rows {r0}..{r1 - 1}, columns {c0}..{c1 - 1} of the untiled mask "
-                                         "(neighbouring tiles share their border row and column)"}
-            part = grid[r0:r1, c0:c1]
-            for mask, suffix in files:
-                if mask != info.name:
-                    continue
-                path = folder / f"{stem}{suffix}"
-                if suffix.endswith(".png"):
-                    path.write_bytes(png_bytes(encode16(part, offset, scale), {**text, **where}))
-                    paths.append(path.resolve())
-                else:
-                    paths.append(heightfiles.write_channel_exr(
-                        path, part, {**text, **where, "islandkit:units": info.unit or "1"}, half=exr == "exr16"))
-        del grid
-        report("export masks", step + 1, len(MASKS))
+    # zlib and OpenEXR's compression run outside the GIL: the files of one mask encode on two threads.
+    with island_executor(max_workers=2) as pool:
+        for step, info in enumerate(MASKS):
+            grid = grid_of(info.name)  # one mask at a time: the others are not held meanwhile
+            offset, scale = mappings[info.name] = mask_mapping(info, grid)
+            stats[info.name] = (float(grid.min()), float(grid.max()))
+            text = {**base, **_mask_text(info, offset, scale)}
+            pending = []
+            for tile, (r0, r1), (c0, c1) in cuts:
+                stem = name if tile is None else f"{name}{tile_suffix(*tile)}"
+                where = {} if tile is None else {
+                    "islandkit:tile": f"x={tile[0]} y={tile[1]} of {k} x {k}",
+                    "islandkit:tile_pixels": f"rows {r0}..{r1 - 1}, columns {c0}..{c1 - 1} of the untiled mask "
+                                             "(neighbouring tiles share their border row and column)"}
+                part = grid[r0:r1, c0:c1]
+                for mask, suffix in files:
+                    if mask != info.name:
+                        continue
+                    path = folder / f"{stem}{suffix}"
+                    if suffix.endswith(".png"):
+                        pending.append((path, pool.submit(png_bytes, encode16(part, offset, scale), {**text, **where})))
+                    else:
+                        pending.append((path, pool.submit(
+                            heightfiles.write_channel_exr, path, part,
+                            {**text, **where, "islandkit:units": info.unit or "1"}, half=exr == "exr16")))
+            for path, job in pending:  # in order, so the returned paths are the same every run
+                result = job.result()
+                if isinstance(result, bytes):
+                    path.write_bytes(result)
+                paths.append(path.resolve())
+            del grid, pending
+            report("export masks", step + 1, len(MASKS))
     tiles_meta = []
     for tile, (r0, r1), (c0, c1) in cuts[1:]:
         stem = f"{name}{tile_suffix(*tile)}"

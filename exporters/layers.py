@@ -136,5 +136,5 @@ FORMAT = Format(
     "layers", tuple(f".layer.{layer_slug(b.name)}.png" for b in ALL_BIOMES) + (".layers.json",),
     "one 8-bit weightmap per biome layer at heightmap size (summing to 255), per tile, with a sidecar of the "
     "layers present and constant in each tile",
-    write, options=(HeightmapOptions, TileOptions), check=check_heightmap_tiles, uses=("layer_weights",), order=13,
+    write, options=(HeightmapOptions, TileOptions), check=check_heightmap_tiles, uses=("layer_weights",), order=92,
 )

@@ -409,5 +409,5 @@ FORMAT = Format(
     "masks", tuple(f".mask.{m.name}.png" for m in MASKS) + (".masks.json",),
     "terrain and water masks at heightmap size: flow, wetness, slope, erosion, deposition, river distance, lake",
     write, options=(HeightmapOptions, HeightOptions, UnitsOptions, TileOptions), check=check_heightmap_tiles,
-    uses=(), order=12,
+    uses=(), order=91,
 )

@@ -92,8 +92,10 @@ def build_mesh(island, options, *, print_base: float = 0.0) -> IslandMesh:
     the formats that need it.
     """
     specs = tuple(options.spec(cls) for cls in (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions))
-    extra = (float(print_base),) if print_base > 0.0 else ()
-    return memoized(island, ("mesh", *specs, *extra), lambda: _build_mesh(island, *specs, print_base=print_base))
+    if print_base > 0.0:
+        return memoized(island, ("mesh", *specs, float(print_base)),
+                        lambda: _build_mesh(island, *specs, print_base=print_base))
+    return memoized(island, ("mesh", *specs), lambda: _build_mesh(island, *specs))
 
 
 def _build_mesh(island, mesh: MeshOptions, heights: HeightOptions, units: UnitsOptions,

@@ -148,7 +148,10 @@ def test_every_format_is_byte_identical_across_processes(seed, style, tmp_path):
         assert any(name.endswith(suffixes) for name in first), f"{fmt} wrote none of {suffixes}"
     # Another seed changes every file; this one needs no process of its own.
     other = _digests([*args[:1], str(seed + 100), *args[2:]], tmp_path / "c", in_process=True)
-    assert all(other[k] != first[k] for k in first if k.endswith((".json", ".glb", ".usdc", ".png", ".html")))
+    # (a weightmap per biome present: the other island's biomes may differ)
+    assert all(".layer." in k for k in set(first) ^ set(other))
+    assert all(other[k] != first[k] for k in set(first) & set(other) if k.endswith((".json", ".glb", ".usdc", ".png",
+                                                                                   ".html")))
 
 
 engine_options = st.fixed_dictionaries(

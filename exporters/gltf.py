@@ -62,6 +62,7 @@ from .heights import HeightOptions, UnitsOptions
 from .mesh.collision import CollisionOptions, build_collision
 from .mesh.colors import srgb_to_linear
 from .mesh.islandmesh import IslandMesh
+from .mesh.lod import LodOptions, check_lods, lod_name, tile_lods
 from .mesh.sea import SEA_ALPHA, SEA_COLOR, build_sea_surface
 from .mesh.shared import build_shared_mesh
 from .mesh.terrain import MeshOptions, build_mesh
@@ -183,6 +184,7 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     solid, then the texture and the buffer's own entry.
     """
     quantize = getattr(options, "gltf_quantize", False)
+    check_lods(options)
     # Quantized, the terraced mesh shares its vertices and leaves NORMAL out (exporters.mesh.shared).
     shared = quantize and options.mesh_style == "terraced" and not options.normal_texture
     terrain = build_shared_mesh(island, options) if shared else build_mesh(island, options)
@@ -256,7 +258,8 @@ def _add_terrain(doc: dict, buf: GltfBuffer, island, terrain, options, quantize:
     k = getattr(options, "tiles", 1)
     # The shared mesh is coloured by cell: its COLOR_0 values are converted once for all tiles.
     colours = _colours16(terrain.color_table).astype(np.uint16) if shared and options.vertex_colors else None
-    if k == 1:
+    lods = getattr(options, "lods", 0)
+    if k == 1 and not lods:
         doc["meshes"].append(_mesh_entry(doc, buf, "Island", terrain, material=0, full=True,
                                           vertex_colors=options.vertex_colors, cell_id=options.cell_id,
                                           node=doc["nodes"][0] if quantize else None, colour_table=colours,
@@ -264,17 +267,32 @@ def _add_terrain(doc: dict, buf: GltfBuffer, island, terrain, options, quantize:
         return
     # One node per tile under "Island" (which then has no mesh of its own), each face in the
     # tile its centroid falls in (exporters.tiles.face_tiles), so engines can cull and stream them.
+    # With lods, each tile node holds its levels as children Tile_x{i}_y{j}_LOD{k} instead.
     island_node = doc["nodes"][0]
     del island_node["mesh"]
     island_node["children"] = []
-    for index, (i, j, part) in enumerate(tile_meshes(island, terrain, options)):
-        node = {"name": tile_name(i, j), "mesh": len(doc["meshes"]), "extras": {"tile": [i, j], "tiles": k}}
-        doc["meshes"].append(_mesh_entry(doc, buf, tile_name(i, j), part, material=0, full=True,
-                                          vertex_colors=options.vertex_colors, cell_id=options.cell_id,
-                                          node=node if quantize else None, colour_table=colours,
-                                          tangents=options.normal_texture and not shared))
+    tiles = tile_meshes(island, terrain, options)
+    levels = tile_lods(island, terrain, tiles, options)
+    for i, j, part in tiles:
+        node = {"name": tile_name(i, j), "extras": {"tile": [i, j], "tiles": k}}
         island_node["children"].append(len(doc["nodes"]))
         doc["nodes"].append(node)
+        meshes = [(tile_name(i, j), part)] if not lods else \
+            [(lod_name(tile_name(i, j), level), mesh) for level, mesh in enumerate([part, *levels[(i, j)]])]
+        for level, (mesh_name, mesh) in enumerate(meshes):
+            target = node
+            if lods:
+                target = {"name": mesh_name, "extras": {"tile": [i, j], "lod": level, "lods": lods,
+                                                        "triangles": len(mesh.faces),
+                                                        "target_triangles": getattr(mesh, "target_triangles",
+                                                                                    len(mesh.faces))}}
+                node.setdefault("children", []).append(len(doc["nodes"]))
+                doc["nodes"].append(target)
+            target["mesh"] = len(doc["meshes"])
+            doc["meshes"].append(_mesh_entry(doc, buf, mesh_name, mesh, material=0, full=True,
+                                              vertex_colors=options.vertex_colors, cell_id=options.cell_id,
+                                              node=target if quantize else None, colour_table=colours,
+                                              tangents=options.normal_texture and not shared))
 
 
 def _add_scene_node(doc: dict, node: dict) -> None:
@@ -551,6 +569,6 @@ FORMAT = Format(
     "gltf", (".glb", ".gltf", ".bin", ".basecolor.png", GLTF_NORMAL_SUFFIX),
     "elevation mesh as binary glTF 2.0 with embedded biome texture", write,
     options=(MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, GltfOptions,
-             CollisionOptions, TileOptions, NormalTextureOptions, HeightmapOptions),
+             CollisionOptions, TileOptions, LodOptions, NormalTextureOptions, HeightmapOptions),
     order=40,
 )

@@ -11,7 +11,10 @@ nodes are named with :func:`tile_suffix` (``_x{i}_y{j}``).
   columns ``i*t .. (i+1)*t``, t = (heightmap_size - 1) / K, so each tile is t + 1 square
   (:func:`heightmap_ranges`).
 - Mesh faces go to the tile their centroid falls in, seen from above (:func:`face_tiles`), so
-  every face lands in exactly one tile.
+  every face lands in exactly one tile. With K > 1 the mesh's bottom cap is built in K x K pieces
+  (:func:`exporters.mesh.terrain._tile_cap`), so every tile's geometry lies in its square give or
+  take the faces crossing a tile line (at most a cell across): engines can cull and stream by the
+  tiles' bounds.
 
 With ``tiles = 1`` (the default) nothing is tiled and every file is as without the option.
 """

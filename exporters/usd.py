@@ -30,6 +30,7 @@ from .mesh.terrain import MeshOptions
 from .normalmap import NormalTextureOptions
 from .texture import PaletteOptions, TextureOptions
 from .tiles import TileOptions
+from .mesh.lod import LodOptions
 from .water import WaterOptions
 
 __all__ = ["UsdOptions", "UP_AXES", "USD_LAYOUTS", "write", "write_usdz", "FORMAT", "USDZ_FORMAT"]
@@ -63,7 +64,7 @@ def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
 
 
 _OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, UsdOptions,
-            CollisionOptions, TileOptions, NormalTextureOptions)
+            CollisionOptions, TileOptions, LodOptions, NormalTextureOptions)
 _PXR = (("pxr", "usd-core"),)
 #: The shared products both read (islandkit.formats.memoized): the USD terrain's Vt arrays
 #: (``_usdgeometry.PRODUCT``), the texture, the water and collision meshes.

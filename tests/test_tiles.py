@@ -176,6 +176,66 @@ def test_gltf_tiles_cover_every_face_once_and_bounds(small_island, tmp_path, qua
     assert _face_set(unique, inverse.reshape(-1)[f]) == _face_set(a.vertices, a.faces)
 
 
+def _assert_in_squares(small_island, boxes, k, up_z=False):
+    """Every tile's box ``(lo, hi)`` (mesh frame, metres) lies within its square seen from above,
+    give or take one cell spacing (faces go to tiles whole, by centroid, so a face on a tile line
+    may reach that far across). Before the bottom cap was cut per tile, border tiles' boxes
+    reached 375 m (a whole tile) past their squares."""
+    s = float(small_island.canvas_size)
+    step, slack = s / k, s / np.sqrt(small_island.n_cells)
+    for (i, j), (lo, hi) in boxes.items():
+        lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+        # the canvas y is +Z in glTF's frame, -Y in USD's Z-up frame
+        (x0, x1), (y0, y1) = (lo[0], hi[0]), ((-hi[1], -lo[1]) if up_z else (lo[2], hi[2]))
+        x0, x1, y0, y1 = x0 + s / 2, x1 + s / 2, y0 + s / 2, y1 + s / 2
+        assert x0 >= i * step - slack and x1 <= (i + 1) * step + slack, ((i, j), x0, x1)
+        assert y0 >= j * step - slack and y1 <= (j + 1) * step + slack, ((i, j), y0, y1)
+
+
+@pytest.mark.parametrize("quantize", [False, True], ids=["float", "quantized"])
+def test_gltf_tile_bounds_within_their_squares(small_island, tmp_path, quantize):
+    import exporters
+
+    path, = exporters.export(small_island, "gltf", tmp_path, "isl", **GLTF, tiles=4, gltf_quantize=quantize,
+                             mesh_style="terraced" if quantize else "smooth")
+    doc, _ = read_glb(path)
+    boxes = {}
+    for node in _tile_nodes(doc):
+        prim = doc["meshes"][node["mesh"]]["primitives"]
+        if quantize:  # the node's box: translation +- scale
+            t, sc = np.asarray(node["translation"]), np.asarray(node["scale"])
+            box = (t - sc, t + sc)
+        else:
+            accs = [doc["accessors"][p["attributes"]["POSITION"]] for p in prim]
+            box = (np.min([a["min"] for a in accs], axis=0), np.max([a["max"] for a in accs], axis=0))
+        boxes[tuple(node["extras"]["tile"])] = box
+    assert len(boxes) == 16
+    _assert_in_squares(small_island, boxes, 4)
+
+
+def test_usd_tile_bounds_within_their_squares(small_island, tmp_path):
+    pytest.importorskip("pxr")
+    import exporters
+    from pxr import Usd, UsdGeom
+
+    exporters.export(small_island, "usd", tmp_path, "isl", **GLTF, tiles=4, up_axis="Z", usd_layout="single")
+    stage = Usd.Stage.Open(str(tmp_path / "isl.usdc"))
+    boxes = {}
+    for i, j in tile_indices(4):
+        mesh = UsdGeom.Mesh(stage.GetPrimAtPath(f"/Island/Geom/Tiles/Tile_x{i}_y{j}"))
+        boxes[(i, j)] = tuple(np.asarray(mesh.GetExtentAttr().Get()))
+    _assert_in_squares(small_island, boxes, 4, up_z=True)
+
+
+def test_tiled_solid_stays_closed(small_island):
+    """The cap cut per tile still closes the solid (welded: watertight, one winding)."""
+    from exporters.mesh import build_mesh, weld
+
+    for k in (2, 4, 16):
+        solid = weld(build_mesh(small_island, ExportOptions(**GLTF, tiles=k)))
+        assert solid.is_watertight and solid.is_winding_consistent and solid.volume > 0
+
+
 def test_gltf_tiles_one_is_unchanged(small_island, tmp_path):
     import exporters
 
@@ -204,7 +264,7 @@ def test_usd_tiles(small_island, tmp_path, extra):
     top = tmp_path / ("isl.usdc" if extra else "isl.usda")
     stage = Usd.Stage.Open(str(top))
     assert not stage.GetPrimAtPath("/Island/Geom/Terrain")
-    terrain = build_mesh(small_island, ExportOptions(**GLTF))
+    terrain = build_mesh(small_island, ExportOptions(**GLTF, tiles=2))  # the cap cut per tile
     total, cells = 0, []
     for i, j in tile_indices(2):
         prim = stage.GetPrimAtPath(f"/Island/Geom/Tiles/Tile_x{i}_y{j}")

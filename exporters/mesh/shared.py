@@ -102,10 +102,12 @@ def build_shared_mesh(island, options) -> SharedMesh:
     specs = tuple(options.spec(cls) for cls in (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions))
     if specs[0].mesh_style != "terraced":
         raise ValueError(f"shared vertices are for the terraced mesh, not {specs[0].mesh_style!r}")
-    return memoized(island, ("shared mesh", *specs), lambda: _build(island, *specs[1:]))
+    tiles = int(getattr(options, "tiles", 1))  # the bottom cap's pieces, as build_mesh's
+    return memoized(island, ("shared mesh", *specs, tiles), lambda: _build(island, *specs[1:], tiles=tiles))
 
 
-def _build(island, heights: HeightOptions, units: UnitsOptions, colours: PaletteOptions) -> SharedMesh:
+def _build(island, heights: HeightOptions, units: UnitsOptions, colours: PaletteOptions,
+           tiles: int = 1) -> SharedMesh:
     height = elevation_to_metres(island.elevation, heights)
     base = -(heights.depth_scale + BASE_MARGIN) * heights.height_scale
     report("mesh", 0, 4)
@@ -163,7 +165,7 @@ def _build(island, heights: HeightOptions, units: UnitsOptions, colours: Palette
     uv_xy += xy
     uv_xy[is_top] = xy[is_top]
     del is_top
-    cap = _bottom_cap(island, base)
+    cap = _bottom_cap(island, base, tiles)
     report("mesh", 2, 4)
 
     n_shared, n_cap = len(cell), len(cap.y)

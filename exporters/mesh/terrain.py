@@ -12,7 +12,8 @@ Two styles, both closed, consistently wound solids standing on a flat square bas
   cell's colour and id stay at its centre and its summit is its real height.
 
 Around the canvas border a skirt wall runs from the surface down to the base, a plane
-``BASE_MARGIN * height_scale`` below the deepest possible sea floor, closed by a bottom cap.
+``BASE_MARGIN * height_scale`` below the deepest possible sea floor, closed by a bottom cap (one
+fan, or with ``tiles`` K > 1 one piece per tile, so a tile's cap stays inside its square).
 
 Vertices are never shared between cells (each cell's top and each wall has its own copies), so
 per-vertex colour, cell id and flat normals are exact; :func:`weld` merges coincident positions
@@ -79,11 +80,13 @@ def build_mesh(island, options) -> IslandMesh:
     the formats that need it.
     """
     specs = tuple(options.spec(cls) for cls in (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions))
-    return memoized(island, ("mesh", *specs), lambda: _build_mesh(island, *specs))
+    # The tile count shapes the bottom cap (one piece per tile, :func:`_bottom_cap`), nothing else.
+    tiles = int(getattr(options, "tiles", 1))
+    return memoized(island, ("mesh", *specs, tiles), lambda: _build_mesh(island, *specs, tiles=tiles))
 
 
 def _build_mesh(island, mesh: MeshOptions, heights: HeightOptions, units: UnitsOptions,
-                colours: PaletteOptions) -> IslandMesh:
+                colours: PaletteOptions, tiles: int = 1) -> IslandMesh:
     height = elevation_to_metres(island.elevation, heights)
     base = -(heights.depth_scale + BASE_MARGIN) * heights.height_scale
     colors = _cell_colors(island, colours.show_freshwater)
@@ -99,7 +102,7 @@ def _build_mesh(island, mesh: MeshOptions, heights: HeightOptions, units: UnitsO
     else:
         raise ValueError(f"unknown mesh_style {mesh.mesh_style!r}")
     report("mesh", 2, 4)
-    parts.append(_bottom_cap(island, base))
+    parts.append(_bottom_cap(island, base, tiles))
     report("mesh", 3, 4)
     result = _assemble(island, units.meters_per_unit, parts, colors)
     report("mesh", 4, 4)
@@ -205,31 +208,89 @@ def _smooth_top_and_skirt(island, height: np.ndarray, base: float) -> tuple[_Par
     return top, _walls(island, ec, owner, chains, levels)
 
 
-def _bottom_cap(island, base: float) -> _Part:
-    """The square base: a fan from the canvas centre to the border corners, facing down."""
+def _bottom_cap(island, base: float, tiles: int = 1) -> _Part:
+    """The square base, facing down: a fan from the canvas centre to the border corners, or with
+    ``tiles`` K > 1 one piece per tile (:func:`_tile_cap`), so each tile's cap lies in its square."""
     s = island.canvas_size
     ring = np.unique(island.edge_corners[island.edge_cells[:, 1] < 0])
     xy = island.corners[ring]
     # Every border corner lies exactly on the canvas border, so the angle about the centre orders
     # them along it, and consecutive ones are the ends of one border edge.
     angle = np.arctan2(xy[:, 1] - s / 2, xy[:, 0] - s / 2)
-    xy = np.concatenate([xy[np.argsort(angle, kind="stable")], [[s / 2, s / 2]]])
-    r = len(xy) - 1
-    i = np.arange(r)
-    # Increasing angle in (x, y) is counter-clockwise there, i.e. faces +Y; this order faces -Y.
-    faces = np.column_stack([np.full(r, r), i, (i + 1) % r])
+    xy = xy[np.argsort(angle, kind="stable")]
+    piece = _tile_cap(xy, s, tiles) if tiles > 1 else None
+    if piece is None:
+        xy = np.concatenate([xy, [[s / 2, s / 2]]])
+        r = len(xy) - 1
+        i = np.arange(r)
+        # Increasing angle in (x, y) is counter-clockwise there, i.e. faces +Y; this order faces -Y.
+        faces = np.column_stack([np.full(r, r), i, (i + 1) % r])
+    else:
+        xy, faces = piece
     down = np.array([0.0, -1.0, 0.0])
+    nv, nf = len(xy), len(faces)
     return _Part(
         xy=xy,
-        y=np.full(r + 1, base),
+        y=np.full(nv, base),
         faces=faces,
-        face_normals=np.tile(down, (r, 1)),
-        vertex_normals=np.tile(down, (r + 1, 1)),
-        cell_of_vertex=np.full(r + 1, -1, dtype=np.int64),
-        cell_of_face=np.full(r, -1, dtype=np.int64),
+        face_normals=np.tile(down, (nf, 1)),
+        vertex_normals=np.tile(down, (nv, 1)),
+        cell_of_vertex=np.full(nv, -1, dtype=np.int64),
+        cell_of_face=np.full(nf, -1, dtype=np.int64),
         kind=BASE,
         uv_xy=xy,
     )
+
+
+def _tile_cap(ring: np.ndarray, s: float, k: int):
+    """The bottom cap cut into K x K pieces, each inside its tile's square, or None where the cells
+    are too coarse for that (a tile side with no border edge): then the one fan serves.
+
+    Each border edge (consecutive ``ring`` corners, in angle order about the canvas centre) goes to
+    the tile its midpoint lies in; a tile's piece is a fan from the tile's centre over its border
+    edges and the inner tile-grid points ``(a s / K, b s / K)`` at its corners, so neighbouring
+    pieces meet edge to edge (the corner where the border edges change tile, or two grid points)
+    and the skirt's bottom edges stay the cap's edges: the solid is as closed as before.
+
+    Returns
+    -------
+    xy : (v, 2) float64, the ring corners, then the inner grid points, then the tile centres
+    faces : (f, 3) int64, tile by tile (row by row), each facing -Y
+    """
+    r = len(ring)
+    step = s / k
+    mid = (ring + np.roll(ring, -1, axis=0)) / 2.0  # edge e runs from ring[e] to ring[e + 1]
+    col = np.clip(np.floor(mid / step), 0, k - 1).astype(np.int64)
+    edge_tile = col[:, 1] * k + col[:, 0]
+    on_border = np.zeros((k, k), dtype=bool)
+    on_border[[0, -1], :] = on_border[:, [0, -1]] = True
+    if len(np.unique(edge_tile)) != int(on_border.sum()):
+        return None
+    grid = np.array([(a * step, b * step) for b in range(1, k) for a in range(1, k)]).reshape(-1, 2)
+    centres = (np.array([(i, j) for j in range(k) for i in range(k)], dtype=np.float64) + 0.5) * step
+    xy = np.concatenate([ring, grid, centres])
+    faces = []
+    for t in range(k * k):
+        i, j = t % k, t // k
+        edges = np.flatnonzero(edge_tile == t)
+        points = np.unique(np.concatenate([edges, (edges + 1) % r]))
+        inner = [r + (b - 1) * (k - 1) + (a - 1) for a in (i, i + 1) for b in (j, j + 1) if 0 < a < k and 0 < b < k]
+        points = np.concatenate([points, np.asarray(inner, dtype=np.int64)])
+        c = centres[t]
+        # Around the tile centre in increasing angle, the fan faces -Y as the single cap's does.
+        order = np.argsort(np.arctan2(xy[points, 1] - c[1], xy[points, 0] - c[0]), kind="stable")
+        p = points[order]
+        fan = np.column_stack([np.full(len(p), r + len(grid) + t), p, np.roll(p, -1)])
+        lo = np.array([i, j]) * step
+        if (np.abs(xy[points] - (lo + step / 2)) > step).any():  # a chain reaching past the next tile
+            return None
+        faces.append(fan)
+    faces = np.concatenate(faces)
+    a, b, c = xy[faces[:, 0]], xy[faces[:, 1]], xy[faces[:, 2]]
+    cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    if not (cross > 0).all():  # a piece not star-shaped about its centre: keep the one fan
+        return None
+    return xy, faces
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -48,7 +48,7 @@ def author_geometry(stage: Usd.Stage, island, options, geometry: TerrainGeometry
 
     ``river_ribbons``: rivers as a Mesh of ribbons (usdz; ARKit has no BasisCurves), not curves."""
     UsdGeom.Scope.Define(stage, GEOM)
-    if getattr(options, "tiles", 1) > 1:
+    if getattr(options, "tiles", 1) > 1 or getattr(options, "lods", 0):
         UsdGeom.Scope.Define(stage, TILES)
     for prim in geometry.prims:
         author_terrain(stage, prim, groups)
@@ -60,18 +60,44 @@ def author_geometry(stage: Usd.Stage, island, options, geometry: TerrainGeometry
 
 
 def author_terrain(stage: Usd.Stage, prim: TerrainPrim, groups: LookGroups) -> None:
-    """The terrain (or one tile of it) with its per-face primvars and biome subsets."""
-    mesh = author_mesh(stage, prim.path, prim.arrays)
+    """The terrain (or one tile of it) with its per-face primvars and biome subsets; with LOD
+    levels, the same inside each variant of the tile's variantSet "LOD" (:func:`_author_levels`)."""
+    if prim.levels:
+        _author_levels(stage, prim, groups)
+        return
+    _author_terrain_mesh(stage, prim.path, prim.arrays, prim.primvars, prim.subsets, groups)
+
+
+def _author_terrain_mesh(stage: Usd.Stage, path: str, arrays: dict, primvars: tuple, subsets: tuple,
+                         groups: LookGroups) -> None:
+    mesh = author_mesh(stage, path, arrays)
     pv = UsdGeom.PrimvarsAPI(mesh)
     # Per-face cell attributes, every one of the island's cell_data; faces of no cell (the
     # bottom cap) read -1, 0 or false.
-    for pname, vtype, values in prim.primvars:
+    for pname, vtype, values in primvars:
         pv.CreatePrimvar(pname, vtype, UsdGeom.Tokens.uniform).Set(values)
-    for g, faces in prim.subsets:
+    for g, faces in subsets:
         UsdGeom.Subset.CreateGeomSubset(
             mesh, groups.prim(g), UsdGeom.Tokens.face, faces,
             UsdShade.Tokens.materialBind, UsdGeom.Tokens.partition)
     UsdGeom.Subset.SetFamilyType(mesh, UsdShade.Tokens.materialBind, UsdGeom.Tokens.partition)
+
+
+def _author_levels(stage: Usd.Stage, prim: TerrainPrim, groups: LookGroups) -> None:
+    """A tile as a Mesh whose variantSet "LOD" holds every level, "LOD0" selected: each variant
+    authors the whole mesh (points, faces, normals, primvars, the biome subsets), since opinions
+    on the prim itself would be stronger than any variant's. Every level has the subsets of
+    LOD0's groups (a level's faces fall in those groups), so the looks bind the same paths."""
+    mesh = UsdGeom.Mesh.Define(stage, prim.path)
+    vset = mesh.GetPrim().GetVariantSets().AddVariantSet("LOD")
+    levels = ((prim.arrays, prim.primvars, prim.subsets), *prim.levels)
+    for level in range(len(levels)):
+        vset.AddVariant(f"LOD{level}")
+    for level, (arrays, primvars, subsets) in enumerate(levels):
+        vset.SetVariantSelection(f"LOD{level}")
+        with vset.GetVariantEditContext():
+            _author_terrain_mesh(stage, prim.path, arrays, primvars, subsets, groups)
+    vset.SetVariantSelection("LOD0")
 
 
 def author_collision(stage: Usd.Stage, island, options, render_triangles: int) -> None:

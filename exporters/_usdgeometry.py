@@ -21,6 +21,7 @@ from islandkit.biomes import FRESHWATER_COLOR
 from .mesh.assembly import BASE_COLOR
 from .mesh.sea import build_sea_surface
 from .mesh.terrain import build_mesh
+from .mesh.lod import tile_lods
 from .tiles import tile_meshes, tile_name
 
 __all__ = ["terrain_geometry", "TerrainGeometry", "TerrainPrim", "LookGroups", "ROOT", "PRODUCT"]
@@ -137,12 +138,15 @@ class TerrainPrim:
     primvars : ``(name, Sdf value type, Vt array)`` per face: ``cellId``, ``faceKind`` and every
         cell attribute, in authoring order
     subsets : ``(group, Vt.IntArray of its face indices)`` per look group present on this prim
+    levels : with ``lods``, ``(arrays, primvars, subsets)`` of LOD1 .. LODN (the subsets of the
+        same groups, a level's faces falling in LOD0's groups), authored as variants "LOD1" ..
     """
 
     path: str
     arrays: dict
     primvars: tuple
     subsets: tuple
+    levels: tuple = ()
 
     @property
     def groups(self) -> list[int]:
@@ -181,9 +185,11 @@ def terrain_geometry(island, options) -> TerrainGeometry:
     from .texture import PaletteOptions
     from .normalmap import NormalTextureOptions
     from .tiles import TileOptions
+    from .mesh.lod import LodOptions
 
     return shared(island, PRODUCT, _build_geometry, options,
-                  (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions, TileOptions, NormalTextureOptions),
+                  (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions, TileOptions, LodOptions,
+                   NormalTextureOptions),
                   options.up_axis)
 
 
@@ -211,12 +217,13 @@ def _build_geometry(island, options, up_axis: str) -> TerrainGeometry:
     n_faces = len(terrain.faces)
     cell_of_face = np.asarray(terrain.cell_of_face)
     face_kind = np.asarray(terrain.face_kind)
-    if getattr(options, "tiles", 1) > 1:
-        # Faces by centroid (exporters.tiles), in place of TERRAIN.
-        parts = [(f"{TILES}/{tile_name(i, j)}", _mesh_fields(part), part.faces_of_terrain)
-                 for i, j, part in tile_meshes(island, terrain, options)]
-    else:
-        parts = [(TERRAIN, _mesh_fields(terrain), None)]
+    lods = {}
+    if getattr(options, "tiles", 1) > 1 or getattr(options, "lods", 0):
+        # Faces by centroid (exporters.tiles), in place of TERRAIN; with lods each tile's levels.
+        tiles = tile_meshes(island, terrain, options)
+        lods = {tile_name(i, j): levels for (i, j), levels in tile_lods(island, terrain, tiles, options).items()}
+        parts = [(f"{TILES}/{tile_name(i, j)}", _mesh_fields(part), part.faces_of_terrain) for i, j, part in tiles]
+        del tiles
     # From here on only these arrays are read: unless a format still to run reads the mesh, drop it,
     # so that _mesh_arrays frees each of its arrays once converted (about 2 GB at a million cells).
     del terrain
@@ -233,7 +240,14 @@ def _build_geometry(island, options, up_axis: str) -> TerrainGeometry:
         pick = (lambda a: a) if chosen is None else (lambda a: a[chosen])  # noqa: E731
         primvars = _face_primvars(island, pick(cell_of_face), pick(face_kind), pick(row))
         subsets = _group_subsets(pick(face_group), groups if chosen is None else None)
-        prims.append(TerrainPrim(path, arrays, primvars, subsets))
+        levels = []
+        for level in lods.pop(path.rsplit("/", 1)[-1], ()):
+            level_row = np.where(level.cell_of_face >= 0, level.cell_of_face, island.n_cells).astype(np.int32)
+            present = tuple(g for g, _ in subsets)
+            levels.append((_mesh_arrays(_mesh_fields(level), points),
+                           _face_primvars(island, level.cell_of_face, level.face_kind, level_row),
+                           _group_subsets(_face_groups(island, options.show_freshwater, level_row), present)))
+        prims.append(TerrainPrim(path, arrays, primvars, subsets, tuple(levels)))
     sea = None
     if options.sea:
         sea_mesh = build_sea_surface(island, options)

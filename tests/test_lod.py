@@ -137,3 +137,41 @@ def test_lods_with_quantize_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "lods" in err[0] and "gltf_quantize" in err[0]
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("layout", ["layered", "single"])
+def test_usd_lod_variants(island, levels, tmp_path, layout):
+    """Each tile prim has a variantSet "LOD" (LOD0 selected); every variant is a valid mesh whose
+    points are that level's glTF positions and whose biome subsets still partition its faces."""
+    pytest.importorskip("pxr")
+    import exporters
+    from helpers import assert_usd_valid
+    from pxr import Usd, UsdGeom
+
+    extra = {"usd_layout": "single"} if layout == "single" else {}
+    paths = exporters.export(island, "usd", tmp_path, "isl", **OPTS, **extra)
+    top = tmp_path / ("isl.usdc" if extra else "isl.usda")
+    for p in paths:
+        if p.suffix in (".usda", ".usdc"):
+            assert_usd_valid(p)
+    stage = Usd.Stage.Open(str(top))
+    for (i, j), per_level in levels.items():
+        prim = stage.GetPrimAtPath(f"/Island/Geom/Tiles/Tile_x{i}_y{j}")
+        vset = prim.GetVariantSets().GetVariantSet("LOD")
+        assert vset.GetVariantNames() == [f"LOD{k}" for k in range(LODS + 1)]
+        assert vset.GetVariantSelection() == "LOD0"
+        for level in range(LODS + 1):
+            vset.SetVariantSelection(f"LOD{level}")
+            mesh = UsdGeom.Mesh(prim)
+            points = np.asarray(mesh.GetPointsAttr().Get())
+            v, f, _ = per_level[level]
+            assert np.array_equal(points, v), level  # +Y up: the same float32 positions as the glTF
+            n = len(mesh.GetFaceVertexCountsAttr().Get())
+            assert n == len(f)
+            lo, hi = np.asarray(mesh.GetExtentAttr().Get())
+            assert np.allclose(lo, points.min(axis=0)) and np.allclose(hi, points.max(axis=0))
+            assert len(UsdGeom.PrimvarsAPI(mesh).GetPrimvar("cellId").Get()) == n
+            subsets = UsdGeom.Subset.GetAllGeomSubsets(mesh)
+            faces = np.sort(np.concatenate([np.asarray(s.GetIndicesAttr().Get(), dtype=np.int64) for s in subsets]))
+            assert np.array_equal(faces, np.arange(n))
+        vset.SetVariantSelection("LOD0")

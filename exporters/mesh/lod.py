@@ -187,8 +187,13 @@ def _level(points, faces, tile, fixed, kind, level, target, s, mpu, table, sites
         normals[found >= 0] = np.asarray(tile.vertex_normals)[found[found >= 0]]
     canvas_xy = np.column_stack([points[:, 0], points[:, 2]]) / mpu + s / 2
     cell = sites.query(canvas_xy)[1].astype(np.int64)
+    # A face's cell: the nearest site among the cells LOD0's tile has, so a level's faces fall in
+    # the look groups (biome subsets) LOD0 has (USD's variants override those subsets).
+    own = np.unique(np.asarray(tile.cell_of_vertex))
+    own = own[own >= 0]
     centroid = canvas_xy[faces].mean(axis=1)
-    face_cell = sites.query(centroid)[1].astype(np.int64)
+    face_cell = own[cKDTree(sites.data[own]).query(centroid)[1]].astype(np.int64) if len(own) else \
+        sites.query(centroid)[1].astype(np.int64)
     # The kept skirt and cap faces with their own vertices (renumbered after the surface's).
     kept = tile.faces[fixed]
     used = np.unique(kept)

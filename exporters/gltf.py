@@ -6,12 +6,16 @@ Layout of the asset::
       node "Island"  mesh "Island": POSITION, NORMAL, TEXCOORD_0, COLOR_0, _CELL_ID, UNSIGNED_INT indices
                      material "Island": PBR, baseColorTexture = the biome texture, metallic 0, roughness 1
                      with ``tiles`` K > 1: no mesh of its own but K x K children "Tile_x{i}_y{j}",
-                     each a mesh of the terrain faces whose centroid lies in that tile (:mod:`exporters.tiles`)
+                     each a mesh of the terrain faces whose centroid lies in that tile (:mod:`exporters.tiles`);
+                     with ``lods`` N each tile node holds children "Tile_x{i}_y{j}_LOD0" .. "_LOD{N}"
+                     (:mod:`exporters.mesh.lod`)
       node "Sea"     (``options.sea``) a flat square at 0 m, material "Sea": translucent blue, BLEND
       node "Water"   (islands with rivers or lakes) lake surfaces at their level and river ribbons on
                      the terrain (:mod:`exporters.mesh.water`), material "Water": blue, BLEND, glossy
       node "IslandCollision-colonly" (``options.collision``) the simplified collision solid
                      (:mod:`exporters.mesh.collision`), POSITION and indices only, no material
+      node "IslandNavmesh-navmesh" (``options.navmesh``) the navigation mesh
+                     (:mod:`exporters.mesh.navmesh`), POSITION and indices only, no material
 
 Conventions: +Y up, metres, right-handed, counter-clockwise front faces (see :mod:`exporters.mesh`
 for the frame: seen from above the island looks exactly like the PNG texture, which is sampled with
@@ -63,6 +67,7 @@ from .mesh.collision import CollisionOptions, build_collision
 from .mesh.colors import srgb_to_linear
 from .mesh.islandmesh import IslandMesh
 from .mesh.lod import LodOptions, check_lods, lod_name, tile_lods
+from .mesh.navmesh import NAVMESH_NODE, NavmeshOptions, build_navmesh, walkable_png
 from .mesh.sea import SEA_ALPHA, SEA_COLOR, build_sea_surface
 from .mesh.shared import build_shared_mesh
 from .mesh.terrain import MeshOptions, build_mesh
@@ -95,6 +100,8 @@ CELL_ID_ATTRIBUTE = "_CELL_ID"
 #: png format writes, so both formats can share a folder.
 GLTF_NORMAL_SUFFIX = ".normalmap.png"
 KHR_MESH_QUANTIZATION = "KHR_mesh_quantization"
+#: Beside the glTF with ``navmesh``: where the navigation mesh lies, seen from above (8-bit, texture size).
+WALKABLE_SUFFIX = ".walkable.png"
 #: The collision mesh's node (``collision``): Godot's "-colonly" suffix makes it a static collider,
 #: and its importer names that StaticBody after the rest of the name, COLLISION_BODY ("Island-colonly"
 #: gave "Island2", "Island" being the render mesh's node).
@@ -115,12 +122,17 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     """Write ``NAME.glb``, or with ``options.gltf_separate`` ``NAME.gltf`` + ``NAME.bin`` +
     ``NAME.basecolor.png`` (relative URIs); return the paths written."""
     folder = Path(folder)
+    walkable = []
+    if getattr(options, "navmesh", False):
+        walkable = [folder / f"{name}{WALKABLE_SUFFIX}"]
+        walkable[0].write_bytes(walkable_png(island, build_navmesh(island, options), options.texture_size,
+                                             options.meters_per_unit))
     if not options.gltf_separate:
         document = gltf_document(island, options)
         path = folder / f"{name}.glb"
         with open(path, "wb") as fh:
             document.write_glb(fh)
-        return [path]
+        return [path, *walkable]
     bin_name, png_name, normal_name = f"{name}.bin", f"{name}.basecolor.png", f"{name}{GLTF_NORMAL_SUFFIX}"
     document = gltf_document(island, options, buffer_uri=file_uri(bin_name), image_uri=file_uri(png_name),
                              normal_uri=file_uri(normal_name))
@@ -133,7 +145,7 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     if document.normal is not None:
         (folder / normal_name).write_bytes(document.normal)
         paths.append(folder / normal_name)
-    return paths
+    return [*paths, *walkable]
 
 
 def file_uri(file_name: str) -> str:
@@ -200,6 +212,8 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     _add_water(doc, buf, island, options, quantize)
     if getattr(options, "collision", False):
         _add_collision(doc, buf, island, options, quantize, render_triangles=len(terrain.faces))
+    if getattr(options, "navmesh", False):
+        _add_navmesh(doc, buf, island, options, quantize)
     _add_texture(doc, buf, png, image_uri)
     if normal is not None:
         _add_normal_texture(doc, buf, normal, normal_uri)
@@ -333,6 +347,23 @@ def _add_water(doc: dict, buf: GltfBuffer, island, options, quantize: bool) -> N
     node = {"name": "Water", "mesh": len(doc["meshes"])}
     doc["meshes"].append(_mesh_entry(doc, buf, "Water", surface, material=len(doc["materials"]) - 1,
                                       full=False, node=node if quantize else None))
+    _add_scene_node(doc, node)
+
+
+def _add_navmesh(doc: dict, buf: GltfBuffer, island, options, quantize: bool) -> None:
+    """Node "IslandNavmesh-navmesh": the navigation mesh (:mod:`exporters.mesh.navmesh`), POSITION and
+    indices only, no material. Godot's importer makes a NavigationMeshInstance of a "-navmesh" node;
+    other engines see a plain mesh to hand their navigation system."""
+    nav = build_navmesh(island, options)
+    position = buf.accessor(doc, nav.vertices, FLOAT, "VEC3", ARRAY_BUFFER, bounds=True)
+    if quantize and len(nav.vertices) <= INDEX16_VERTICES:
+        indices = buf.index16_accessor(doc, nav.faces.reshape(-1))
+    else:
+        indices = buf.accessor(doc, nav.faces.reshape(-1), UNSIGNED_INT, "SCALAR", ELEMENT_ARRAY_BUFFER)
+    node = {"name": NAVMESH_NODE, "mesh": len(doc["meshes"]),
+            "extras": {"walkable_slope_deg": float(options.walkable_slope), "triangles": len(nav.faces)}}
+    doc["meshes"].append({"name": NAVMESH_NODE, "primitives": [{"attributes": {"POSITION": position},
+                                                                "indices": indices, "mode": 4}]})
     _add_scene_node(doc, node)
 
 
@@ -566,9 +597,9 @@ def _mesh_entry(doc: dict, buf: GltfBuffer, name: str, mesh: IslandMesh, materia
 
 
 FORMAT = Format(
-    "gltf", (".glb", ".gltf", ".bin", ".basecolor.png", GLTF_NORMAL_SUFFIX),
+    "gltf", (".glb", ".gltf", ".bin", ".basecolor.png", GLTF_NORMAL_SUFFIX, WALKABLE_SUFFIX),
     "elevation mesh as binary glTF 2.0 with embedded biome texture", write,
     options=(MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, GltfOptions,
-             CollisionOptions, TileOptions, LodOptions, NormalTextureOptions, HeightmapOptions),
+             CollisionOptions, TileOptions, LodOptions, NavmeshOptions, NormalTextureOptions, HeightmapOptions),
     order=40,
 )

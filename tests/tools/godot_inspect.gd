@@ -2,7 +2,8 @@ extends SceneTree
 # Loads an already-imported glTF scene (res:// path in env GODOT_INSPECT_RES) and prints one line
 # "GODOT_SUMMARY: {json}": per MeshInstance its name, world AABB and per surface the vertex, colour
 # and UV counts, the mean vertex colour and the albedo texture size; and every StaticBody with its
-# CollisionShapes (shape class, face count). Run by godot_import.py.
+# CollisionShapes (shape class, face count); every NavigationMeshInstance with its polygon and vertex
+# counts. Run by godot_import.py.
 
 func _vec(v):
 	return [v.x, v.y, v.z]
@@ -50,6 +51,14 @@ func _bodies(node, out):
 	for child in node.get_children():
 		_bodies(child, out)
 
+func _navmeshes(node, out):
+	# NavigationMeshInstances (Godot's importer makes one of a "-navmesh" node) and their polygons.
+	if node is NavigationMeshInstance and node.navmesh != null:
+		out.append({"name": node.name, "polygons": node.navmesh.get_polygon_count(),
+			"vertices": node.navmesh.get_vertices().size()})
+	for child in node.get_children():
+		_navmeshes(child, out)
+
 func _init():
 	var path = OS.get_environment("GODOT_INSPECT_RES")
 	var out = {"resource": path, "engine": Engine.get_version_info().string, "error": null}
@@ -65,6 +74,9 @@ func _init():
 		var bodies = []
 		_bodies(root, bodies)
 		out["static_bodies"] = bodies
+		var navs = []
+		_navmeshes(root, navs)
+		out["navigation_meshes"] = navs
 		if meshes.empty():
 			out["error"] = "the imported scene has no MeshInstance"
 	print("GODOT_SUMMARY: " + to_json(out))

@@ -83,6 +83,7 @@ nav:
   - Engines:
       - Targets and recipes: engines/index.md
       - Engine outputs: engines/outputs.md
+      - LOD tiles and navmesh: engines/lod-navmesh.md
   - Batch: batch.md
   - Terrain model:
       - The pipeline: terrain/index.md

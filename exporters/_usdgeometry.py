@@ -224,6 +224,8 @@ def _build_geometry(island, options, up_axis: str) -> TerrainGeometry:
         lods = {tile_name(i, j): levels for (i, j), levels in tile_lods(island, terrain, tiles, options).items()}
         parts = [(f"{TILES}/{tile_name(i, j)}", _mesh_fields(part), part.faces_of_terrain) for i, j, part in tiles]
         del tiles
+    else:
+        parts = [(TERRAIN, _mesh_fields(terrain), None)]
     # From here on only these arrays are read: unless a format still to run reads the mesh, drop it,
     # so that _mesh_arrays frees each of its arrays once converted (about 2 GB at a million cells).
     del terrain

@@ -175,3 +175,13 @@ def test_usd_lod_variants(island, levels, tmp_path, layout):
             faces = np.sort(np.concatenate([np.asarray(s.GetIndicesAttr().Get(), dtype=np.int64) for s in subsets]))
             assert np.array_equal(faces, np.arange(n))
         vset.SetVariantSelection("LOD0")
+
+
+def test_lods_without_tiles_make_the_island_one_tile(island, tmp_path):
+    import exporters
+
+    path, = exporters.export(island, "gltf", tmp_path, "isl", texture_size=64, lods=1)
+    doc, _ = read_glb(path)
+    tile, = [doc["nodes"][c] for c in doc["nodes"][0]["children"]]
+    assert tile["name"] == "Tile_x0_y0"
+    assert [doc["nodes"][c]["name"] for c in tile["children"]] == ["Tile_x0_y0_LOD0", "Tile_x0_y0_LOD1"]

@@ -359,7 +359,8 @@ def test_quantized_separate_gltf_is_valid(small_island, tmp_path):
 def test_blender_imports_the_quantized_gltf_at_the_right_size(small_island, tmp_path):
     """Blender 3.4 reads KHR_mesh_quantization: the same box, the same triangles, textured, with
     the shared vertices kept (one Blender vertex each) and, with no NORMAL in the file, every face
-    shaded flat, as glTF asks of readers; tiled, the tiles are the island's triangles."""
+    shaded flat, as glTF asks of readers; tiled, the tiles are the island's triangles (with the
+    bottom cap cut per tile: exporters.mesh.terrain._tile_cap)."""
     from exporters.mesh.shared import build_shared_mesh
     from helpers import blender_summary
 
@@ -384,7 +385,10 @@ def test_blender_imports_the_quantized_gltf_at_the_right_size(small_island, tmp_
     (material,) = [m for m in b["materials"] if m["name"] in island["materials"]]
     assert material["base_color_image"] is not None
     tiles = [m for m in t["meshes"] if m["object"].startswith("Tile_")]
-    assert len(tiles) == 4 and sum(m["faces"] for m in tiles) == plain_island["faces"]
+    tiled_faces = len(build_shared_mesh(small_island, ExportOptions(**terraced, tiles=2)).faces)
+    assert len(tiles) == 4 and sum(m["faces"] for m in tiles) == tiled_faces
+    # the cap: each of the 4 pieces fans over its border edges plus the two to the inner grid point
+    assert tiled_faces - plain_island["faces"] == 8
     assert all(m["smooth_faces"] == 0 and m["uv_layers"] for m in tiles)
 
 

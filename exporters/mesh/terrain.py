@@ -82,7 +82,7 @@ def build_mesh(island, options) -> IslandMesh:
     specs = tuple(options.spec(cls) for cls in (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions))
     # The tile count shapes the bottom cap (one piece per tile, :func:`_bottom_cap`), nothing else.
     tiles = int(getattr(options, "tiles", 1))
-    return memoized(island, ("mesh", *specs, tiles), lambda: _build_mesh(island, *specs, tiles=tiles))
+    return memoized(island, ("mesh", *specs, tiles), lambda: _build_mesh(island, *specs, tiles))
 
 
 def _build_mesh(island, mesh: MeshOptions, heights: HeightOptions, units: UnitsOptions,

@@ -87,25 +87,30 @@ def river_faces(vertices: np.ndarray, faces: np.ndarray, curves) -> np.ndarray:
     hit = np.zeros(len(faces), dtype=bool)
     if not curves or not len(faces):
         return hit
-    samples, radius = [], []
-    for c in curves:
-        p, w = np.asarray(c.points)[:, [0, 2]], np.asarray(c.widths, dtype=np.float64)
-        for a, b, wa, wb in zip(p[:-1], p[1:], w[:-1], w[1:]):
-            half = max(min(wa, wb) / 2.0, 1e-6)
-            n = int(np.ceil(np.linalg.norm(b - a) / half)) + 1
-            t = np.linspace(0.0, 1.0, n)[:, None]
-            samples.append(a + t * (b - a))
-            radius.append(np.full(n, max(wa, wb) / 2.0))
-    samples, radius = np.concatenate(samples), np.concatenate(radius)
+    # Every segment of every centre line (a -> b, widths wa, wb), sampled every half of its
+    # narrower width, each sample with the wider half width: whole-array, no loop per segment.
+    a = np.concatenate([np.asarray(c.points)[:-1, [0, 2]] for c in curves])
+    b = np.concatenate([np.asarray(c.points)[1:, [0, 2]] for c in curves])
+    wa = np.concatenate([np.asarray(c.widths, dtype=np.float64)[:-1] for c in curves])
+    wb = np.concatenate([np.asarray(c.widths, dtype=np.float64)[1:] for c in curves])
+    half = np.maximum(np.minimum(wa, wb) / 2.0, 1e-6)
+    per = np.ceil(np.linalg.norm(b - a, axis=1) / half).astype(np.int64) + 1
+    seg = np.repeat(np.arange(len(a)), per)
+    t = (np.arange(len(seg)) - np.repeat(np.cumsum(per) - per, per)) / np.repeat(per - 1, per).clip(1)
+    samples = a[seg] + t[:, None] * (b[seg] - a[seg])
+    radius = np.maximum(wa, wb)[seg] / 2.0
     tri = vertices[faces][:, :, [0, 2]]
     centroid = tri.mean(axis=1)
     reach = np.linalg.norm(tri - centroid[:, None], axis=2).max(axis=1)
-    tree = cKDTree(centroid)
-    near = tree.query_ball_point(samples, radius + reach.max())
-    pairs = [(s, f) for s, fs in enumerate(near) for f in fs]
-    if not pairs:
+    near = cKDTree(centroid).query_ball_point(samples, radius + reach.max())
+    counts = np.fromiter(map(len, near), dtype=np.int64, count=len(near))
+    if not counts.sum():
         return hit
-    s_idx, f_idx = np.asarray(pairs).T
+    s_idx = np.repeat(np.arange(len(samples)), counts)
+    f_idx = np.fromiter((f for fs in near for f in fs), dtype=np.int64, count=int(counts.sum()))
+    # a candidate farther than its face's own reach plus the ribbon's half width cannot touch it
+    close = np.linalg.norm(samples[s_idx] - centroid[f_idx], axis=1) <= radius[s_idx] + reach[f_idx]
+    s_idx, f_idx = s_idx[close], f_idx[close]
     d = _point_triangle_distance(samples[s_idx], tri[f_idx])
     hit[f_idx[d <= radius[s_idx]]] = True
     return hit

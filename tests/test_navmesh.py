@@ -82,7 +82,8 @@ def test_walkable_png_is_the_navmesh_from_above(island, written):
     # the pixel under the centroid of every navmesh triangle whose inradius passes 0.75 px is
     # walkable (its centre, within 0.71 px of the centroid, is inside); every sea pixel is not
     tri = v[f][:, :, [0, 2]] + s / 2
-    area = np.abs(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])) / 2
+    u, w = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    area = np.abs(u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]) / 2
     perimeter = np.linalg.norm(tri - np.roll(tri, -1, axis=1), axis=2).sum(axis=1)
     big = 2 * area / perimeter > 0.75 * s / 256
     c = np.floor(tri[big].mean(axis=1) / s * 256).astype(int)

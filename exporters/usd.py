@@ -67,8 +67,8 @@ _OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOpt
             CollisionOptions, TileOptions, LodOptions, NormalTextureOptions)
 _PXR = (("pxr", "usd-core"),)
 #: The shared products both read (islandkit.formats.memoized): the USD terrain's Vt arrays
-#: (``_usdgeometry.PRODUCT``), the texture, the water and collision meshes.
-_USES = ("usd terrain", "texture_png", "water_mesh", "collision mesh")
+#: (``_usdgeometry.PRODUCT``), the texture, the water and collision meshes, the LOD tiles.
+_USES = ("usd terrain", "texture_png", "water_mesh", "collision mesh", "lod tiles")
 
 
 def _usdz_uses(options) -> tuple[str, ...]:

@@ -185,3 +185,15 @@ def test_lods_without_tiles_make_the_island_one_tile(island, tmp_path):
     tile, = [doc["nodes"][c] for c in doc["nodes"][0]["children"]]
     assert tile["name"] == "Tile_x0_y0"
     assert [doc["nodes"][c]["name"] for c in tile["children"]] == ["Tile_x0_y0_LOD0", "Tile_x0_y0_LOD1"]
+
+
+def test_gltf_and_usd_share_one_decimation(island, tmp_path, monkeypatch):
+    pytest.importorskip("pxr")
+    from exporters.mesh import lod
+    from islandkit.formats import ExportOptions, export_many
+
+    calls = []
+    build = lod._tile_lods
+    monkeypatch.setattr(lod, "_tile_lods", lambda *a: calls.append(1) or build(*a))
+    export_many(island, ["gltf", "usd"], tmp_path, "isl", ExportOptions(**OPTS))
+    assert len(calls) == 1

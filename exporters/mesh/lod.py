@@ -127,12 +127,24 @@ def skirt_faces(vertices: np.ndarray, faces: np.ndarray, face_kind: np.ndarray, 
 
 def tile_lods(island, terrain, tiles, options) -> dict:
     """``{(i, j): [LOD1, ..., LODN]}`` (:class:`LodMesh`) for the tiles ``[(i, j, TileMesh)]`` of
-    ``terrain`` (:func:`exporters.tiles.tile_meshes`)."""
+    ``terrain`` (:func:`exporters.tiles.tile_meshes`), built once per export: the glTF and USD
+    formats share them (product ``"lod tiles"``, keyed by what the terrain and its tiles are made of;
+    with ``normal_texture`` the terrain's normals point up, which LOD0's locked border keeps)."""
     n = int(options.lods)
     if n == 0:
         return {}
-    return _tile_lods(island, terrain, tiles, n, float(options.lod_ratio), float(options.meters_per_unit),
-                      options.mesh_style == "terraced")
+    from islandkit.formats import memoized
+
+    from ..heights import HeightOptions, UnitsOptions
+    from ..texture import PaletteOptions
+    from ..tiles import TileOptions
+    from .terrain import MeshOptions
+
+    key = ("lod tiles", *(options.spec(c) for c in (MeshOptions, HeightOptions, UnitsOptions, PaletteOptions,
+                                                      TileOptions, LodOptions)),
+           bool(getattr(options, "normal_texture", False)))
+    return memoized(island, key, lambda: _tile_lods(island, terrain, tiles, n, float(options.lod_ratio),
+                                                    float(options.meters_per_unit), options.mesh_style == "terraced"))
 
 
 def _colour_table(terrain) -> np.ndarray:

@@ -6,12 +6,16 @@ Layout of the asset::
       node "Island"  mesh "Island": POSITION, NORMAL, TEXCOORD_0, COLOR_0, _CELL_ID, UNSIGNED_INT indices
                      material "Island": PBR, baseColorTexture = the biome texture, metallic 0, roughness 1
                      with ``tiles`` K > 1: no mesh of its own but K x K children "Tile_x{i}_y{j}",
-                     each a mesh of the terrain faces whose centroid lies in that tile (:mod:`exporters.tiles`)
+                     each a mesh of the terrain faces whose centroid lies in that tile (:mod:`exporters.tiles`);
+                     with ``lods`` N each tile node holds children "Tile_x{i}_y{j}_LOD0" .. "_LOD{N}"
+                     (:mod:`exporters.mesh.lod`)
       node "Sea"     (``options.sea``) a flat square at 0 m, material "Sea": translucent blue, BLEND
       node "Water"   (islands with rivers or lakes) lake surfaces at their level and river ribbons on
                      the terrain (:mod:`exporters.mesh.water`), material "Water": blue, BLEND, glossy
       node "IslandCollision-colonly" (``options.collision``) the simplified collision solid
                      (:mod:`exporters.mesh.collision`), POSITION and indices only, no material
+      node "IslandNavmesh-navmesh" (``options.navmesh``) the navigation mesh
+                     (:mod:`exporters.mesh.navmesh`), POSITION and indices only, no material
 
 Conventions: +Y up, metres, right-handed, counter-clockwise front faces (see :mod:`exporters.mesh`
 for the frame: seen from above the island looks exactly like the PNG texture, which is sampled with
@@ -62,6 +66,8 @@ from .heights import HeightOptions, UnitsOptions
 from .mesh.collision import CollisionOptions, build_collision
 from .mesh.colors import srgb_to_linear
 from .mesh.islandmesh import IslandMesh
+from .mesh.lod import LodOptions, check_lods, lod_name, tile_lods
+from .mesh.navmesh import NAVMESH_NODE, NavmeshOptions, build_navmesh, walkable_png
 from .mesh.sea import SEA_ALPHA, SEA_COLOR, build_sea_surface
 from .mesh.shared import build_shared_mesh
 from .mesh.terrain import MeshOptions, build_mesh
@@ -94,6 +100,8 @@ CELL_ID_ATTRIBUTE = "_CELL_ID"
 #: png format writes, so both formats can share a folder.
 GLTF_NORMAL_SUFFIX = ".normalmap.png"
 KHR_MESH_QUANTIZATION = "KHR_mesh_quantization"
+#: Beside the glTF with ``navmesh``: where the navigation mesh lies, seen from above (8-bit, texture size).
+WALKABLE_SUFFIX = ".walkable.png"
 #: The collision mesh's node (``collision``): Godot's "-colonly" suffix makes it a static collider,
 #: and its importer names that StaticBody after the rest of the name, COLLISION_BODY ("Island-colonly"
 #: gave "Island2", "Island" being the render mesh's node).
@@ -114,12 +122,17 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     """Write ``NAME.glb``, or with ``options.gltf_separate`` ``NAME.gltf`` + ``NAME.bin`` +
     ``NAME.basecolor.png`` (relative URIs); return the paths written."""
     folder = Path(folder)
+    walkable = []
+    if getattr(options, "navmesh", False):
+        walkable = [folder / f"{name}{WALKABLE_SUFFIX}"]
+        walkable[0].write_bytes(walkable_png(island, build_navmesh(island, options), options.texture_size,
+                                             options.meters_per_unit))
     if not options.gltf_separate:
         document = gltf_document(island, options)
         path = folder / f"{name}.glb"
         with open(path, "wb") as fh:
             document.write_glb(fh)
-        return [path]
+        return [path, *walkable]
     bin_name, png_name, normal_name = f"{name}.bin", f"{name}.basecolor.png", f"{name}{GLTF_NORMAL_SUFFIX}"
     document = gltf_document(island, options, buffer_uri=file_uri(bin_name), image_uri=file_uri(png_name),
                              normal_uri=file_uri(normal_name))
@@ -132,7 +145,7 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     if document.normal is not None:
         (folder / normal_name).write_bytes(document.normal)
         paths.append(folder / normal_name)
-    return paths
+    return [*paths, *walkable]
 
 
 def file_uri(file_name: str) -> str:
@@ -183,6 +196,7 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     solid, then the texture and the buffer's own entry.
     """
     quantize = getattr(options, "gltf_quantize", False)
+    check_lods(options)
     # Quantized, the terraced mesh shares its vertices and leaves NORMAL out (exporters.mesh.shared).
     shared = quantize and options.mesh_style == "terraced" and not options.normal_texture
     terrain = build_shared_mesh(island, options) if shared else build_mesh(island, options)
@@ -198,6 +212,8 @@ def gltf_document(island, options, *, buffer_uri: str | None = None, image_uri: 
     _add_water(doc, buf, island, options, quantize)
     if getattr(options, "collision", False):
         _add_collision(doc, buf, island, options, quantize, render_triangles=len(terrain.faces))
+    if getattr(options, "navmesh", False):
+        _add_navmesh(doc, buf, island, options, quantize)
     _add_texture(doc, buf, png, image_uri)
     if normal is not None:
         _add_normal_texture(doc, buf, normal, normal_uri)
@@ -256,7 +272,8 @@ def _add_terrain(doc: dict, buf: GltfBuffer, island, terrain, options, quantize:
     k = getattr(options, "tiles", 1)
     # The shared mesh is coloured by cell: its COLOR_0 values are converted once for all tiles.
     colours = _colours16(terrain.color_table).astype(np.uint16) if shared and options.vertex_colors else None
-    if k == 1:
+    lods = getattr(options, "lods", 0)
+    if k == 1 and not lods:
         doc["meshes"].append(_mesh_entry(doc, buf, "Island", terrain, material=0, full=True,
                                           vertex_colors=options.vertex_colors, cell_id=options.cell_id,
                                           node=doc["nodes"][0] if quantize else None, colour_table=colours,
@@ -264,17 +281,32 @@ def _add_terrain(doc: dict, buf: GltfBuffer, island, terrain, options, quantize:
         return
     # One node per tile under "Island" (which then has no mesh of its own), each face in the
     # tile its centroid falls in (exporters.tiles.face_tiles), so engines can cull and stream them.
+    # With lods, each tile node holds its levels as children Tile_x{i}_y{j}_LOD{k} instead.
     island_node = doc["nodes"][0]
     del island_node["mesh"]
     island_node["children"] = []
-    for index, (i, j, part) in enumerate(tile_meshes(island, terrain, options)):
-        node = {"name": tile_name(i, j), "mesh": len(doc["meshes"]), "extras": {"tile": [i, j], "tiles": k}}
-        doc["meshes"].append(_mesh_entry(doc, buf, tile_name(i, j), part, material=0, full=True,
-                                          vertex_colors=options.vertex_colors, cell_id=options.cell_id,
-                                          node=node if quantize else None, colour_table=colours,
-                                          tangents=options.normal_texture and not shared))
+    tiles = tile_meshes(island, terrain, options)
+    levels = tile_lods(island, terrain, tiles, options)
+    for i, j, part in tiles:
+        node = {"name": tile_name(i, j), "extras": {"tile": [i, j], "tiles": k}}
         island_node["children"].append(len(doc["nodes"]))
         doc["nodes"].append(node)
+        meshes = [(tile_name(i, j), part)] if not lods else \
+            [(lod_name(tile_name(i, j), level), mesh) for level, mesh in enumerate([part, *levels[(i, j)]])]
+        for level, (mesh_name, mesh) in enumerate(meshes):
+            target = node
+            if lods:
+                target = {"name": mesh_name, "extras": {"tile": [i, j], "lod": level, "lods": lods,
+                                                        "triangles": len(mesh.faces),
+                                                        "target_triangles": getattr(mesh, "target_triangles",
+                                                                                    len(mesh.faces))}}
+                node.setdefault("children", []).append(len(doc["nodes"]))
+                doc["nodes"].append(target)
+            target["mesh"] = len(doc["meshes"])
+            doc["meshes"].append(_mesh_entry(doc, buf, mesh_name, mesh, material=0, full=True,
+                                              vertex_colors=options.vertex_colors, cell_id=options.cell_id,
+                                              node=target if quantize else None, colour_table=colours,
+                                              tangents=options.normal_texture and not shared))
 
 
 def _add_scene_node(doc: dict, node: dict) -> None:
@@ -315,6 +347,23 @@ def _add_water(doc: dict, buf: GltfBuffer, island, options, quantize: bool) -> N
     node = {"name": "Water", "mesh": len(doc["meshes"])}
     doc["meshes"].append(_mesh_entry(doc, buf, "Water", surface, material=len(doc["materials"]) - 1,
                                       full=False, node=node if quantize else None))
+    _add_scene_node(doc, node)
+
+
+def _add_navmesh(doc: dict, buf: GltfBuffer, island, options, quantize: bool) -> None:
+    """Node "IslandNavmesh-navmesh": the navigation mesh (:mod:`exporters.mesh.navmesh`), POSITION and
+    indices only, no material. Godot's importer makes a NavigationMeshInstance of a "-navmesh" node;
+    other engines see a plain mesh to hand their navigation system."""
+    nav = build_navmesh(island, options)
+    position = buf.accessor(doc, nav.vertices, FLOAT, "VEC3", ARRAY_BUFFER, bounds=True)
+    if quantize and len(nav.vertices) <= INDEX16_VERTICES:
+        indices = buf.index16_accessor(doc, nav.faces.reshape(-1))
+    else:
+        indices = buf.accessor(doc, nav.faces.reshape(-1), UNSIGNED_INT, "SCALAR", ELEMENT_ARRAY_BUFFER)
+    node = {"name": NAVMESH_NODE, "mesh": len(doc["meshes"]),
+            "extras": {"walkable_slope_deg": float(options.walkable_slope), "triangles": len(nav.faces)}}
+    doc["meshes"].append({"name": NAVMESH_NODE, "primitives": [{"attributes": {"POSITION": position},
+                                                                "indices": indices, "mode": 4}]})
     _add_scene_node(doc, node)
 
 
@@ -548,9 +597,9 @@ def _mesh_entry(doc: dict, buf: GltfBuffer, name: str, mesh: IslandMesh, materia
 
 
 FORMAT = Format(
-    "gltf", (".glb", ".gltf", ".bin", ".basecolor.png", GLTF_NORMAL_SUFFIX),
+    "gltf", (".glb", ".gltf", ".bin", ".basecolor.png", GLTF_NORMAL_SUFFIX, WALKABLE_SUFFIX),
     "elevation mesh as binary glTF 2.0 with embedded biome texture", write,
     options=(MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, GltfOptions,
-             CollisionOptions, TileOptions, NormalTextureOptions, HeightmapOptions),
+             CollisionOptions, TileOptions, LodOptions, NavmeshOptions, NormalTextureOptions, HeightmapOptions),
     order=40,
 )

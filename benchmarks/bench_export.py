@@ -1,27 +1,32 @@
-"""The whole job, generate + the six file formats, timed per stage and as a user runs it, against the seed pipeline.
+"""Issue 23's targets as a user meets them (whole processes beside the seed's, same run), then the job per stage.
 
 Usage (from the repository root, with islandkit installed)::
 
-    python benchmarks/bench_export.py [--repeat 3] [--million] [--baseline ../shared/baseline/seed_reference.py]
+    python benchmarks/bench_export.py [--repeat 3] [--no-million] [--stages] [--baseline ../shared/baseline/seed_reference.py]
 
-Printed:
+Printed first, every figure beside the seed's own process ``python seed_reference.py 5000 50
+TMP/seed.png`` measured in the same run, in alternating pairs (ours, seed, ours, seed, ...; each
+figure the median over the pairs, ratios pair by pair):
 
-1. **whole process** (what a user waits for: interpreter start-up, imports, generation, every
-   file): the wall time of ``islandkit export --format png --format json --format geojson
-   --format gltf --format usd --format usdz --cells 5000 --out TMP -q`` against the seed's own
-   process ``python seed_reference.py 5000 50 TMP/seed.png``, both run in turn in this run,
-   medians of ``--repeat``, and their ratio;
-2. **in process**, per stage (each run a child process, formats imported before the clock):
-   islandkit's default pipeline (``reference`` preset: uniform sites, 50 Lloyd steps) at 5000,
-   20,000 and 100,000 cells and the ``large`` preset (jittered hexagonal sites, 2 Lloyd steps) at
-   5000 and 100,000 cells, and the ``natural`` preset (relief, erosion, climate on the reference
-   sites) at 5000 and 100,000 cells: time per stage and per format, total, time per cell, peak RSS, cell
-   regularity (coefficient of variation of the areas, share of six-sided cells);
-3. with ``--million``: the issue's job, ``islandkit export --preset large --cells 1000000`` with
-   the six formats and ``-v``, as one process: wall time, the per-stage lines it prints and its
-   peak RSS (``os.wait4``'s rusage of that child), and every file's size.
+1. **5,000 cells, six formats**: ``islandkit export --format png --format json --format geojson
+   --format gltf --format usd --format usdz --cells 5000 --out TMP -q`` (interpreter start-up,
+   imports, generation, every file), its wall time over the seed's (target at most 0.25x);
+2. **start-up**: ``islandkit --help``, ``islandkit --version`` and ``islandkit export --help``,
+   each a whole process (target under 0.3 s);
+3. **batch**: ``islandkit batch --seeds 1-N --cells 5000 -f png -f json -f gltf --workers 2 -q``
+   (pool start-up included), islands written in the time of one seed process (target at least 12);
+4. **1,000,000 cells**, ``islandkit export --preset large --cells 1000000 --format all -v`` as one
+   process: wall time, peak RSS (``os.wait4``'s rusage of that child), the per-stage lines and
+   every file's size (targets under 120 s and under 4 GB); ``--no-million`` and ``--quick`` skip it.
 
-``--quick`` runs only part 1.
+``--quick`` (what CI runs) does one pair of each of 1-3, with 2 islands in the batch.
+
+``--stages`` adds the job **in process**, per stage (each run a child process, formats imported
+before the clock): islandkit's default pipeline (``reference`` preset: uniform sites, 50 Lloyd
+steps) at 5000, 20,000 and 100,000 cells, the ``large`` preset (jittered hexagonal sites, 2 Lloyd
+steps) at 5000 and 100,000 cells and the ``natural`` preset (relief, erosion, climate on the
+reference sites) at 5000 and 100,000 cells: time per stage and per format, total, time per cell,
+peak RSS, cell regularity (coefficient of variation of the areas, share of six-sided cells).
 
 ``--engine-outputs`` runs only the engine outputs of issue 13 instead (:func:`engine_outputs`):
 for each of 5000 and 100,000 cells (reference preset) and, with ``--engine-million``, 1,000,000
@@ -108,23 +113,92 @@ def islandkit_cli() -> list[str]:
     return [exe] if exe else [sys.executable, "-m", "islandkit"]
 
 
-def whole_process(n: int, repeat: int, baseline: Path) -> dict:
-    """Median wall times of the islandkit CLI job and of the seed's script, alternated."""
-    ours, seed, ours_rss = [], [], []
+def seed_cmd(baseline: Path, tmp: str) -> tuple[list[str], dict]:
+    """The seed's own process at 5000 cells and 50 Lloyd steps, writing its PNG into ``tmp``."""
+    return [sys.executable, str(baseline), "5000", "50", str(Path(tmp) / "seed.png")], {"cwd": str(baseline.parent)}
+
+
+def paired(ours, seed, repeat: int) -> dict:
+    """``ours()`` and ``seed()`` (each returns (wall seconds, peak RSS MB)) in alternating pairs:
+    the medians of each, the median of the pair ratios ours / seed, every run."""
+    runs = [(ours(), seed()) for _ in range(repeat)]
+    mine, theirs = [r[0][0] for r in runs], [r[1][0] for r in runs]
+    return {"ours": statistics.median(mine), "seed": statistics.median(theirs), "ours_runs": mine,
+            "seed_runs": theirs, "ratio": statistics.median(a / b for a, b in zip(mine, theirs)),
+            "ours_rss": max(r[0][1] for r in runs)}
+
+
+def six_formats(n: int, repeat: int, baseline: Path) -> dict:
+    """The 5,000-cell job with the six formats against the seed's process, alternated."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "out"
+        cmd, kw = seed_cmd(baseline, tmp)
+        fmt_args = [a for f in FORMATS for a in ("--format", f)]
+
+        def ours():
+            shutil.rmtree(out, ignore_errors=True)
+            wall, rss, _ = timed_process([*islandkit_cli(), "export", *fmt_args, "--cells", str(n), "--out", str(out), "-q"])
+            return wall, rss
+
+        return paired(ours, lambda: timed_process(cmd, **kw)[:2], repeat)
+
+
+#: The start-up commands timed (target under 0.3 s each).
+STARTUP = (("--help",), ("--version",), ("export", "--help"))
+
+
+def start_up(repeat: int, baseline: Path) -> dict:
+    """Whole-process wall time of each STARTUP command (median of ``repeat``), after one seed run."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd, kw = seed_cmd(baseline, tmp)
+        result = {"seed": timed_process(cmd, **kw)[0]}
+    for args in STARTUP:
+        timed_process([*islandkit_cli(), *args])  # one warm-up: the files in the page cache
+        result[" ".join(args)] = statistics.median(timed_process([*islandkit_cli(), *args])[0] for _ in range(repeat))
+    return result
+
+
+#: The batch of issue 23: 5,000 cells, png + json + gltf, 2 local workers.
+BATCH_FORMATS = ("png", "json", "gltf")
+
+
+def batch_throughput(islands: int, repeat: int, baseline: Path) -> dict:
+    """``islandkit batch`` of ``islands`` seeds against the seed's process, alternated: islands
+    written per seed-process time (pair by pair), and the batch's wall time."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "batch"
+        cmd, kw = seed_cmd(baseline, tmp)
+        fmt_args = [a for f in BATCH_FORMATS for a in ("--format", f)]
+
+        def ours():
+            shutil.rmtree(out, ignore_errors=True)  # a rerun would skip every island already written
+            wall, rss, _ = timed_process([*islandkit_cli(), "batch", "--seeds", f"1-{islands}", "--cells", "5000",
+                                          *fmt_args, "--workers", "2", "--out", str(out), "-q"])
+            return wall, rss
+
+        result = paired(ours, lambda: timed_process(cmd, **kw)[:2], repeat)
+    result["islands"] = islands
+    result["per_seed"] = islands / result["ratio"]  # islands x seed time / batch time, median over pairs
+    return result
+
+
+def million_job(repeat: int) -> dict:
+    """The issue's 1M-cell ``--format all`` CLI job as one process: wall, peak RSS, stage lines, file sizes."""
+    runs = []
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(repeat):
             out = Path(tmp) / "out"
             shutil.rmtree(out, ignore_errors=True)
-            fmt_args = [a for f in FORMATS for a in ("--format", f)]
-            wall, rss, _ = timed_process([*islandkit_cli(), "export", *fmt_args, "--cells", str(n),
-                                          "--out", str(out), "-q"])
-            ours.append(wall)
-            ours_rss.append(rss)
-            wall, _, _ = timed_process([sys.executable, str(baseline), str(n), "50", str(Path(tmp) / "seed.png")],
-                                       cwd=str(baseline.parent))
-            seed.append(wall)
-    return {"ours": statistics.median(ours), "seed": statistics.median(seed), "ours_runs": ours,
-            "seed_runs": seed, "ours_rss": max(ours_rss)}
+            wall, rss, done = timed_process([*islandkit_cli(), "export", "--preset", "large", "--cells", "1000000",
+                                             "--format", "all", "--out", str(out), "-v"])
+            stages = {m.group(1): float(m.group(2)) for m in _STAGE_LINE.finditer(done.stderr)}
+            files = {str(p.relative_to(out)): p.stat().st_size for p in sorted(out.rglob("*")) if p.is_file()}
+            runs.append({"wall": wall, "rss_mb": rss, "stages": stages, "files": files})
+    best = sorted(runs, key=lambda r: r["wall"])[len(runs) // 2]
+    best["wall_median"] = statistics.median(r["wall"] for r in runs)
+    best["rss_max_mb"] = max(r["rss_mb"] for r in runs)
+    best["walls"] = [r["wall"] for r in runs]
+    return best
 
 
 def run_job(n: int, preset: str) -> dict:
@@ -145,25 +219,6 @@ def median_job(n: int, preset: str, repeat: int) -> dict:
 
 
 _STAGE_LINE = re.compile(r"islandkit: (.+?) done in ([0-9.]+) s")
-
-
-def million_job(repeat: int) -> dict:
-    """The issue's 1M-cell CLI job as one process: wall, peak RSS, stage lines, file sizes."""
-    runs = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for _ in range(repeat):
-            out = Path(tmp) / "out"
-            shutil.rmtree(out, ignore_errors=True)
-            fmt_args = [a for f in FORMATS for a in ("--format", f)]
-            wall, rss, done = timed_process([*islandkit_cli(), "export", "--preset", "large", "--cells", "1000000",
-                                             *fmt_args, "--out", str(out), "-v"])
-            stages = {m.group(1): float(m.group(2)) for m in _STAGE_LINE.finditer(done.stderr)}
-            files = {str(p.relative_to(out)): p.stat().st_size for p in sorted(out.rglob("*")) if p.is_file()}
-            runs.append({"wall": wall, "rss_mb": rss, "stages": stages, "files": files})
-    best = sorted(runs, key=lambda r: r["wall"])[len(runs) // 2]
-    best["wall_median"] = statistics.median(r["wall"] for r in runs)
-    best["rss_max_mb"] = max(r["rss_mb"] for r in runs)
-    return best
 
 
 # -- issue 13: engine outputs ------------------------------------------------------------------------
@@ -269,14 +324,21 @@ def load_average() -> str:
         return "?"
 
 
+def runs_text(runs: list[float]) -> str:
+    return ", ".join(f"{t:.2f}" for t in runs)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--million", action="store_true", help="also run the 1,000,000-cell large-preset CLI job")
+    ap.add_argument("--repeat", type=int, default=3, help="pairs (and runs) of each figure (default 3)")
+    ap.add_argument("--no-million", action="store_true", help="skip the 1,000,000-cell --format all job")
+    ap.add_argument("--million", action="store_true", help=argparse.SUPPRESS)  # the default now; kept for old commands
     ap.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE)
     ap.add_argument("--quick", "--compare-only", action="store_true", dest="quick",
-                    help="only the whole-process comparison at 5000 cells")
-    ap.add_argument("--cells", type=int, default=5000, help="cells of the whole-process comparison")
+                    help="one pair of each whole-process figure, a 2-island batch, no 1M job (what CI runs)")
+    ap.add_argument("--cells", type=int, default=5000, help="cells of the six-format whole-process comparison")
+    ap.add_argument("--islands", type=int, default=12, help="islands of the batch comparison (default 12)")
+    ap.add_argument("--stages", action="store_true", help="also the in-process per-stage table (slow)")
     ap.add_argument("--engine-outputs", action="store_true",
                     help="only issue 13's engine outputs (glTF quantize/tiles/collision, heightmap formats)")
     ap.add_argument("--engine-million", action="store_true",
@@ -289,54 +351,73 @@ def main() -> None:
         engine_outputs(args.repeat, args.engine_million)
         return
 
+    repeat = 1 if args.quick else args.repeat
+    islands = 2 if args.quick else args.islands
     print(f"islandkit {islandkit.__version__}, {os.cpu_count()} cpus, load average {load_average()}, "
-          f"medians of {args.repeat} runs; formats: {', '.join(FORMATS)}")
-
+          f"medians of {repeat} alternating pair(s) against the seed's process")
     if not args.baseline.exists():
         # A checkout without the seed's script beside it (a CI machine): nothing to compare against.
         raise SystemExit(f"the seed baseline {args.baseline} is not there: give --baseline PATH "
                          "(the ratios are against it, measured in the same run)")
-    whole = whole_process(args.cells, args.repeat, args.baseline.resolve())
-    print(f"\nwhole process, {args.cells} cells (start-up and imports included), same run:")
-    print(f"  islandkit export (6 formats): {whole['ours']:.2f} s  (runs {', '.join(f'{t:.2f}' for t in whole['ours_runs'])};"
-          f" peak RSS {whole['ours_rss']:.0f} MB)")
-    print(f"  seed_reference.py {args.cells} 50: {whole['seed']:.2f} s  (runs {', '.join(f'{t:.2f}' for t in whole['seed_runs'])})")
-    print(f"  ratio islandkit / seed: {whole['ours'] / whole['seed']:.2f}x")
-    if args.quick and not args.million:
-        return
+    baseline = args.baseline.resolve()
 
-    results = {}
-    if not args.quick:
-        jobs: list[tuple[int, str]] = [(5000, "reference"), (20000, "reference"), (100000, "reference"),
-                                       (5000, "large"), (100000, "large"), (5000, "natural"), (100000, "natural")]
-        for n, preset in jobs:
-            repeat = args.repeat if n <= 20000 else 1
-            results[(n, preset)] = median_job(n, preset, repeat)
+    whole = six_formats(args.cells, repeat, baseline)
+    print(f"\n1. {args.cells} cells, six formats ({', '.join(FORMATS)}), whole process (target <= 0.25x):")
+    print(f"   islandkit export: {whole['ours']:.2f} s (runs {runs_text(whole['ours_runs'])}; peak RSS {whole['ours_rss']:.0f} MB)")
+    print(f"   seed_reference.py 5000 50: {whole['seed']:.2f} s (runs {runs_text(whole['seed_runs'])})")
+    print(f"   ratio islandkit / seed: {whole['ratio']:.2f}x")
 
-        stage_names: list[str] = []
-        for r in results.values():
-            for k in r["stages"]:
-                if k not in stage_names:
-                    stage_names.append(k)
-        print("\nin process, per stage, seconds:")
-        print(f"{'stage':<16}" + "".join(f"{f'{n} {p}':>17}" for n, p in results))
-        for stage in stage_names:
-            print(f"{stage:<16}" + "".join(f"{r['stages'].get(stage, 0.0):>17.3f}" for r in results.values()))
-        print(f"{'total':<16}" + "".join(f"{r['total_median']:>17.3f}" for r in results.values()))
-        print(f"{'us per cell':<16}" + "".join(f"{1e6 * r['total_median'] / n:>17.1f}" for (n, _), r in results.items()))
-        print(f"{'peak RSS MB':<16}" + "".join(f"{r['peak_rss_mb']:>17.0f}" for r in results.values()))
-        print(f"{'area CV':<16}" + "".join(f"{r['area_cv']:>17.4f}" for r in results.values()))
-        print(f"{'six-sided':<16}" + "".join(f"{r['six_sided']:>17.3f}" for r in results.values()))
+    start = start_up(max(3, repeat), baseline)
+    print(f"\n2. start-up, whole process, median of {max(3, repeat)} (target < 0.3 s); seed process {start['seed']:.2f} s:")
+    for args_ in STARTUP:
+        label = " ".join(args_)
+        print(f"   islandkit {label:<14} {start[label]:.3f} s ({start[label] / start['seed']:.3f}x the seed's process)")
 
-    if args.million:
-        big = million_job(1 if args.repeat < 3 else args.repeat)
-        print(f"\n1,000,000 cells, large preset, CLI job (-v), load average {load_average()}:")
+    batch = batch_throughput(islands, repeat, baseline)
+    print(f"\n3. batch, {islands} islands of 5000 cells, {' + '.join(BATCH_FORMATS)}, 2 workers (target >= 12 islands "
+          "per seed process):")
+    print(f"   islandkit batch: {batch['ours']:.2f} s (runs {runs_text(batch['ours_runs'])}); "
+          f"{60 * islands / batch['ours']:.1f} islands a minute")
+    print(f"   seed_reference.py 5000 50: {batch['seed']:.2f} s (runs {runs_text(batch['seed_runs'])})")
+    print(f"   islands in the time of one seed process: {batch['per_seed']:.1f}")
+
+    if not (args.quick or args.no_million):
+        big = million_job(1 if repeat < 3 else repeat)
+        print(f"\n4. 1,000,000 cells, large preset, --format all, one process (targets < 120 s, < 4 GB), "
+              f"load average {load_average()}:")
+        print(f"   wall {big['wall_median']:.1f} s (runs {runs_text(big['walls'])}), peak RSS "
+              f"{big['rss_max_mb'] / 1024:.2f} GB; seed process {whole['seed']:.2f} s (1.)")
         for stage, seconds in big["stages"].items():
-            print(f"  {stage:<16} {seconds:>8.2f} s")
-        print(f"  {'wall':<16} {big['wall_median']:>8.2f} s   peak RSS {big['rss_max_mb'] / 1024:.2f} GB")
-        print("  files:")
+            print(f"     {stage:<16} {seconds:>8.2f} s")
+        print("   files:")
         for name, size in big["files"].items():
-            print(f"    {name:<32} {size / 1e6:>10.2f} MB")
+            print(f"     {name:<32} {size / 1e6:>10.2f} MB")
+
+    if args.stages:
+        stage_table(args.repeat)
+
+
+def stage_table(repeat: int) -> None:
+    """The in-process per-stage table (``--stages``)."""
+    results = {}
+    jobs: list[tuple[int, str]] = [(5000, "reference"), (20000, "reference"), (100000, "reference"),
+                                   (5000, "large"), (100000, "large"), (5000, "natural"), (100000, "natural")]
+    for n, preset in jobs:
+        results[(n, preset)] = median_job(n, preset, repeat if n <= 20000 else 1)
+    stage_names: list[str] = []
+    for r in results.values():
+        for k in r["stages"]:
+            if k not in stage_names:
+                stage_names.append(k)
+    print("\nin process, per stage, seconds:")
+    print(f"{'stage':<16}" + "".join(f"{f'{n} {p}':>17}" for n, p in results))
+    for stage in stage_names:
+        print(f"{stage:<16}" + "".join(f"{r['stages'].get(stage, 0.0):>17.3f}" for r in results.values()))
+    print(f"{'total':<16}" + "".join(f"{r['total_median']:>17.3f}" for r in results.values()))
+    print(f"{'us per cell':<16}" + "".join(f"{1e6 * r['total_median'] / n:>17.1f}" for (n, _), r in results.items()))
+    print(f"{'peak RSS MB':<16}" + "".join(f"{r['peak_rss_mb']:>17.0f}" for r in results.values()))
+    print(f"{'area CV':<16}" + "".join(f"{r['area_cv']:>17.4f}" for r in results.values()))
+    print(f"{'six-sided':<16}" + "".join(f"{r['six_sided']:>17.3f}" for r in results.values()))
 
 
 if __name__ == "__main__":

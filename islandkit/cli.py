@@ -17,10 +17,11 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-import numpy as np
-
 from ._version import __version__
-from .config import DEFAULT_PRESET, PRESET_ALIASES, PRESETS, ConfigError, IslandConfig
+from .settings import ConfigError
+
+# numpy, the config (which imports every stage) and the formats are imported where a command
+# needs them: ``islandkit --version`` and ``islandkit --help`` import none of them.
 
 __all__ = ["main"]
 
@@ -41,7 +42,7 @@ class _Parser(argparse.ArgumentParser):
 def _add_config_args(p: argparse.ArgumentParser) -> None:
     """The island flags: config file, preset, seed, ``--set``, then one flag per declared setting
     (:func:`islandkit.config.setting_infos`), grouped as the TOML tables are."""
-    from .config import config_groups
+    from .config import DEFAULT_PRESET, PRESET_ALIASES, PRESETS, IslandConfig, config_groups
 
     defaults = IslandConfig()
     g = p.add_argument_group("island settings (override the config file)")
@@ -83,7 +84,9 @@ def _add_setting_flag(g, info) -> None:
 _SETTING_DEST = "setting__"
 
 
-def _config_from_args(args: argparse.Namespace) -> IslandConfig:
+def _config_from_args(args: argparse.Namespace) -> "IslandConfig":
+    from .config import PRESET_ALIASES, IslandConfig
+
     config = IslandConfig.from_toml(args.config) if args.config is not None else IslandConfig()
     if args.preset is not None:
         preset = args.preset
@@ -192,15 +195,24 @@ def _given_options(args: argparse.Namespace) -> dict:
     return given
 
 
-def build_parser() -> argparse.ArgumentParser:
+#: The commands that generate an island: (name, help); their flags come from the declarations.
+_ISLAND_COMMANDS = (("generate", "generate an island and print a summary"),
+                    ("export", "generate an island and write it in one or more formats"),
+                    ("batch", "generate and export many seeds into one folder, with a manifest"),
+                    ("metrics", "generate an island and print geomorphic measures beside real-world ranges"))
+
+
+def build_parser(command: str | None = None, *, only: bool = False) -> argparse.ArgumentParser:
+    """The ``islandkit`` parser. With ``only``, the island commands other than ``command`` get
+    their name and help but not their flags: building those means importing every setting and
+    format declaration, which ``islandkit --help`` (``command`` None) and ``--version`` need not."""
     parser = _Parser(prog="islandkit", description="Procedural Voronoi islands for game assets.")
     parser.add_argument("--version", action="version", version=f"islandkit {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name, help_text in (("generate", "generate an island and print a summary"),
-                            ("export", "generate an island and write it in one or more formats"),
-                            ("batch", "generate and export many seeds into one folder, with a manifest"),
-                            ("metrics", "generate an island and print geomorphic measures beside real-world ranges")):
+    for name, help_text in _ISLAND_COMMANDS:
         p = sub.add_parser(name, help=help_text, description=help_text)
+        if only and name != command:
+            continue
         _add_config_args(p)
         if name == "metrics":  # -- islandkit metrics (islandkit/metrics.py) --
             p.add_argument("--json", action="store_true", help="print a JSON object (undefined measures null)")
@@ -262,7 +274,7 @@ def _formats_listing() -> str:
     return "\n".join(lines)
 
 
-def _check_memory(args: argparse.Namespace, config: IslandConfig, names=(), options=None, processes: int = 1) -> None:
+def _check_memory(args: argparse.Namespace, config: "IslandConfig", names=(), options=None, processes: int = 1) -> None:
     """Refuse (exit 2) a run whose estimated peak memory exceeds what is available, before any
     work; with ``--force``, say so on stderr and go on (:mod:`islandkit.memory`)."""
     from .memory import check_memory
@@ -284,6 +296,8 @@ def _importable(module: str) -> bool:
 
 
 def _summary(island, seconds: dict[str, float]) -> str:
+    import numpy as np
+
     shares = np.bincount(island.biome, weights=island.area, minlength=len(island.biome_names)) / island.area.sum()
     lines = [
         f"islandkit {__version__}: seed {island.seed}, {island.n_cells} cells "
@@ -437,8 +451,15 @@ def _terminated(exc: Terminated) -> int:
     return 128 + exc.signum
 
 
+def _command_of(argv: Sequence[str]) -> str | None:
+    """The command word of ``argv``: its first argument that is not an option (the top-level
+    parser takes only ``--help`` and ``--version``, neither with a value)."""
+    return next((arg for arg in argv if not arg.startswith("-")), None)
+
+
 def _main(argv: Sequence[str] | None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(_command_of(argv), only=True)
     try:
         args = parser.parse_args(argv)
         if args.command is None:

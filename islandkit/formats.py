@@ -25,7 +25,6 @@ import sys
 from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass
-from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any, Callable, Hashable, Iterable, Iterator, TypeVar
 
@@ -138,6 +137,8 @@ def _discover() -> None:
     if _DISCOVERED:
         return
     _DISCOVERED = True
+    from importlib.metadata import entry_points  # 30 ms of imports that --version and --help skip
+
     eps = sorted(entry_points(group=ENTRY_POINT_GROUP), key=_entry_point_order)
     for ep in eps:
         if _is_builtin(ep):

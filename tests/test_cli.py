@@ -18,6 +18,41 @@ def test_help_lists_the_commands(capsys):
     assert "generate" in out and "export" in out
 
 
+#: What the launcher must not import for --version and --help (issue 23: start-up).
+HEAVY_MODULES = ("numpy", "scipy", "trimesh", "pxr", "PIL")
+
+
+def test_version_and_help_import_nothing_heavy():
+    """The installed command's entry point, in a fresh interpreter: after ``--version`` and
+    ``--help`` none of the heavy packages is in ``sys.modules``."""
+    import subprocess
+    import sys
+
+    script = ("import sys\nfrom islandkit_launch import main\n"
+              "for argv in (['--version'], ['--help']):\n"
+              "    sys.argv = ['islandkit', *argv]\n"
+              "    assert main() == 0, argv\n"
+              f"print('loaded:', *[m for m in {HEAVY_MODULES!r} if m in sys.modules])\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == "loaded:", done.stdout.splitlines()[-1]
+    assert done.stdout.startswith(f"islandkit {islandkit.__version__}\n")
+
+
+def test_help_built_lazily_is_the_full_parsers_help():
+    """The top-level help and each command's help read the same whether the other commands'
+    flags were built (the full parser) or not (what ``main`` builds)."""
+    from islandkit.cli import _ISLAND_COMMANDS, build_parser
+
+    def commands(parser):
+        return parser._subparsers._group_actions[0].choices
+
+    full = build_parser()
+    assert build_parser(None, only=True).format_help() == full.format_help()
+    for name, _ in _ISLAND_COMMANDS:
+        assert commands(build_parser(name, only=True))[name].format_help() == commands(full)[name].format_help()
+
+
 def test_generate_prints_a_summary(capsys):
     assert main(["generate", "--seed", "7", "--cells", "300", "--lloyd", "3"]) == 0
     out = capsys.readouterr().out

@@ -1,4 +1,4 @@
-"""OBJ, STL and PLY: the elevation mesh through trimesh's exporters, read back by trimesh and by Blender."""
+"""OBJ, STL and PLY: the elevation mesh streamed in chunks, byte for byte trimesh's exporters, read back by trimesh and by Blender."""
 from __future__ import annotations
 
 import numpy as np
@@ -58,6 +58,26 @@ def exporters_volume(mesh) -> float:
     from exporters.mesh import weld
 
     return float(weld(mesh).volume)
+
+
+@pytest.mark.parametrize("sea,chunk_rows", [(False, None), (True, 997)])
+def test_streamed_files_are_trimeshs_bytes(small_island, tmp_path, monkeypatch, sea, chunk_rows):
+    """The reference: trimesh's own exporters on the same scene. 997 rows a chunk (a prime) puts
+    chunk boundaries inside the vertices and the faces of both parts (terrain, then the sea)."""
+    from exporters import meshfiles
+
+    if chunk_rows is not None:
+        monkeypatch.setattr(meshfiles, "CHUNK_ROWS", chunk_rows)
+    options = ExportOptions(texture_size=64, sea=sea)
+    paths = exporters.export_many(small_island, FORMATS, tmp_path, "isle", options)
+    reference = island_scene(small_island, options).to_geometry()
+    assert chunk_rows is None or len(reference.faces) > 3 * chunk_rows
+    for path in paths:
+        fmt = path.suffix[1:]
+        expected = reference.export(file_type=fmt, **({"include_texture": False} if fmt == "obj" else {}))
+        expected = expected if isinstance(expected, bytes) else expected.encode("utf-8")
+        assert len(path.read_bytes()) == len(expected), path.name
+        assert path.read_bytes() == expected, path.name
 
 
 def test_every_mesh_format_is_byte_identical_on_a_second_export(written, small_island, tmp_path):

@@ -1,8 +1,9 @@
 """The ``islandkit`` command's entry point: Ctrl-C, SIGTERM or SIGHUP while islandkit and numpy are
-still being imported give one line and the usual exit status, not a traceback.
+still being imported (the package, then what the command's flags need) give one line and the usual
+exit status, not a traceback.
 
 It lives outside the ``islandkit`` package because importing anything inside it runs the package's
-``__init__`` (numpy, scipy, the registry) before a handler could be set.
+``__init__`` (the format registry) before a handler could be set.
 """
 import signal
 import sys
@@ -23,7 +24,11 @@ def main() -> int:
         if signal.getsignal(signum) != signal.SIG_IGN:
             saved[signum] = signal.signal(signum, _stop)
     try:
-        from islandkit.cli import main as run
+        from islandkit.cli import command_parser, main as run
+
+        # The command's own imports (numpy, scipy, the stages, the formats) happen here, while
+        # building its flags: still under these handlers. --version and --help import none of them.
+        parser = command_parser(sys.argv[1:])
     except (KeyboardInterrupt, ImportError):
         # An interrupt inside a C extension's import can come out as that module's ImportError
         # (numpy: "PyCapsule_Import could not import module 'datetime'"): what counts is that a
@@ -38,7 +43,7 @@ def main() -> int:
         return 128 + signum
     for signum, handler in saved.items():
         signal.signal(signum, handler)
-    return run()
+    return run(parser=parser)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -435,11 +435,12 @@ def _termination_handled() -> Iterator[None]:
             signal.signal(signum, handler)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit code."""
+def main(argv: Sequence[str] | None = None, *, parser: argparse.ArgumentParser | None = None) -> int:
+    """Run the command line; returns the exit code. ``parser``: one :func:`command_parser` built
+    for ``argv`` already (the launcher builds it while it handles signals itself)."""
     with _termination_handled():
         try:
-            return _main(argv)
+            return _main(argv, parser)
         except Terminated as exc:  # arrived between the handlers below and the return
             return _terminated(exc)
 
@@ -457,9 +458,16 @@ def _command_of(argv: Sequence[str]) -> str | None:
     return next((arg for arg in argv if not arg.startswith("-")), None)
 
 
-def _main(argv: Sequence[str] | None) -> int:
+def command_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
+    """The parser :func:`main` uses for ``argv``: only its command's flags built, so building it
+    imports what that command needs (the config and its stages, the formats) and no more."""
+    return build_parser(_command_of(argv), only=True)
+
+
+def _main(argv: Sequence[str] | None, parser: argparse.ArgumentParser | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    parser = build_parser(_command_of(argv), only=True)
+    if parser is None:
+        parser = command_parser(argv)
     try:
         args = parser.parse_args(argv)
         if args.command is None:

@@ -4,7 +4,7 @@ The estimate adds what the measured peaks (peak RSS, ``benchmarks/bench_memory.p
 each configuration's measured peak beside this estimate) grow with:
 
 - a base of the interpreter with numpy and scipy, and each format family's own imports (usd-core
-  about 100 MB, trimesh about 30 MB);
+  about 100 MB, trimesh about 30 MB for stl's normals);
 - per cell: the generation (about 1.5 kB a cell whatever the preset) and the export, where the
   dearest format counts whole and each further one a quarter (they share the mesh);
 - per texture pixel (``texture_size`` squared): the texture, masks and the cell-of-pixel map of
@@ -43,12 +43,16 @@ FORMAT_COST: dict[str, tuple[float, float, float]] = {
     "gltf": (6_500, 10 * MB, 18),
     "usd": (8_000, 100 * MB, 23),
     "usdz": (8_000, 100 * MB, 23),
-    "trimesh": (13_000, 30 * MB, 0),  # obj, stl and ply share one trimesh mesh
+    # obj, stl and ply stream the shared mesh in chunks (exporters/meshfiles.py), charged once
+    # together: +54 MB over generate's peak at 40,000 cells (trimesh's exporters took 13 kB a cell).
+    "meshfiles": (2_000, 30 * MB, 0),
+    "html": (2_500, 0, 0),  # +78 MB over generate at 40,000 cells
+    "preview": (5_500, 0, 0),  # +215 MB over generate at 40,000 cells (its own 2048 px raster)
 }
 #: Formats whose imports are the same packages, charged once (usd and usdz both import usd-core).
 IMPORT_FAMILY = {"usd": "pxr", "usdz": "pxr"}
-#: Formats written through trimesh, charged once together.
-TRIMESH_FORMATS = ("obj", "stl", "ply")
+#: The mesh file formats, charged once together.
+MESH_FILE_FORMATS = ("obj", "stl", "ply")
 #: A format islandkit does not know (a plug-in) is charged like the dearest mesh format.
 UNKNOWN_FORMAT_COST = (12_700, 30 * MB, 27)
 #: The heightmap grid and its files, per pixel of ``heightmap_size`` squared (png).
@@ -63,13 +67,13 @@ def estimate_peak_bytes(cells: int, formats: Iterable[str] = (), texture_size: i
     it in ``formats`` (none: only generating) with these texture and heightmap sides, in bytes."""
     costs: list[tuple[float, float, float]] = []
     families: list[str] = []
-    seen_trimesh = False
+    seen_mesh_files = False
     for name in formats:
-        if name in TRIMESH_FORMATS:
-            if seen_trimesh:
+        if name in MESH_FILE_FORMATS:
+            if seen_mesh_files:
                 continue
-            seen_trimesh = True
-            name = "trimesh"
+            seen_mesh_files = True
+            name = "meshfiles"
         costs.append(FORMAT_COST.get(name, UNKNOWN_FORMAT_COST))
         families.append(IMPORT_FAMILY.get(name, name))
     total = BASE_BYTES + GENERATE_BYTES_PER_CELL * cells

@@ -626,8 +626,8 @@ def _top_level_imports(path: Path) -> set[str]:
 
 
 def test_the_batch_package_imports_neither_numpy_nor_the_pipeline_at_import_time():
-    # ``import islandkit`` already imports numpy (its __init__ imports the pipeline), so the promise
-    # of islandkit.batch is about its own modules: nothing heavy at their top level.
+    # Nothing heavy at the top level of islandkit.batch's own modules (the next test checks the
+    # whole import in a fresh interpreter).
     heavy = ("numpy", "scipy", "PIL", "tqdm", "distributed", "threadpoolctl", "islandkit.pipeline",
              "islandkit.formats", "islandkit.summary", "islandkit.stages")
     modules = sorted((REPO / "islandkit" / "batch").glob("*.py"))
@@ -641,11 +641,14 @@ def test_the_batch_package_imports_neither_numpy_nor_the_pipeline_at_import_time
         assert ast.get_docstring(ast.parse(p.read_text(encoding="utf-8"))), f"{p.name} says what it computes"
 
 
-def test_import_islandkit_already_imports_numpy_so_the_batch_promise_is_the_narrow_one():
-    code = "import islandkit, sys; print('numpy' in sys.modules)"
+def test_import_islandkit_batch_imports_no_numpy():
+    # ``import islandkit`` imports its pipeline on first use (islandkit/__init__.py), so the batch
+    # package as a whole can promise no numpy, scipy or stage until an island runs.
+    code = ("import islandkit.batch, sys; "
+            "print(*[m for m in ('numpy', 'scipy', 'PIL', 'islandkit.stages') if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**os.environ, "PYTHONPATH": str(REPO)})
-    assert out.stdout.strip() == "True", "if this fails, islandkit.batch can promise no numpy at all: test that"
+    assert out.stdout.strip() == ""
 
 
 def test_the_old_import_paths_still_work():

@@ -327,6 +327,10 @@ def test_broken_plugins_are_skipped_with_one_warning_each_and_builtins_win(plugi
     assert "Traceback" not in run.stderr
     for entry, (module, _, reason) in PLUGINS.items():
         warnings = [line for line in run.stderr.splitlines() if f"format {entry!r} skipped" in line]
+        if command[0] in ("stages", "generate"):
+            # These load no format (only the chosen command's flags are built): nothing to warn about.
+            assert warnings == [], run.stderr
+            continue
         assert len(warnings) == 1 and reason in warnings[0], run.stderr
     if command[0] == "export":
         assert (tmp_path / "island_1.good.txt").read_text() == "100"

@@ -74,6 +74,7 @@ class LocalEngine:
         self.island_threads = max(1, (os.cpu_count() or 1) // workers)
         self.context = multiprocessing.get_context(start_method)
         self.executor = None
+        self._closing = None  # an executor shut down without waiting, joined by finish()
         self._procs: dict = {}
         self._saved_env: dict[str, str | None] = {}
         # Spawned workers read this before they import numpy, so BLAS starts with one thread.
@@ -158,9 +159,15 @@ class LocalEngine:
                 except (OSError, AttributeError, ValueError):
                     pass
         else:
-            executor.shutdown(wait=True, cancel_futures=True)
+            # Every result is in: the workers exit while the batch writes its manifest, summary and
+            # index (a few tenths of a second of interpreter teardown each); finish() joins them.
+            executor.shutdown(wait=False, cancel_futures=True)
+            self._closing = executor
 
     def finish(self) -> None:
+        closing, self._closing = self._closing, None
+        if closing is not None:
+            closing.shutdown(wait=True)
         for key, value in self._saved_env.items():
             if value is None:
                 os.environ.pop(key, None)

@@ -8,9 +8,8 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import TYPE_CHECKING, Any, Iterable, Sequence
 
-from ..config import IslandConfig
 from ..options import ExportOptionError, ExportOptions
 from .engines import DaskEngine, LocalEngine
 from .errors import BatchError, BatchUsageError
@@ -20,6 +19,9 @@ from .index import _write_index_html
 from .outputs import _write_contact_sheet, _write_summary_csv
 from .scheduler import Display, Scheduler
 from .seeds import _as_seeds
+
+if TYPE_CHECKING:
+    from ..config import IslandConfig  # imported where used: the config imports every stage
 
 __all__ = ["run"]
 
@@ -75,6 +77,8 @@ def run(
         Workers are stopped; the manifest holds every island finished so far.
     """
     from .. import formats as formats_module
+
+    from ..config import IslandConfig
 
     config = config or IslandConfig()
     options = options or ExportOptions()

@@ -128,9 +128,10 @@ def _peak_rss_bytes() -> int | None:
 
 def _thumbnail(island: Any, name: str, options: ExportOptions) -> bytes:
     """A THUMB_PX-wide PNG of the island's shaded map (the ``preview`` format), rendered at THUMB_PX
-    through export_many(..., ["preview"]) into a temporary folder: at that size the map has no
-    scale bar or legend, which a published NAME.preview.png shrunk to a thumbnail would show as
-    clutter; the render costs a few tens of milliseconds."""
+    by the format's own writer into a temporary folder: at that size the map has no scale bar or
+    legend, which a published NAME.preview.png shrunk to a thumbnail would show as clutter; the
+    render costs a few tens of milliseconds. The file is read back at once and thrown away, so it
+    skips export_many's staging, fsync and atomic publish (a third of the thumbnail's time)."""
     from PIL import Image
 
     def shrink(path: Path) -> bytes:
@@ -140,12 +141,12 @@ def _thumbnail(island: Any, name: str, options: ExportOptions) -> bytes:
         small.save(buf, format="PNG")
         return buf.getvalue()
 
-    from ..formats import export_many
+    from ..formats import get_format
 
     small = options.replace(preview_size=THUMB_PX)
     with tempfile.TemporaryDirectory(prefix="islandkit-thumb-") as tmp:
-        export_many(island, [THUMB_FORMAT], tmp, name, small)
-        return shrink(Path(tmp) / f"{name}{THUMB_SUFFIX}")
+        (path,) = get_format(THUMB_FORMAT).write(island, Path(tmp), name, small)
+        return shrink(path)
 
 
 def _work(task: dict) -> dict:

@@ -177,9 +177,10 @@ def write_ply(island, folder: Path, name: str, options) -> list[Path]:
 
 _OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, PaletteOptions)
 _USES = ("mesh",)  # the shared product they read (islandkit.formats.memoized)
+_TRIMESH = (("trimesh", "trimesh"),)  # stl: trimesh's face normals
 OBJ_FORMAT = Format("obj", (".obj",), "elevation mesh as Wavefront OBJ with vertex colours (trimesh's layout)",
                     write_obj, options=_OPTIONS, uses=_USES, order=70)
 STL_FORMAT = Format("stl", (".stl",), "elevation mesh as binary STL (trimesh's layout)", write_stl,
-                    options=_OPTIONS, uses=_USES, order=80)
+                    options=_OPTIONS, requires=_TRIMESH, uses=_USES, order=80)
 PLY_FORMAT = Format("ply", (".ply",), "elevation mesh as binary PLY with vertex colours (trimesh's layout)",
                     write_ply, options=_OPTIONS, uses=_USES, order=90)

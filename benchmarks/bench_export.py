@@ -18,6 +18,7 @@ figure the median over the pairs, ratios pair by pair):
 4. **1,000,000 cells**, ``islandkit export --preset large --cells 1000000 --format all -v`` as one
    process: wall time, peak RSS (``os.wait4``'s rusage of that child), the per-stage lines and
    every file's size (targets under 120 s and under 4 GB); ``--no-million`` and ``--quick`` skip it.
+   ``--force``: the memory check's estimate is conservative and others share the machine.
 
 ``--quick`` (what CI runs) does one pair of each of 1-3, with 2 islands in the batch.
 
@@ -190,7 +191,7 @@ def million_job(repeat: int) -> dict:
             out = Path(tmp) / "out"
             shutil.rmtree(out, ignore_errors=True)
             wall, rss, done = timed_process([*islandkit_cli(), "export", "--preset", "large", "--cells", "1000000",
-                                             "--format", "all", "--out", str(out), "-v"])
+                                             "--format", "all", "--out", str(out), "-v", "--force"])
             stages = {m.group(1): float(m.group(2)) for m in _STAGE_LINE.finditer(done.stderr)}
             files = {str(p.relative_to(out)): p.stat().st_size for p in sorted(out.rglob("*")) if p.is_file()}
             runs.append({"wall": wall, "rss_mb": rss, "stages": stages, "files": files})
@@ -332,6 +333,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=3, help="pairs (and runs) of each figure (default 3)")
     ap.add_argument("--no-million", action="store_true", help="skip the 1,000,000-cell --format all job")
+    ap.add_argument("--million-repeat", type=int, default=1,
+                    help="runs of the 1,000,000-cell job (default 1: several minutes each)")
     ap.add_argument("--million", action="store_true", help=argparse.SUPPRESS)  # the default now; kept for old commands
     ap.add_argument("--baseline", type=Path, default=DEFAULT_BASELINE)
     ap.add_argument("--quick", "--compare-only", action="store_true", dest="quick",
@@ -382,7 +385,7 @@ def main() -> None:
     print(f"   islands in the time of one seed process: {batch['per_seed']:.1f}")
 
     if not (args.quick or args.no_million):
-        big = million_job(1 if repeat < 3 else repeat)
+        big = million_job(max(1, args.million_repeat))
         print(f"\n4. 1,000,000 cells, large preset, --format all, one process (targets < 120 s, < 4 GB), "
               f"load average {load_average()}:")
         print(f"   wall {big['wall_median']:.1f} s (runs {runs_text(big['walls'])}), peak RSS "

@@ -6,6 +6,7 @@
 2000
 """
 from importlib import import_module
+from typing import TYPE_CHECKING
 
 from ._version import __version__
 from .settings import ConfigError
@@ -19,6 +20,18 @@ _LAZY = {
     "STAGE_NAMES": "pipeline", "STAGES": "pipeline", "generate": "pipeline",
     "SitesConfig": "sampling", "Stage": "stage", "LandConfig": "terrain", "WaterConfig": "water",
 }
+
+
+if TYPE_CHECKING:  # the same names, seen by type checkers and the API pages (mkdocstrings)
+    from .attributes import Attribute, AttributeTable
+    from .biomes import BIOMES
+    from .config import CanvasConfig, IslandConfig
+    from .island import Island
+    from .pipeline import STAGE_NAMES, STAGES, generate
+    from .sampling import SitesConfig
+    from .stage import Stage
+    from .terrain import LandConfig
+    from .water import WaterConfig
 
 
 def __getattr__(name: str):

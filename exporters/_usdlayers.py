@@ -62,8 +62,8 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     if options.usd_layout == "single":
         texture, normal = f"{name}.texture.png", f"{name}{USD_NORMAL_SUFFIX}"
         (folder / texture).write_bytes(content.png)
-        single_layer(content, name, f"./{texture}", f"./{name}.usdc",
-                     f"./{normal}" if content.normal else None).Export(str(folder / f"{name}.usdc"))
+        single_layer(content, name, f"./{texture}", f"./{name}.usdc", f"./{normal}" if content.normal else None,
+                     scatter=options.usd_scatter).Export(str(folder / f"{name}.usdc"))
         if content.normal:
             (folder / normal).write_bytes(content.normal)
             return [folder / f"{name}.usdc", folder / texture, folder / normal]
@@ -164,7 +164,15 @@ def geo_layer(content: UsdContent) -> Sdf.Layer:
     """The geometry layer: terrain, sea, water, collision."""
     layer, stage = _new_layer(content)
     author_geometry(stage, content.island, content.options, content.geometry, content.groups)
+    if getattr(content.options, "usd_scatter", False):
+        _author_scatter(stage, content)
     return layer
+
+
+def _author_scatter(stage: Usd.Stage, content: UsdContent) -> None:
+    from ._usdscatter import author_scatter
+
+    author_scatter(stage, content.island, content.options)
 
 
 def mtl_layer(content: UsdContent, texture: str, normal: str | None = None) -> Sdf.Layer:
@@ -192,11 +200,14 @@ def interface_layer(content: UsdContent, name: str, payload: str) -> Sdf.Layer:
 
 
 def single_layer(content: UsdContent, name: str, texture: str, identifier: str, normal: str | None = None,
-                 river_ribbons: bool = False) -> Sdf.Layer:
+                 river_ribbons: bool = False, scatter: bool = False) -> Sdf.Layer:
     """Interface, geometry and looks in one layer (``usd_layout = "single"`` and usdz, whose rivers
-    are ``river_ribbons``: a Mesh, as ARKit has no BasisCurves)."""
+    are ``river_ribbons``: a Mesh, as ARKit has no BasisCurves; ``scatter``: the PointInstancer,
+    never in usdz)."""
     layer, stage = _new_layer(content)
     author_interface(stage.GetPrimAtPath(ROOT), content.island, name, identifier, content.geometry.bounds)
     author_geometry(stage, content.island, content.options, content.geometry, content.groups, river_ribbons)
+    if scatter:
+        _author_scatter(stage, content)
     author_looks(stage, content.island, content.options, content.geometry, content.groups, texture, normal)
     return layer

@@ -6,7 +6,9 @@ Layered layout (``usd_layout = "layered"``, the structure asset pipelines refere
                          extentsHint), provenance in customLayerData, payload @./NAME/payload.usda@
     NAME/payload.usda    sublayers ./mtl.usda (stronger) over ./geo.usdc
     NAME/geo.usdc        /Island/Geom/Terrain (+ /Island/Geom/Sea): points, normals, primvars, subsets;
-                         with ``tiles`` K > 1 /Island/Geom/Tiles/Tile_x{i}_y{j} instead of Terrain
+                         with ``tiles`` K > 1 /Island/Geom/Tiles/Tile_x{i}_y{j} instead of Terrain;
+                         with ``usd_scatter`` the placements' PointInstancer /Island/Scatter/Instances
+                         (:mod:`exporters._usdscatter`; never in usdz)
     NAME/mtl.usda        /Island/Looks/* UsdPreviewSurface materials and the bindings onto the geometry
     NAME/texture.png     the biome texture every terrain material reads
 
@@ -28,6 +30,7 @@ from .heights import HeightOptions, UnitsOptions
 from .mesh.collision import CollisionOptions
 from .mesh.terrain import MeshOptions
 from .normalmap import NormalTextureOptions
+from .scatterpoints import ScatterOptions
 from .texture import PaletteOptions, TextureOptions
 from .tiles import TileOptions
 from .water import WaterOptions
@@ -63,7 +66,7 @@ def write_usdz(island, folder: Path, name: str, options) -> list[Path]:
 
 
 _OPTIONS = (MeshOptions, UnitsOptions, HeightOptions, TextureOptions, PaletteOptions, WaterOptions, UsdOptions,
-            CollisionOptions, TileOptions, NormalTextureOptions)
+            CollisionOptions, TileOptions, NormalTextureOptions, ScatterOptions)
 _PXR = (("pxr", "usd-core"),)
 #: The shared products both read (islandkit.formats.memoized): the USD terrain's Vt arrays
 #: (``_usdgeometry.PRODUCT``), the texture, the water and collision meshes.
@@ -76,8 +79,12 @@ def _usdz_uses(options) -> tuple[str, ...]:
     return _USES if options.up_axis == "Y" else (*_USES, "mesh")
 
 
+def _usd_uses(options) -> tuple[str, ...]:
+    return (*_USES, "mesh", *(("scatter",) if options.usd_scatter else ()))
+
+
 FORMAT = Format("usd", (".usda", ".usdc", ".texture.png", "/payload.usda", "/geo.usdc", "/mtl.usda", "/texture.png"),
                 "layered USD asset: interface layer with geometry and material payload layers", write,
-                options=_OPTIONS, requires=_PXR, uses=(*_USES, "mesh"), order=50)
+                options=_OPTIONS, requires=_PXR, uses=_usd_uses, order=50)
 USDZ_FORMAT = Format("usdz", (".usdz",), "the USD asset packed into one .usdz archive", write_usdz,
                      options=_OPTIONS, requires=_PXR, uses=_usdz_uses, order=60)

@@ -125,7 +125,8 @@ def _run(args: list[str]) -> None:
 
 def _schemas(check: bool) -> list[str]:
     stale = []
-    for module, name in (("exporters.regions", "regions"), ("exporters.geojson", "geojson")):
+    for module, name in (("exporters.regions", "regions"), ("exporters.geojson", "geojson"),
+                         ("exporters.scatter", "scatter")):
         path = ROOT / "exporters" / "schemas" / f"{name}.schema.json"
         before = path.read_bytes() if path.exists() else b""
         _run(["-m", module])

@@ -69,6 +69,7 @@ __all__ = [
     "free_port",
     "dask_cluster_on_localhost",
     "ARKIT_USD_CORE",
+    "three_summary",
     "arkit_check",
 ]
 
@@ -126,6 +127,28 @@ def gltf_validator_report(path: Path) -> dict:
 
 
 AJV_PACKAGES = ("ajv-cli@5.0.0", "ajv-formats@3.0.1")
+
+
+THREE_PACKAGE = "three@0.171.0"
+
+
+def three_summary(path: Path) -> dict:
+    """What three.js's GLTFLoader (under Node.js, ``tests/tools/three_load.mjs``) builds from a
+    .glb: every object's name, type, whether it is an InstancedMesh and its instance count.
+
+    Skips the test when node is not installed; installs three with npm into ``<repo>/.tools/node``
+    on first use (or uses env THREE_DIR)."""
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("node is not installed (three.js runs under Node.js)")
+    script = TOOLS / "three_load.mjs"
+    run = subprocess.run([node, str(script), str(path)], capture_output=True, text=True, timeout=120)
+    if run.returncode == 3 and not os.environ.get("THREE_DIR") and shutil.which("npm"):
+        _npm_install(THREE_PACKAGE)
+        run = subprocess.run([node, str(script), str(path)], capture_output=True, text=True, timeout=120)
+    if run.returncode != 0:
+        pytest.fail(f"three.js could not load {path.name} (exit {run.returncode}): {run.stderr[-2000:]}")
+    return json.loads(run.stdout)
 
 
 def ajv(*args: str) -> subprocess.CompletedProcess:

@@ -78,6 +78,7 @@ nav:
       - GeoJSON: formats/geojson.md
       - glTF: formats/gltf.md
       - USD and usdz: formats/usd.md
+      - Scatter (vegetation, rocks): formats/scatter.md
       - OBJ, STL, PLY: formats/meshfiles.md
       - 3D viewer page (html): formats/viewer.md
   - Engines:

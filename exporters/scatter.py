@@ -42,8 +42,8 @@ from .celltext import config_schema, schema_text
 from .gltfbin import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, FLOAT, UNSIGNED_SHORT, GltfBuffer, write_glb
 from .heights import HeightOptions, UnitsOptions
 from .mesh.colors import srgb_to_linear
-from .mesh.terrain import MeshOptions
-from .scatterpoints import ScatterOptions, Species, mask_suffix, scatter_points
+from .mesh.terrain import MESH_STYLES, MeshOptions
+from .scatterpoints import SPECIES, ScatterOptions, Species, mask_suffix, scatter_points
 from .texture import png_bytes
 
 __all__ = ["FORMAT", "FORMAT_NAME", "FORMAT_VERSION", "SCHEMA_PATH", "COLUMNS", "placeholder", "write", "schema",
@@ -58,6 +58,12 @@ COLUMNS = ("x", "y", "z", "yaw", "scale", "species", "biome", "cell")
 #: Decimals written: positions to 1 mm, yaw to 0.01 deg, scale to 0.001 (the placements are rounded so).
 POSITION_DECIMALS, YAW_DECIMALS, SCALE_DECIMALS = 3, 2, 3
 EXTENSION = "EXT_mesh_gpu_instancing"
+#: The JSON's ``frame``: how its numbers read.
+_FRAME_TEXT = {"units": "metres", "up": "+z", "x": "east, (canvas x - size / 2) * meters_per_unit",
+               "y": "north, (size / 2 - canvas y) * meters_per_unit",
+               "z": "height above sea level on the terrain surface of the glTF and USD meshes",
+               "origin": "canvas centre at sea level", "gltf_position": "(x, z, -y)",
+               "yaw": "degrees counter-clockwise about +z seen from above"}
 
 
 def write(island, folder: Path, name: str, options) -> list[Path]:
@@ -118,11 +124,7 @@ def _json_text(island, options, placements, xyz, yaw, scale, masks) -> str:
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,
         **provenance.record(island),
-        "frame": {"units": "metres", "up": "+z", "x": "east, (canvas x - size / 2) * meters_per_unit",
-                  "y": "north, (size / 2 - canvas y) * meters_per_unit", "z": "height above sea level on the terrain "
-                  "surface of the 3D formats", "origin": "canvas centre at sea level",
-                  "gltf_position": "(x, z, -y)", "yaw": "degrees counter-clockwise about +z seen from above",
-                  "size_m": island.canvas_size * options.meters_per_unit},
+        "frame": {**_FRAME_TEXT, "size_m": island.canvas_size * options.meters_per_unit},
         "surface": {"mesh_style": options.mesh_style, "height_scale": options.height_scale,
                     "depth_scale": options.depth_scale, "meters_per_unit": options.meters_per_unit},
         "density_factor": placements.density_factor,
@@ -276,7 +278,7 @@ def schema() -> dict:
         },
     }
     row = {"description": "x, y, z (m), yaw (deg), scale, species index, biome id, cell id.",
-           "type": "array", "minItems": 8, "maxItems": 8, "prefixItems": [
+           "type": "array", "minItems": 8, "maxItems": 8, "items": False, "prefixItems": [
                {"type": "number"}, {"type": "number"}, {"type": "number"},
                {"type": "number", "minimum": 0, "exclusiveMaximum": 360}, {"type": "number", "exclusiveMinimum": 0},
                {"type": "integer", "minimum": 0}, {"type": "integer", "minimum": 0, "maximum": len(ALL_BIOMES) - 1},
@@ -295,10 +297,15 @@ def schema() -> dict:
             "seed": {"$ref": "#/$defs/seed"},
             "config": config_schema(config_groups()),
             "islandkit_version": {"type": "string"},
-            "frame": {"type": "object", "required": ["units", "up", "size_m"],
-                      "properties": {"size_m": {"type": "number", "exclusiveMinimum": 0}}},
-            "surface": {"type": "object", "required": ["mesh_style", "height_scale", "depth_scale", "meters_per_unit"],
-                        "properties": {"mesh_style": {"type": "string"}}},
+            "frame": {"description": "How x, y, z, yaw read (text), and the canvas side in metres.",
+                      "type": "object", "required": [*_FRAME_TEXT, "size_m"],
+                      "properties": {**{k: {"type": "string"} for k in _FRAME_TEXT},
+                                     "size_m": {"type": "number", "exclusiveMinimum": 0}}},
+            "surface": {"description": "The export options the heights follow (those of the glTF and USD meshes).",
+                        "type": "object", "required": ["mesh_style", "height_scale", "depth_scale", "meters_per_unit"],
+                        "properties": {"mesh_style": {"type": "string", "enum": list(MESH_STYLES)},
+                                       "height_scale": {"type": "number"}, "depth_scale": {"type": "number"},
+                                       "meters_per_unit": {"type": "number"}}},
             "density_factor": {"type": "number", "minimum": 0},
             "biomes": {"type": "array", "items": {"type": "object", "required": ["id", "name"], "properties": {
                 "id": {"type": "integer", "minimum": 0}, "name": {"type": "string"}}}},
@@ -311,7 +318,9 @@ def schema() -> dict:
     }
 
 
-FORMAT = Format("scatter", (".scatter.csv", ".scatter.json", ".scatter.glb"),
+# The built-in species' masks are declared; a rules file's own species add theirs through
+# ScatterOptions.file_suffixes (checked against the 255-byte name limit before any work).
+FORMAT = Format("scatter", (".scatter.csv", ".scatter.json", ".scatter.glb", *(mask_suffix(s.name) for s in SPECIES)),
                 "vegetation and rock placements per biome (CSV, JSON, density masks, instanced glb)", write,
                 options=(ScatterOptions, MeshOptions, HeightOptions, UnitsOptions), uses=("scatter",),
                 order=48)

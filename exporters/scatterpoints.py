@@ -54,13 +54,10 @@ from .heights import HeightOptions, UnitsOptions, elevation_to_metres
 from .mesh.terrain import MeshOptions
 
 __all__ = ["Species", "SPECIES", "SHAPES", "ScatterOptions", "Placements", "scatter_points", "species_table",
-           "poisson_disc", "surface_at", "mask_suffix", "MAX_INSTANCES"]
+           "poisson_disc", "surface_fans", "surface_at", "mask_suffix"]
 
 #: Placeholder shapes (:mod:`exporters.scatter` builds one small mesh per shape).
 SHAPES = ("cone", "round", "palm", "bush", "tuft", "rock")
-#: Most placements of one export, all species together: densities are scaled down to fit
-#: (the JSON records the factor as ``density_factor``) so a huge canvas cannot fill the disk.
-MAX_INSTANCES = 2_000_000
 # The patterns of poisson_disc hold about 0.6 / r^2 points per m^2 (measured: 0.599 on a 700 x 700
 # grid); thinning keeps a share of them, never more than _MAX_FILL of that (see Species.check).
 _SATURATION = 0.6
@@ -169,7 +166,7 @@ SPECIES: tuple[Species, ...] = (
 
 @dataclass(frozen=True)
 class ScatterOptions(OptionSpec):
-    """What the scatter format (and ``--usd-scatter``) places."""
+    """What the scatter format (and the usd format's ``usd_scatter``) places."""
 
     scatter_species: str = option(",".join(s.name for s in SPECIES),
                                   "species to place (built-in: " + ", ".join(s.name for s in SPECIES)
@@ -178,10 +175,10 @@ class ScatterOptions(OptionSpec):
                                     metavar="F")
     scatter_rules: str = option("", "TOML file of species rules: a [NAME] table per species, changing a "
                                 "built-in one or adding one (keys: the Species fields)", metavar="FILE.toml")
+    scatter_max: int = option(1_000_000, "most placements, all species together: beyond, every density is "
+                              "scaled down to fit (the JSON's density_factor)", low=0, high=50_000_000, metavar="N")
     scatter_raster_size: int = option(1024, "side in pixels of the raster the water and coast distances "
                                       "and the density masks are measured on", low=16, high=8192, metavar="PX")
-    usd_scatter: bool = option(False, "add the scatter placements to the USD asset as a PointInstancer "
-                               "under /Island/Scatter (never in usdz: AR viewers do not support it)")
 
     def check(self) -> None:
         species_table(self)
@@ -245,7 +242,7 @@ class Placements:
     biome : (n,) uint8, biome id of the cell under the point
     cell : (n,) int64, the cell under the point
     density_factor : the factor the densities were multiplied by (``scatter_density``, lowered if
-        the placements would pass :data:`MAX_INSTANCES`)
+        the placements would pass ``scatter_max``)
     eligible_area : (len(species), n_biomes) float64, m² where each species may stand per biome
         (land of that biome passing its rules, measured on the raster): the area the densities refer to
     raster : (size, size) float32 per species: placements per hectare each raster pixel allows
@@ -347,8 +344,31 @@ def poisson_disc(active: np.ndarray, cell: float, rng: np.random.Generator, *, r
 # -- the terrain surface ----------------------------------------------------------------------------
 
 
+def surface_fans(island, height: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What :func:`surface_at` looks points up in, built once per island and height.
+
+    Returns
+    -------
+    corner_height : (n_corners,) float64, metres: the smooth mesh's corner heights, the mean
+        height of the cells around each corner (as :mod:`exporters.mesh.terrain` builds them)
+    key : (len(polygon_corners),) float64, sorted: ``cell * 7 + angle`` of each corner slot about
+        its cell's site, measured counter-clockwise from the cell's first corner
+    """
+    pc = island.polygon_corners
+    corners = island.corners
+    m = len(corners)
+    owner = np.repeat(np.arange(island.n_cells), island.polygon_sizes)
+    corner_h = np.bincount(pc, weights=height[owner], minlength=m) / np.maximum(np.bincount(pc, minlength=m), 1)
+    # A cell's corners run counter-clockwise around its site, so their angles measured from the
+    # first corner increase along the list; with the cell id added (angles are below 7), one
+    # sorted key over every cell's corners finds a point's fan triangle with one searchsorted.
+    rel = np.arctan2(*(corners[pc] - island.sites[owner])[:, ::-1].T)
+    rel = np.mod(rel - rel[island.polygon_offsets[:-1]][owner], 2 * np.pi)
+    return corner_h, owner * 7.0 + rel
+
+
 def surface_at(island, cells: np.ndarray, xy: np.ndarray, height: np.ndarray, meters_per_unit: float,
-               style: str) -> tuple[np.ndarray, np.ndarray]:
+               style: str, fans: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Height and slope of the terrain surface at canvas points ``xy`` lying in ``cells``.
 
     Parameters
@@ -357,6 +377,7 @@ def surface_at(island, cells: np.ndarray, xy: np.ndarray, height: np.ndarray, me
     xy : (k, 2) float64, canvas units
     height : (n_cells,) float64, metres (:func:`~exporters.heights.elevation_to_metres`)
     style : ``"smooth"`` (the site-to-corner fans of :mod:`exporters.mesh.terrain`) or ``"terraced"``
+    fans : :func:`surface_fans` of the island and ``height``, when already made
 
     Returns
     -------
@@ -367,17 +388,9 @@ def surface_at(island, cells: np.ndarray, xy: np.ndarray, height: np.ndarray, me
     offsets = island.polygon_offsets
     sizes = island.polygon_sizes
     corners = island.corners
-    m = len(corners)
-    owner = np.repeat(np.arange(island.n_cells), sizes)
-    # The smooth mesh's corner heights: the mean height of the cells around each corner.
-    corner_h = np.bincount(pc, weights=height[owner], minlength=m) / np.maximum(np.bincount(pc, minlength=m), 1)
-    # Which fan triangle (site, corner j, corner j + 1): a cell's corners run counter-clockwise
-    # around its site, so their angles measured from the first corner increase along the list;
-    # with the cell id added (angles are below 7), one sorted key over every cell's corners finds
-    # each point's corner j with one searchsorted, no loop over cells or corners.
-    rel = np.arctan2(*(corners[pc] - island.sites[owner])[:, ::-1].T)
-    rel = np.mod(rel - rel[offsets[:-1]][owner], 2 * np.pi)
-    key = owner * 7.0 + rel
+    corner_h, key = surface_fans(island, height) if fans is None else fans
+    # The fan triangle (site, corner j, corner j + 1) holding the point: the last corner whose
+    # angle about the site is at most the point's.
     s = island.sites[cells]
     d = xy - s
     start = offsets[cells]
@@ -492,9 +505,15 @@ def _scatter(island, options) -> Placements:
     # The raster's pixel centres, for the per-pixel rules the masks and eligible areas show.
     centres = (np.arange(size) + 0.5) * (island.canvas_size / size)
     gx, gy = np.meshgrid(centres, centres)
-    pix_z, pix_slope = surface_at(island, pix_cells.ravel().astype(np.int64), np.column_stack([gx.ravel(), gy.ravel()]),
-                                  height, mpu, mesh.mesh_style)
-    pix_z, pix_slope = pix_z.reshape(size, size), pix_slope.reshape(size, size)
+    fans = surface_fans(island, height)
+    pix_z = np.empty((size, size))
+    pix_slope = np.empty((size, size))
+    for lo in range(0, size, 128):  # bands of rows: a few MB of temporaries at a time
+        hi = min(lo + 128, size)
+        band = np.column_stack([gx[lo:hi].ravel(), gy[lo:hi].ravel()])
+        z, slope = surface_at(island, pix_cells[lo:hi].ravel().astype(np.int64), band, height, mpu,
+                              mesh.mesh_style, fans)
+        pix_z[lo:hi], pix_slope[lo:hi] = z.reshape(hi - lo, size), slope.reshape(hi - lo, size)
     del gx, gy
 
     def allowed(sp, z, slope, fresh, sea, is_wet):
@@ -511,8 +530,10 @@ def _scatter(island, options) -> Placements:
     eligible = np.array([np.bincount(pix_biome[m], minlength=n_biomes) * pixel_area for m in masks])
     expected = float(sum((eligible[k] * tables[k]).sum() / 1e4 for k in range(len(species)))) * scatter.scatter_density
     factor = scatter.scatter_density
-    if expected > MAX_INSTANCES:
-        factor *= MAX_INSTANCES / expected
+    # A huge canvas must not fill the disk: at most scatter_max placements are expected (the
+    # thinning is random, so the count itself may pass it by a few hundred).
+    if expected > scatter.scatter_max:
+        factor *= scatter.scatter_max / expected
 
     from scipy.spatial import cKDTree
 
@@ -559,7 +580,7 @@ def _scatter(island, options) -> Placements:
         scale = sp.min_scale + rng.random(len(points)) * (sp.max_scale - sp.min_scale)
         canvas_xy = points / mpu
         biome = cell_biome[near]
-        z, slope = surface_at(island, near, canvas_xy, height, mpu, mesh.mesh_style)
+        z, slope = surface_at(island, near, canvas_xy, height, mpu, mesh.mesh_style, fans)
         px = np.minimum((canvas_xy / island.canvas_size * size).astype(np.int64), size - 1)
         fresh = to_fresh[px[:, 1], px[:, 0]]
         sea = to_sea[px[:, 1], px[:, 0]]

@@ -49,6 +49,8 @@ class UsdOptions(OptionSpec):
                           metavar="AXIS")
     usd_layout: str = option("layered", "USD: layered (interface + payload layers) or single (one NAME.usdc)",
                              choices=USD_LAYOUTS, metavar="LAYOUT")
+    usd_scatter: bool = option(False, "add the scatter placements (the scatter format's) as a PointInstancer "
+                               "under /Island/Scatter; never in usdz, AR viewers do not support it")
 
 
 def write(island, folder: Path, name: str, options) -> list[Path]:

@@ -55,6 +55,9 @@ export_options = st.fixed_dictionaries(
         "mesh_style": st.sampled_from(["terraced", "smooth"]),
         "sea": st.booleans(),
         "up_axis": st.sampled_from(["Y", "Z"]),
+        # A canvas of 1e5 units at 100 m each is 1e10 ha: the scatter's cap keeps it to a few rows.
+        "scatter_max": st.sampled_from([0, 500]),
+        "scatter_raster_size": st.sampled_from([16, 64]),
     }
 )
 
@@ -91,7 +94,7 @@ def export_all(island, out: Path, options: dict) -> dict[str, Path]:
                    "river_threshold": 1e-4, "min_lake_cells": 1},
          options={"texture_size": 16, "heightmap_size": 33, "outline": True, "show_freshwater": True,
                   "height_scale": 0.01, "depth_scale": 0.01, "meters_per_unit": 0.01, "mesh_style": "smooth",
-                  "sea": True, "up_axis": "Z"})
+                  "sea": True, "up_axis": "Z", "scatter_max": 500, "scatter_raster_size": 16})
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(settings=island_settings, options=export_options)
 def test_every_format_exports_valid_files(settings, options, tmp_path_factory):

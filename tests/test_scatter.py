@@ -15,7 +15,7 @@ from exporters import ExportOptions
 from exporters.mesh import TOP, build_mesh
 from exporters.scatter import COLUMNS, SCHEMA_PATH, schema
 from exporters.scatterpoints import SPECIES, Species, poisson_disc, scatter_points
-from helpers import bpy_summary, gltf_validator_report, read_accessor, read_glb, three_summary, usd_validate
+from helpers import ajv, bpy_summary, gltf_validator_report, read_accessor, read_glb, three_summary, usd_validate
 from islandkit.cli import main
 from islandkit.formats import shared_work
 
@@ -220,11 +220,11 @@ def test_blender_imports_every_instance(island, tmp_path):
     assert per_species == expected
 
 
-def test_json_matches_its_schema_and_the_shipped_schema_is_current(written):
-    jsonschema = pytest.importorskip("jsonschema")
+def test_json_matches_its_schema_in_ajv_strict_mode_and_the_shipped_schema_is_current(written):
     out, _, _, _ = written
     assert json.loads(SCHEMA_PATH.read_text(encoding="utf-8")) == schema()
-    jsonschema.Draft202012Validator(schema()).validate(json.loads((out / "s.scatter.json").read_text(encoding="utf-8")))
+    run = ajv("validate", "--spec=draft2020", "--strict=true", "-s", str(SCHEMA_PATH), "-d", str(out / "s.scatter.json"))
+    assert run.returncode == 0, run.stderr + run.stdout
 
 
 def test_density_masks_are_8_bit_and_zero_in_the_sea(island, written):

@@ -21,7 +21,7 @@ def test_exported_files_hold_no_absolute_paths(small_island, tmp_path):
     glb = (out / "isle.glb").read_bytes()
     (json_len,) = struct.unpack_from("<I", glb, 12)
     texts[out / "isle.glb"] = glb[20 : 20 + json_len]
-    assert len(texts) == 7  # regions, geojson, three USD text layers, .gltf, the glb JSON chunk
+    assert len(texts) == 8  # regions, geojson, scatter, three USD text layers, .gltf, the glb JSON chunk
     for path, data in texts.items():
         text = data.decode("utf-8")
         for place in machine:

@@ -13,7 +13,7 @@ steps; the placements do not depend on how relaxed it is) prints the median (and
 
 and the count of placements, plus the Python heap's peak during one placement run
 (``tracemalloc``; numpy's arrays are counted). Then one Poisson-disc pattern of 1.5 m spacing over a
-600 m square (the grass of a large meadow), by :func:`exporters.scatterpoints.poisson_disc` and by
+150 m square (a meadow's grass, about 6,000 points), by :func:`exporters.scatterpoints.poisson_disc` and by
 ``scipy.stats.qmc.PoissonDisk`` (Bridson's algorithm, a Python loop per point; ``--quick`` uses a 60 m square). On a shared
 machine the numbers move with other load; read the minimum next to the median.
 """
@@ -49,7 +49,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="a smoke run: once, 2000 cells, a small square")
     args = parser.parse_args()
     sizes = [int(c) for c in args.cells.split(",")]
-    side = 600.0
+    side = 150.0
     if args.quick:
         args.repeat, sizes, side = 1, [2000], 60.0
     options = ExportOptions()

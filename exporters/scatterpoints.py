@@ -220,7 +220,11 @@ def species_table(options: ScatterOptions) -> tuple[Species, ...]:
             base = table.get(name, Species(name=name) if isinstance(name, str) and name[:1].isalpha() else None)
             if base is None:
                 raise ExportOptionError(f"scatter_rules {str(path)!r}: [{name}]: a species name starts with a letter")
-            table[name] = replace(base, name=name, **rules)
+            try:
+                table[name] = replace(base, name=name, **rules)
+            except ExportOptionError as exc:
+                detail = str(exc).removeprefix(f"scatter species {name!r}: ")
+                raise ExportOptionError(f"scatter_rules {str(path)!r}: [{name}] {detail}") from None
     names = [n.strip() for n in options.scatter_species.split(",") if n.strip()]
     unknown = [n for n in names if n not in table]
     if unknown:

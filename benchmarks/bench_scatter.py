@@ -34,12 +34,14 @@ from exporters.scatterpoints import poisson_disc, scatter_points
 
 
 def timed(func, repeat: int) -> tuple[str, object]:
-    times, result = [], None
+    times, cpu, result = [], [], None
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         result = func()
         times.append(time.perf_counter() - start)
-    return f"median {np.median(times):.3f} s (min {min(times):.3f} s, n={repeat})", result
+        cpu.append(time.process_time() - start_cpu)
+    return (f"median {np.median(times):.3f} s (min {min(times):.3f} s, n={repeat}; "
+            f"process CPU median {np.median(cpu):.3f} s)"), result
 
 
 def main() -> None:

@@ -480,6 +480,8 @@ def _pattern(where: np.ndarray, side: float, r: float, rng) -> tuple[np.ndarray,
     c0, c1 = max(cols[0] - 3, 0), min(cols[-1] + 4, n)
     active = where[np.ix_(centre[r0:r1], centre[c0:c1])]
     grown = binary_dilation(active, iterations=3)
+    if not grown.any():  # the pixels lie between grid-cell centres (a grid coarser than the raster)
+        return np.zeros((0, 2)), 1.0
     points = poisson_disc(grown, cell, rng, origin=(c0 * cell, r0 * cell))
     # The density where the whole 5 x 5 neighbourhood of a grid cell is in the pattern.
     interior = ~binary_dilation(~np.pad(grown, 2), structure=np.ones((5, 5), bool))[2:-2, 2:-2]

@@ -138,7 +138,9 @@ def test_every_format_is_byte_identical_across_processes(seed, style, tmp_path):
     first = _digests(args, tmp_path / "a")
     second = _digests(args, tmp_path / "b")
     assert first == second
-    assert len(first) == 24  # 17 for the seed's island, 4 more mask files for the default's 22 biomes, html, preview, normal map
+    # 17 for the seed's island, 4 more mask files for the default's 22 biomes, html, preview, normal
+    # map, and the scatter's CSV, JSON, glb and six density masks
+    assert len(first) == 33
     other = _digests([*args[:1], str(seed + 100), *args[2:]], tmp_path / "c")
     assert all(other[k] != first[k] for k in first if k.endswith((".json", ".glb", ".usdc", ".png", ".html")))
 

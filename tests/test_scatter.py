@@ -267,3 +267,11 @@ def test_built_in_species_are_valid_and_their_densities_physical():
     for sp in SPECIES:
         assert isinstance(sp, Species) and sp.densities()
         assert max(sp.densities().values()) <= 1500  # per hectare
+
+
+def test_batch_writes_the_scatter_of_every_island(tmp_path):
+    assert main(["batch", "--seeds", "1-2", "-f", "scatter", "--cells", "200", "--lloyd", "1", "--workers", "1",
+                 "--scatter-density", "0.1", "--scatter-raster-size", "256", "--out", str(tmp_path), "-q"]) == 0
+    for seed in (1, 2):
+        doc = json.loads((tmp_path / f"island_{seed}.scatter.json").read_text(encoding="utf-8"))
+        assert doc["seed"] == seed and doc["count"] > 0 and doc["density_factor"] == 0.1

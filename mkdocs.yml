@@ -79,6 +79,7 @@ nav:
       - GeoJSON: formats/geojson.md
       - glTF: formats/gltf.md
       - USD and usdz: formats/usd.md
+      - Scatter (vegetation, rocks): formats/scatter.md
       - OBJ, STL, PLY: formats/meshfiles.md
       - River splines: formats/rivers.md
       - 3D viewer page (html): formats/viewer.md

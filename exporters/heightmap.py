@@ -14,12 +14,13 @@ import numpy as np
 from scipy.spatial import Delaunay
 
 from islandkit.cells import covering_points
+from islandkit.formats import shared
 from islandkit.options import OptionSpec, option
 
 from .heights import HeightOptions, elevation_to_metres
 from .trigrid import linear_on_delaunay, linear_on_triangles
 
-__all__ = ["HeightmapOptions", "HEIGHTMAP_SIZES", "surface_elevation", "heightmap_points", "surface_triangulation", "SurfaceTriangulation", "heightmap_axis", "heightmap_metres", "heightmap",
+__all__ = ["HeightmapOptions", "HEIGHTMAP_SIZES", "surface_elevation", "heightmap_points", "surface_triangulation", "SurfaceTriangulation", "heightmap_axis", "heightmap_metres", "shared_heightmap_metres", "heightmap",
            "heightmap_mapping", "heightmap_values", "heightmap_formats", "heightmap_file_suffixes", "HEIGHTMAP_FORMATS", "UNITY_HEIGHTMAP_SIZES",
            "UNREAL_HEIGHTMAP_SIZES", "MAX_VALUE"]
 
@@ -131,21 +132,27 @@ class SurfaceTriangulation:
     point_cell: np.ndarray
     simplices: np.ndarray
 
-    def weights(self, xs: np.ndarray, ys: np.ndarray):
+    def weights(self, xs: np.ndarray, ys: np.ndarray, only: np.ndarray | None = None):
         """The triangle and barycentric weights of every grid point (:func:`exporters.trigrid.triangle_weights`);
-        a point outside every triangle (rounding on the canvas edge) takes its nearest point's value."""
+        a point outside every triangle (rounding on the canvas edge) takes its nearest point's value.
+        With ``only`` (ascending flat indices into the grid), those points alone, as (len(only),) arrays."""
         from .trigrid import triangle_weights
 
-        w = triangle_weights(self.points, self.simplices, xs, ys)
+        w = triangle_weights(self.points, self.simplices, xs, ys, only)
         if not w.inside.all():
             from scipy.spatial import cKDTree
 
             # Each such pixel gets a degenerate triangle (its nearest point three times), appended.
-            rows, cols = np.nonzero(~w.inside)
+            if only is None:
+                rows, cols = np.nonzero(~w.inside)
+                where = (rows, cols)
+            else:
+                (where,) = np.nonzero(~w.inside)
+                rows, cols = np.divmod(np.asarray(only)[where], len(xs))
             _, idx = cKDTree(self.points).query(np.column_stack([xs[cols], ys[rows]]))
-            w.which[rows, cols] = len(w.triangles) + np.arange(len(idx))
+            w.which[where] = len(w.triangles) + np.arange(len(idx))
             w.triangles = np.concatenate([w.triangles, np.repeat(idx[:, None], 3, axis=1)])
-            w.l1[rows, cols] = w.l2[rows, cols] = 0.0
+            w.l1[where] = w.l2[where] = 0.0
         return w
 
 
@@ -210,6 +217,17 @@ def heightmap_metres(island, size: int, options) -> np.ndarray:
         grid[missing] = metres[idx]
     # A linear interpolant stays within its data; clipping only removes rounding (-37.50000000000001).
     return np.clip(grid, metres.min(), metres.max(), out=grid)
+
+
+def shared_heightmap_metres(island, options) -> np.ndarray:
+    """:func:`heightmap_metres` at ``options.heightmap_size``, computed once per export for the
+    heightmap files and the normal map: (N, N) float64, read-only (copy it to change it)."""
+    def compute(island, view) -> np.ndarray:
+        grid = heightmap_metres(island, view.spec(HeightmapOptions).heightmap_size, view)
+        grid.flags.writeable = False
+        return grid
+
+    return shared(island, "heightmap_metres", compute, options, (HeightmapOptions, HeightOptions))
 
 
 def heightmap(island, options) -> tuple[np.ndarray, dict]:

@@ -14,14 +14,12 @@ setting) want G flipped: ``G' = 65535 - G`` (Unreal's texture setting "Flip Gree
 on import). Seen as a flat square in the ground (tangent +X east, bitangent up the image), it is
 also the tangent-space normal map of any mesh whose shading normals point straight up.
 
-Pillow writes 16-bit PNG only as grayscale, so :func:`rgb16_png_bytes` writes the file itself:
-IHDR (16-bit, colour type 2), tEXt, one zlib IDAT with PNG's "Up" filter on every row, IEND.
+Pillow writes 16-bit PNG only as grayscale; :func:`rgb16_png_bytes` writes it with
+:func:`exporters.pngfile.encode_png` (16-bit, colour type 2, PNG's "Up" filter on every row).
 """
 from __future__ import annotations
 
 import dataclasses
-import struct
-import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +28,8 @@ from islandkit import provenance
 from islandkit.formats import shared
 from islandkit.options import OptionSpec, option
 
-from .heightmap import HeightmapOptions, heightmap_metres
+from . import pngfile
+from .heightmap import HeightmapOptions, shared_heightmap_metres
 from .heights import HeightOptions, UnitsOptions
 
 __all__ = ["NormalTextureOptions", "up_normals", "vertex_tangents", "texture_normal_png", "normals_of_heights", "encode_normals", "decode_normals", "rgb16_png_bytes", "normal_map",
@@ -142,28 +141,14 @@ def decode_normals(values: np.ndarray) -> np.ndarray:
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
-def _chunk(kind: bytes, data: bytes) -> bytes:
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
-
-
 def rgb16_png_bytes(image: np.ndarray, text: dict[str, str] | None = None) -> bytes:
     """A (h, w, 3) uint16 array as a 16-bit RGB PNG (deterministic: no timestamp), with tEXt chunks."""
     image = np.asarray(image)
     if image.dtype != np.uint16 or image.ndim != 3 or image.shape[2] != 3:
         raise ValueError(f"rgb16_png_bytes: needs an (h, w, 3) uint16 array, not {image.shape} {image.dtype}")
-    h, w, _ = image.shape
-    rows = np.ascontiguousarray(image.astype(">u2")).view(np.uint8).reshape(h, w * 6)
-    # PNG filter 2 ("Up"): each byte minus the byte above it, modulo 256 (uint8 arithmetic wraps).
-    # Smooth normals change little from row to row, so this compresses far better than no filter.
-    filtered = rows.copy()
-    filtered[1:] -= rows[:-1]
-    raw = np.concatenate([np.full((h, 1), 2, dtype=np.uint8), filtered], axis=1)
-    out = [b"\x89PNG\r\n\x1a\n", _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 16, 2, 0, 0, 0))]
-    for key, value in (text or {}).items():
-        out.append(_chunk(b"tEXt", key.encode("latin-1") + b"\x00" + value.encode("latin-1", "replace")))
-    out.append(_chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)))
-    out.append(_chunk(b"IEND", b""))
-    return b"".join(out)
+    # Up-filtered, run-length deflated: smaller than level 6 on these maps, at level 1's speed
+    # (docs/benchmarks.md, "PNG encoding").
+    return pngfile.encode_png(image, text, level=pngfile.RUNS_LEVEL, strategy=pngfile.RUNS)
 
 
 def normal_map(island, options) -> np.ndarray:
@@ -187,7 +172,7 @@ def normal_text(island) -> dict[str, str]:
 
 def _normal_map(island, options) -> np.ndarray:
     size = options.spec(HeightmapOptions).heightmap_size
-    metres = heightmap_metres(island, size, options)
+    metres = shared_heightmap_metres(island, options)  # the heightmap files' own grid
     spacing = float(island.canvas_size) * options.spec(UnitsOptions).meters_per_unit / (size - 1)
     values = encode_normals(normals_of_heights(metres, spacing))
     values.flags.writeable = False

@@ -44,8 +44,8 @@ from islandkit.formats import Format
 from islandkit.progress import report
 from islandkit.threads import island_executor
 
-from . import heightfiles
-from .heightmap import HeightmapOptions, heightmap_formats, heightmap_mapping, heightmap_metres, heightmap_values
+from . import heightfiles, pngfile
+from .heightmap import HeightmapOptions, heightmap_formats, heightmap_mapping, heightmap_values, shared_heightmap_metres
 from .heights import HeightOptions, UnitsOptions
 from .tiles import TileOptions, check_tile_names, check_tiles, heightmap_ranges, texture_ranges, tile_indices, tile_suffix
 from .texture import (
@@ -71,21 +71,21 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     tiled: dict[str, object] = {}  # what the tiles are cut from, when tiles > 1
 
     def height_files() -> list[tuple[Path, bytes | None]]:
-        # One grid of metres for every heightmap file asked for: the EXR takes it as float32,
-        # the PNG and the RAW its 16-bit values.
+        # One grid of metres for every heightmap file asked for and the normal map: the EXR takes
+        # it as float32, the PNG and the RAW its 16-bit values.
         mapping = heightmap_mapping(island, options)
-        grid = heightmap_metres(island, options.heightmap_size, options)
+        grid = shared_heightmap_metres(island, options)
         out: list[tuple[Path, bytes | None]] = []
         if "exr" in kinds:
             exr = folder / f"{name}.height.exr"
             heightfiles.write_exr(exr, grid, mapping, base)
             out.append((exr, None))
             out.extend(heightfiles.exr_tiles(folder, name, grid, mapping, base, tiles))
-        values = heightmap_values(grid, mapping)
+        values = heightmap_values(grid.copy(), mapping)
         if tiles > 1 and "png16" in kinds:
             tiled["height"] = (values, mapping)
         if "png16" in kinds:
-            out.append((folder / f"{name}.height.png", png_bytes(values, {**base, **_mapping_text(mapping)})))
+            out.append((folder / f"{name}.height.png", _height_png(values, {**base, **_mapping_text(mapping)})))
         if "r16" in kinds:
             out.append((folder / f"{name}.height.r16", heightfiles.r16_bytes(values)))
         if "r16" in kinds or "exr" in kinds:
@@ -96,39 +96,45 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
                                          getattr(options, "meters_per_unit", 1.0), provenance.record(island), tiles))
         return out
 
-    # The heightmap shares nothing with the texture and masks, and its interpolation, like zlib
-    # compression, runs mostly outside the GIL: on the second core it costs little wall time.
+    # The heightmap and the normal map share nothing with the texture and masks: they are made and
+    # encoded on a second thread while this one paints the texture, and every mask and the water
+    # mask are encoded by the pool as soon as they exist. Interpolation, numpy and zlib run mostly
+    # outside the GIL, so on a second core this costs little wall time.
     with island_executor(max_workers=2) as pool:
-        height = pool.submit(height_files)
+        # One task: the normal map reads the heightmap's grid of metres, made once.
+        height = pool.submit(lambda: (height_files(), normal_png(island, options)))
         paths = [_write(folder / f"{name}.png", texture_png(island, options))]
         masks = biome_masks(island, cells=texture_cells(island, options))
-        names = mask_channel_names(island)
+        mask_texts = _mask_texts(island, masks)
         steps = 2 + masks.shape[0]
         report("export png", 1, steps + 1)  # the texture is done; heightmap and masks follow
-        encoded = []
-        for k in range(masks.shape[0]):
-            channels = " ".join(f"{c}={names[k * _CHANNELS + i]}" for i, c in enumerate("RGBA"))
-            mask_text = {**base, "islandkit:image": "biome weights, summing to 255 over all mask files",
-                         "islandkit:mask_channels": channels}
-            encoded.append(pool.submit(png_bytes, masks[k], mask_text))
-        for path, data in height.result():
+        encoded = [pool.submit(png_bytes, masks[k], mask_texts[k]) for k in range(masks.shape[0])]
+        water = None
+        if "lake" in island.cell_data:  # an island with hydrology: its water mask too
+            rivers, lakes = water_coverage(island, options)
+            water = np.maximum(rivers, np.where(lakes, np.uint8(255), np.uint8(0)))
+            water_text = {**base, "islandkit:image": "water coverage: 255 river or lake, 0 dry, anti-aliased river banks"}
+            water_png = pool.submit(png_bytes, water, water_text)
+            tiled["water"] = (water, water_text)
+        height_out, normal_bytes = height.result()
+        for path, data in height_out:
             paths.append(path.resolve() if data is None else _write(path, data))
         report("export png", 2, steps + 1)
         for k, e in enumerate(encoded):
             paths.append(_write(folder / f"{name}.masks{k}.png", e.result()))
             report("export png", 3 + k, steps + 1)
-    normal_bytes = normal_png(island, options)
-    paths.append(_write(folder / f"{name}{NORMAL_SUFFIX}", normal_bytes))
-    tiled["normal"] = normal_map(island, options)
-    if "lake" in island.cell_data:  # an island with hydrology: its water mask too
-        rivers, lakes = water_coverage(island, options)
-        water = np.maximum(rivers, np.where(lakes, np.uint8(255), np.uint8(0)))
-        water_text = {**base, "islandkit:image": "water coverage: 255 river or lake, 0 dry, anti-aliased river banks"}
-        paths.append(_write(folder / f"{name}.water.png", png_bytes(water, water_text)))
-        tiled["water"] = (water, water_text)
+        paths.append(_write(folder / f"{name}{NORMAL_SUFFIX}", normal_bytes))
+        if water is not None:
+            paths.append(_write(folder / f"{name}.water.png", water_png.result()))
     if tiles > 1:
-        paths.extend(_write_tiles(island, folder, name, options, tiles, masks, _mask_texts(island, masks), tiled))
+        tiled["normal"] = normal_map(island, options)
+        paths.extend(_write_tiles(island, folder, name, options, tiles, masks, mask_texts, tiled))
     return paths
+
+
+def _height_png(values: np.ndarray, text: dict[str, str]) -> bytes:
+    """A 16-bit heightmap (or tile) as PNG: smooth rows deflate best at a zlib level, not as runs."""
+    return png_bytes(values, text, level=pngfile.SMOOTH_LEVEL, strategy=pngfile.DEFAULT)
 
 
 def _mask_texts(island, masks) -> list[dict[str, str]]:
@@ -171,7 +177,7 @@ def _write_tiles(island, folder: Path, name: str, options, k: int, masks, mask_t
                       "islandkit:tile_pixels": f"rows {h0}..{h1 - 1}, columns {g0}..{g1 - 1} of the untiled "
                                                "heightmap (neighbouring tiles share their border row and column)"}
             paths.append(_write(folder / f"{stem}.height.png",
-                                png_bytes(values[h0:h1, g0:g1], {**_base_text(island), **_mapping_text(mapping), **hwhere})))
+                                _height_png(values[h0:h1, g0:g1], {**_base_text(island), **_mapping_text(mapping), **hwhere})))
         if "normal" in tiled:
             (h0, h1), (g0, g1) = heightmap_ranges(tiled["normal"].shape[0], k)[j], heightmap_ranges(tiled["normal"].shape[0], k)[i]
             nwhere = {"islandkit:tile": where["islandkit:tile"],

@@ -44,6 +44,7 @@ from islandkit.biomes import hex_to_rgb
 from islandkit.formats import Format
 from islandkit.options import OptionSpec, option
 
+from . import pngfile
 from .heightmap import surface_triangulation
 from .heights import HeightOptions, UnitsOptions
 from .texture import SHALLOW_COLOR, PaletteOptions, cell_colors, png_bytes
@@ -382,7 +383,7 @@ def preview_png(island, options) -> bytes:
     """``NAME.preview.png``'s bytes: :func:`render_preview` with the provenance chunks."""
     rgb, text = render_preview(island, options)
     # zlib level 1: a fifth of level 6's time on a 1024 px map (0.06 s against 0.33 s), files a third larger.
-    return png_bytes(rgb, {**provenance.text_chunks(island), **text}, compress_level=1)
+    return png_bytes(rgb, {**provenance.text_chunks(island), **text}, level=1, strategy=pngfile.DEFAULT)
 
 
 def write(island, folder: Path, name: str, options) -> list[Path]:

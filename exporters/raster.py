@@ -14,7 +14,7 @@ from islandkit.formats import memoized
 from islandkit.options import OptionSpec, option
 from islandkit.threads import island_threads
 
-__all__ = ["TextureOptions", "pixel_centres", "cell_of_pixel", "cell_of_pixel_bruteforce", "texture_cells",
+__all__ = ["TextureOptions", "pixel_centres", "cell_of_pixel", "cell_of_pixel_bruteforce", "cell_raster", "texture_cells",
            "MIN_TEXTURE_SIZE", "MAX_TEXTURE_SIZE"]
 
 MIN_TEXTURE_SIZE = 16
@@ -36,142 +36,179 @@ class TextureOptions(OptionSpec):
                                   metavar="DIST")
 
 
-# Largest block the refinement in cell_of_pixel starts from; smaller cells start smaller.
-_MAX_BLOCK = 32
+def _shape(size) -> tuple[int, int]:
+    """(rows, columns) of a raster given as one side or as (rows, columns)."""
+    h, w = (size, size) if np.ndim(size) == 0 else size
+    return int(h), int(w)
 
 
-def pixel_centres(island, size: int) -> tuple[np.ndarray, np.ndarray]:
-    """Canvas x and y of the centres of ``size`` pixels along one axis: two (size,) float64."""
-    coords = (np.arange(size) + 0.5) * (island.canvas_size / size)
-    return coords, coords
+def pixel_centres(island, size) -> tuple[np.ndarray, np.ndarray]:
+    """Canvas x of the pixel centres along a row and canvas y along a column of a ``size`` raster
+    (one side, or (rows, columns)) of the canvas: (columns,) and (rows,) float64."""
+    h, w = _shape(size)
+    return (np.arange(w) + 0.5) * (island.canvas_size / w), (np.arange(h) + 0.5) * (island.canvas_size / h)
 
 
-def cell_of_pixel_bruteforce(island, size: int) -> np.ndarray:
+def cell_of_pixel_bruteforce(island, size) -> np.ndarray:
     """:func:`cell_of_pixel` by one KD-tree query per pixel: the reference the fast path must equal."""
     xs, ys = pixel_centres(island, size)
     gx, gy = np.meshgrid(xs, ys)
     _, idx = cKDTree(island.sites).query(np.column_stack([gx.ravel(), gy.ravel()]), workers=island_threads())
-    return idx.astype(np.int32).reshape(size, size)
+    return idx.astype(np.int32).reshape(len(ys), len(xs))
 
 
-def cell_of_pixel(island, size: int, *, block: int | None = None) -> np.ndarray:
-    """The cell every pixel of a ``size`` x ``size`` image of the canvas lies in.
+#: Pixel centres closer than this share of the canvas side (times 1 + the edge's |dx/dy|) to a
+#: cell border crossing are settled by the KD-tree: a thousand times the error of a stored corner
+#: (merged within 1e-9 of the side, :mod:`islandkit.cells`), a few thousandths of a pixel.
+_NEAR_BORDER = 1e-6
 
-    The cells are the Voronoi cells of the sites, so a pixel's cell is its nearest site. Querying
-    every pixel is exact but slow (about 1 s for 2048 px), and almost every query lands deep inside
-    a cell. So the image is cut into square blocks; blocks that lie inside one cell are filled at
-    once, the others are split in four and tested again, and the small blocks left at the end
-    compare their pixels with the few sites that can be nearest to any of them.
 
-    Both tests rest on the triangle inequality. Let a block's pixel centres lie within ``r`` of the
-    block centre ``c``, and let ``d1 <= d2 <= ...`` be the distances from ``c`` to its nearest sites
-    ``s1, s2, ...``. For a pixel ``p`` of the block, ``|p - s1| <= d1 + r`` and ``|p - s| >= |c - s| - r``:
+def cell_of_pixel(island, size) -> np.ndarray:
+    """The cell every pixel of a raster of the canvas lies in, by scan conversion of the cell polygons.
 
-    - if ``d2 - d1 > 2r`` then ``s1`` is strictly the nearest site of every pixel (uniform block);
-    - otherwise only sites with ``|c - s| <= d1 + 2r`` can be nearest to some pixel (candidates).
+    The cells are the Voronoi cells of the sites, so a pixel's cell is its nearest site; the cell
+    polygons (:class:`islandkit.cells.CellTopology`) are those cells, so instead of a nearest-site
+    query per pixel every polygon is cut into the pixel rows it spans. On each row a cell covers
+    the pixel centres from where the row crosses its left border to where it crosses its right
+    border (half-open, so a centre exactly on a border belongs to the cell on its right), and the
+    cells of a row follow one another without gap or overlap: a border crossing is computed from
+    the edge's two corners in one fixed order, so the cells on either side of it get the same
+    number. Each row is then filled with ``np.repeat``.
 
-    A small margin keeps both strict under rounding, and the candidate distances are computed as
-    the KD-tree computes them, so the result equals the per-pixel query
-    (:func:`cell_of_pixel_bruteforce`; the tests compare them) except for pixel centres exactly
-    equidistant from two sites, where either answer is a nearest site.
+    Exactness: the stored corners are the Voronoi corners to about 1e-9 of the canvas side, so a
+    pixel's scanned cell can differ from its nearest site only where its centre lies about that
+    close to a border. Pixel centres within :data:`_NEAR_BORDER` of the side (scaled by the edge's
+    slope) of a crossing or, on rows that close to a corner's y, within the x extent of its edges
+    (horizontal borders, corners), and every pixel of a row whose crossings do not tile it (a
+    corner rounding left a polygon not quite convex), are asked of the KD-tree instead: the same tree and
+    query as :func:`cell_of_pixel_bruteforce`. So the result equals that per-pixel query
+    everywhere, ties included: a pixel centre exactly equidistant from two sites lies on their
+    border and goes to whichever site the KD-tree returns (the tests compare the two).
 
     Parameters
     ----------
-    block : side of the first blocks in pixels (a power of two); default from the cell spacing
+    size : side of the square raster in pixels, or (rows, columns)
 
     Returns
     -------
-    cell_of_pixel : (size, size) int32, row = y (down), column = x
+    cell_of_pixel : (rows, columns) int32, row = y (down), column = x
     """
+    h, w = _shape(size)
     n = island.n_cells
-    if n == 1:
-        return np.zeros((size, size), dtype=np.int32)
-    if block is None:
-        # About a third of the cell spacing: most first blocks are already uniform.
-        spacing_px = size / np.sqrt(n)
-        block = 1 << int(np.clip(np.floor(np.log2(max(spacing_px / 3.0, 1.0))), 0, np.log2(_MAX_BLOCK)))
-    if block < 1 or block & (block - 1):
-        raise ValueError(f"block = {block}: must be a power of two")
-    tree = cKDTree(island.sites)
-    scale = island.canvas_size / size
-    margin = 1e-9 * island.canvas_size
-    # Padded to whole first blocks, so every block at every level is a full b x b tile of the array.
-    padded = -(-size // block) * block
-    result = np.empty((padded, padded), dtype=np.int32)
+    if n == 1 or h == 0 or w == 0:
+        return np.zeros((h, w), dtype=np.int32)
+    xs, ys = pixel_centres(island, (h, w))
+    corners = np.asarray(island.corners, dtype=np.float64)
+    offsets = np.asarray(island.polygon_offsets)
+    ring = np.asarray(island.polygon_corners)
+    cell_of_edge = np.repeat(np.arange(n, dtype=np.int64), np.diff(offsets))
+    following = np.arange(1, len(ring) + 1)
+    following[offsets[1:] - 1] = offsets[:-1]
+    a, b = ring, ring[following]  # every cell's edges, counter-clockwise
+    # Counter-clockwise in (x, y): an edge going to larger y bounds its cell on the right.
+    right_side = corners[b, 1] > corners[a, 1]
+    lo, hi = np.minimum(a, b), np.maximum(a, b)  # each edge's corners in one order for both its cells
+    px, py, qx, qy = corners[lo, 0], corners[lo, 1], corners[hi, 0], corners[hi, 1]
+    # Rows whose centre y lies in [min y, max y) of the edge: each row of a convex cell meets one
+    # left and one right edge (a horizontal edge none).
+    r0 = np.searchsorted(ys, np.minimum(py, qy), side="left")
+    n_rows = np.searchsorted(ys, np.maximum(py, qy), side="left") - r0
+    edge = np.repeat(np.arange(len(ring)), n_rows)
+    row = r0[edge] + _ramp(n_rows)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = (qx - px) / (qy - py)  # dx / dy; only rows of non-horizontal edges are used
+    x = px[edge] + (ys[row] - py[edge]) * slope[edge]
 
-    # Blocks of the current level, as the (row, column) of their top-left pixel.
-    starts = np.arange(0, size, block)
-    rows, cols = (a.ravel() for a in np.meshgrid(starts, starts, indexing="ij"))
-    b = block
-    while len(rows):
-        # Centre and radius of each block's pixel centres; blocks on the last row/column may be cut short.
-        r_hi = np.minimum(rows + b, size) - 1
-        c_hi = np.minimum(cols + b, size) - 1
-        centre = np.column_stack([((cols + c_hi) * 0.5 + 0.5) * scale, ((rows + r_hi) * 0.5 + 0.5) * scale])
-        radius = 0.5 * scale * np.hypot(r_hi - rows, c_hi - cols)
-        final = b <= _FINAL_BLOCK
-        dist, idx = tree.query(centre, k=min(_CANDIDATES if final else 2, n), workers=island_threads())
-        uniform = dist[:, 1] - dist[:, 0] > 2.0 * radius + margin
-        tiles = result.reshape(padded // b, b, padded // b, b)
-        tiles[rows[uniform] // b, :, cols[uniform] // b, :] = idx[uniform, 0, None, None]
-        rows, cols = rows[~uniform], cols[~uniform]
-        if final:
-            bound = dist[~uniform, 0] + 2.0 * radius[~uniform] + margin
-            _fill_from_candidates(result, rows, cols, b, size, scale, island.sites, tree,
-                                  dist[~uniform], idx[~uniform], bound)
-            break
-        half = b // 2
-        rows = np.concatenate([rows, rows, rows + half, rows + half])
-        cols = np.concatenate([cols, cols + half, cols, cols + half])
-        keep = (rows < size) & (cols < size)
-        rows, cols, b = rows[keep], cols[keep], half
-    return np.ascontiguousarray(result[:size, :size])
+    # Centres too close to a crossing for the corners' rounding: asked of the KD-tree below.
+    tol = _NEAR_BORDER * float(island.canvas_size) * (1.0 + np.abs(slope[edge]))
+    c_near = np.searchsorted(xs, x - tol, side="left")
+    k = np.searchsorted(xs, x + tol, side="right") - c_near
+    near_pair = np.repeat(np.arange(len(k)), k)
+    near = [row[near_pair] * w + c_near[near_pair] + _ramp(k)]
+    # And the centres of rows passing within that of a corner, along its edges' x extent: a row on
+    # (or by) a horizontal edge or a corner crosses no edge there, or one ill-conditioned there.
+    delta = _NEAR_BORDER * float(island.canvas_size)
+    x0, x1 = np.minimum(px, qx) - delta, np.maximum(px, qx) + delta
+    for y_end in (py, qy):
+        e_lo = np.searchsorted(ys, y_end - delta, side="left")
+        e_n = np.searchsorted(ys, y_end + delta, side="right") - e_lo
+        if not e_n.any():
+            continue
+        e = np.repeat(np.arange(len(ring)), e_n)
+        e_row = e_lo[e] + _ramp(e_n)
+        c0 = np.searchsorted(xs, x0[e], side="left")
+        c_n = np.searchsorted(xs, x1[e], side="right") - c0
+        pair = np.repeat(np.arange(len(e)), c_n)
+        near.append(e_row[pair] * w + c0[pair] + _ramp(c_n))
+    near = np.concatenate(near)
+
+    # Pair every (cell, row)'s left crossing with its right one.
+    key = cell_of_edge[edge] * h + row
+    right = right_side[edge]
+    lk, rk = key[~right], key[right]
+    lorder, rorder = np.argsort(lk, kind="stable"), np.argsort(rk, kind="stable")
+    lk, rk = lk[lorder], rk[rorder]
+    xl, xr = x[~right][lorder], x[right][rorder]
+    bad_rows = np.zeros(h, dtype=bool)
+    if len(lk) != len(rk) or not np.array_equal(lk, rk):
+        # A polygon with two crossings on one side of a row: those rows are asked of the KD-tree.
+        keys, inverse = np.unique(np.concatenate([lk, rk]), return_inverse=True)
+        n_left = np.bincount(inverse[: len(lk)], minlength=len(keys))
+        n_right = np.bincount(inverse[len(lk):], minlength=len(keys))
+        bad_rows[keys[(n_left != 1) | (n_right != 1)] % h] = True
+        ok_l, ok_r = ~bad_rows[lk % h], ~bad_rows[rk % h]
+        lk, xl, xr = lk[ok_l], xl[ok_l], xr[ok_r]
+    run_cell, run_row = lk // h, lk % h
+    c_lo = np.searchsorted(xs, xl, side="left")  # first centre at or right of the left crossing
+    c_hi = np.searchsorted(xs, xr, side="left")  # first centre at or right of the right crossing
+    full = c_hi > c_lo
+    run_cell, run_row, c_lo, c_hi = run_cell[full], run_row[full], c_lo[full], c_hi[full]
+    order = np.argsort(run_row * (w + 1) + c_lo, kind="stable")
+    run_cell, run_row, c_lo, c_hi = run_cell[order], run_row[order], c_lo[order], c_hi[order]
+    # Each row's runs must tile it: the first starts at 0, each where the last ended, the last ends at w.
+    first = np.ones(len(run_row), dtype=bool)
+    first[1:] = run_row[1:] != run_row[:-1]
+    last = np.ones(len(run_row), dtype=bool)
+    last[:-1] = first[1:]
+    expected = np.where(first, 0, np.concatenate([[0], c_hi[:-1]]))
+    bad_rows[run_row[(c_lo != expected) | (last & (c_hi != w))]] = True
+    covered = np.zeros(h, dtype=bool)
+    covered[run_row] = True
+    bad_rows |= ~covered
+
+    result = np.empty((h, w), dtype=np.int32)
+    good = ~bad_rows[run_row]
+    result[~bad_rows] = np.repeat(run_cell[good].astype(np.int32), (c_hi - c_lo)[good]).reshape(-1, w)
+    ask = np.concatenate([near, (np.flatnonzero(bad_rows)[:, None] * w + np.arange(w)).ravel()])
+    if len(ask):
+        ask = np.unique(ask)
+        _, idx = cKDTree(island.sites).query(np.column_stack([xs[ask % w], ys[ask // w]]), workers=island_threads())
+        result.reshape(-1)[ask] = idx
+    return result
 
 
-# Blocks this small stop splitting and compare pixels with candidate sites instead.
-_FINAL_BLOCK = 4
-# Nearest sites fetched per final block; a block with more candidates falls back to per-pixel queries.
-_CANDIDATES = 8
-# Final blocks handled per numpy batch (bounds the temporary arrays to a few tens of MB).
-_BATCH = 1 << 15
+def _ramp(counts: np.ndarray) -> np.ndarray:
+    """0, 1, ..., c - 1 for every c of ``counts``, concatenated: (counts.sum(),) int64."""
+    counts = np.asarray(counts, dtype=np.int64)
+    return np.arange(int(counts.sum()), dtype=np.int64) - np.repeat(np.cumsum(counts) - counts, counts)
 
 
-def _fill_from_candidates(result, rows, cols, b, size, scale, sites, tree, dist, idx, bound) -> None:
-    """Nearest site of every pixel of the final blocks at (rows, cols), among each block's candidates."""
-    k = dist.shape[1]
-    n_cand = (dist <= bound[:, None]).sum(axis=1)
-    # With all k fetched sites inside the bound, a (k+1)-th might be too: query those pixels directly.
-    complete = (n_cand < k) | (k == len(sites))
-    dr, dc = (a.ravel() for a in np.meshgrid(np.arange(b), np.arange(b), indexing="ij"))
-    for m in np.unique(n_cand[complete]).tolist():
-        sel = np.flatnonzero(complete & (n_cand == m))
-        for lo in range(0, len(sel), _BATCH):
-            part = sel[lo : lo + _BATCH]
-            pr = rows[part, None] + dr  # (blocks, b*b) pixel rows
-            pc = cols[part, None] + dc
-            cand = idx[part, :m]  # (blocks, m), nearest first
-            # The same arithmetic as the KD-tree's distance (x term, then y term), so ties of
-            # rounding go the same way as in the per-pixel query.
-            dx = ((pc + 0.5) * scale)[:, :, None] - sites[cand, 0][:, None, :]
-            dy = ((pr + 0.5) * scale)[:, :, None] - sites[cand, 1][:, None, :]
-            best = np.take_along_axis(cand, (dx * dx + dy * dy).argmin(axis=2), axis=1)
-            result[pr, pc] = best  # pixels past the image edge land in the padding
-    rest = np.flatnonzero(~complete)
-    if len(rest):
-        pr = (rows[rest, None] + dr).ravel()
-        pc = (cols[rest, None] + dc).ravel()
-        _, near = tree.query(np.column_stack([(pc + 0.5) * scale, (pr + 0.5) * scale]), workers=island_threads())
-        result[pr, pc] = near
-
-
-def texture_cells(island, options) -> np.ndarray:
-    """:func:`cell_of_pixel` at the texture's size, computed once per export (keyed by the frozen
-    :class:`TextureOptions`): (size, size) int32, read-only."""
-    texture = options.spec(TextureOptions) if not isinstance(options, TextureOptions) else options
+def cell_raster(island, size) -> np.ndarray:
+    """:func:`cell_of_pixel` at ``size`` (one side, or (rows, columns)), computed once per export
+    for every product that paints by cell (texture, masks, water mask, weight maps):
+    (rows, columns) int32, read-only."""
+    shape = _shape(size)
 
     def compute() -> np.ndarray:
-        cells = cell_of_pixel(island, texture.texture_size)
+        cells = cell_of_pixel(island, shape)
         cells.flags.writeable = False
         return cells
 
-    return memoized(island, ("cell_of_pixel", texture), compute)
+    return memoized(island, ("cell_raster", shape), compute)
+
+
+def texture_cells(island, options) -> np.ndarray:
+    """:func:`cell_raster` at the texture's size (``texture_size`` of the :class:`TextureOptions`
+    in ``options``): (size, size) int32, read-only, computed once per export."""
+    texture = options.spec(TextureOptions) if not isinstance(options, TextureOptions) else options
+    return cell_raster(island, texture.texture_size)

@@ -6,7 +6,6 @@ the frozen :class:`TextureOptions` and :class:`PaletteOptions`).
 """
 from __future__ import annotations
 
-import io
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +15,7 @@ from islandkit import provenance
 from islandkit.biomes import palette
 from islandkit.formats import shared
 from islandkit.options import OptionSpec, option
+from . import pngfile
 from .heights import UnitsOptions
 from .raster import (MAX_TEXTURE_SIZE, MIN_TEXTURE_SIZE, TextureOptions, cell_of_pixel, cell_of_pixel_bruteforce,
                      pixel_centres, texture_cells)
@@ -142,8 +142,6 @@ def blend_cell_borders(island, rgb: np.ndarray, cells: np.ndarray, colors: np.nd
     -------
     rgb : (size, size, 3) uint8, a new array
     """
-    from scipy.ndimage import distance_transform_cdt
-
     from .heightmap import surface_triangulation
 
     size = cells.shape[0]
@@ -159,9 +157,11 @@ def blend_cell_borders(island, rgb: np.ndarray, cells: np.ndarray, colors: np.nd
     border[1:, :] |= across
     if not border.any():
         return rgb.copy()
-    # Chessboard distance to the nearest border pixel: a quarter of the Euclidean transform's time,
-    # and like it changes by at most 1 between neighbouring pixels (so t by at most 1 / width).
-    distance = distance_transform_cdt(~border, metric="chessboard").astype(np.float64)
+    # Chessboard distance to the nearest border pixel: like the Euclidean one it changes by at
+    # most 1 between neighbouring pixels (so t by at most 1 / width). Only distances below the
+    # width matter (t is 0 from there on), so they are counted up to ceil(width) only.
+    limit = int(np.ceil(width))
+    distance = _chessboard_distance(border, limit)
     # Cap each cell's width at its site pixel's distance to the border: t = 0 there.
     site_px = np.clip((np.asarray(island.sites, dtype=np.float64) * (size / island.canvas_size)).astype(np.int64),
                       0, size - 1)
@@ -169,21 +169,53 @@ def blend_cell_borders(island, rgb: np.ndarray, cells: np.ndarray, colors: np.nd
     cap = np.full(island.n_cells, float(width))
     cap[own] = np.minimum(cap[own], distance[site_px[own, 1], site_px[own, 0]])
     cap = np.maximum(cap, 1e-9)
-    t = np.clip(1.0 - distance / cap[cells], 0.0, 1.0)
-    near = np.nonzero(t > 0.0)  # only pixels near a border change
+    # t = clip(1 - distance / cap, 0, 1), computed where it can be above 0 (distance < limit, as
+    # cap <= width <= limit), in ascending pixel order: only those pixels change, a few per cent.
+    candidates = np.flatnonzero(distance.reshape(-1) < limit)
+    t = np.clip(1.0 - distance.reshape(-1)[candidates] / cap[cells.reshape(-1)[candidates]], 0.0, 1.0)
+    keep = t > 0.0
+    near_flat, t = candidates[keep], t[keep]
+    near = np.divmod(near_flat, size)
     out = rgb.copy()
     axis = (np.arange(size) + 0.5) * (island.canvas_size / size)
     surface = surface_triangulation(island)
-    weights = surface.weights(axis, axis)
-    which, l1, l2 = weights.which[near], weights.l1[near], weights.l2[near]
+    weights = surface.weights(axis, axis, only=near_flat)  # the triangle of each changing pixel
+    which, l1, l2 = weights.which, weights.l1, weights.l2
     tri = weights.triangles[which]
     site_colors = np.asarray(colors, dtype=np.float64)[surface.point_cell]
-    tn = t[near][:, None]
+    tn = t[:, None]
     linear = (site_colors[tri[:, 0]] * (1.0 - l1 - l2)[:, None] + site_colors[tri[:, 1]] * l1[:, None]
               + site_colors[tri[:, 2]] * l2[:, None])
     mixed = rgb[near].astype(np.float64) * (1.0 - tn) + linear * tn
     out[near] = np.clip(np.rint(mixed), 0, 255).astype(np.uint8)
     return out
+
+
+#: Widths up to this many pixels count the chessboard distance by dilation; wider ones use scipy's transform.
+_DILATE_UP_TO = 8
+
+
+def _chessboard_distance(border: np.ndarray, limit: int) -> np.ndarray:
+    """Chessboard distance of every pixel to the nearest ``border`` pixel, counted up to ``limit``:
+    (h, w) integers, exact below ``limit`` and ``limit`` (or the true distance) from there on."""
+    if limit > _DILATE_UP_TO:
+        from scipy.ndimage import distance_transform_cdt
+
+        return distance_transform_cdt(~border, metric="chessboard")
+    distance = np.full(border.shape, limit, dtype=np.uint8)
+    reached = border.copy()
+    distance[reached] = 0
+    for d in range(1, limit):
+        # One 3 x 3 dilation: what lies within chessboard distance d of the border.
+        grown = reached.copy()
+        grown[:, 1:] |= reached[:, :-1]
+        grown[:, :-1] |= reached[:, 1:]
+        rows = grown.copy()
+        grown[1:, :] |= rows[:-1, :]
+        grown[:-1, :] |= rows[1:, :]
+        distance[grown & ~reached] = d
+        reached = grown
+    return distance
 
 
 def _colour_key(colors: np.ndarray) -> np.ndarray:
@@ -225,24 +257,16 @@ def _texture_png(island, options) -> bytes:
     return png_bytes(painted, text)
 
 
-def png_bytes(image: np.ndarray, text: dict[str, str] | None = None, *, compress_level: int = 6) -> bytes:
-    """Encode an array as PNG, deterministically (no timestamps), with optional tEXt chunks.
+def png_bytes(image: np.ndarray, text: dict[str, str] | None = None, *, level: int = pngfile.RUNS_LEVEL,
+              strategy: int = pngfile.RUNS) -> bytes:
+    """Encode an array as PNG, deterministically (no timestamps), with optional text chunks
+    (:func:`exporters.pngfile.encode_png`; the default suits images of flat areas).
 
     ``image`` is (h, w, 3|4) uint8, (h, w) uint8, or (h, w) uint16 (16-bit grayscale).
     """
-    from PIL import Image, PngImagePlugin
-
     if image.dtype not in (np.uint8, np.uint16) or (image.dtype == np.uint16 and image.ndim != 2):
         raise ValueError(f"png_bytes: cannot encode a {image.shape} {image.dtype} array")
-    # Pillow picks the mode from the dtype and shape (uint16 2-D -> "I;16", written as 16-bit gray);
-    # its ``mode=`` argument is deprecated and rejects uint16 in Pillow 13.
-    pil = Image.fromarray(np.ascontiguousarray(image))
-    info = PngImagePlugin.PngInfo()
-    for key, value in (text or {}).items():
-        info.add_text(key, value)
-    buf = io.BytesIO()
-    pil.save(buf, format="PNG", pnginfo=info, optimize=False, compress_level=compress_level)
-    return buf.getvalue()
+    return pngfile.encode_png(image, text, level=level, strategy=strategy)
 
 
 def mask_channel_names(island) -> list[str]:

@@ -100,11 +100,13 @@ def linear_on_triangles(points, values, triangles, xs, ys) -> np.ndarray:
     return grid
 
 
-def _rasterise(pts, vals, tri, xs, ys, margin, out, bary=None, first_id: int = 0) -> None:
+def _rasterise(pts, vals, tri, xs, ys, margin, out, bary=None, first_id: int = 0, only=None) -> None:
     """Write the value of every grid pixel inside one of ``tri`` into ``out`` (the flat grid, a view).
 
     With ``bary = (tri_out, l1_out, l2_out)`` (flat grids) it writes, instead of a value, the index
-    of the pixel's triangle (``first_id`` + its row in ``tri``) and its barycentric l1, l2."""
+    of the pixel's triangle (``first_id`` + its row in ``tri``) and its barycentric l1, l2. With
+    ``only`` (ascending flat pixel indices) as well, only those pixels are tested and ``bary``'s
+    arrays are indexed like ``only``: the same pairs in the same order, so the same results there."""
     # Per-triangle affine maps, vertex 0 as origin: barycentric l1 = a1*dx + b1*dy,
     # l2 = a2*dx + b2*dy with (dx, dy) = p - p0; value = v0 + l1*(v1 - v0) + l2*(v2 - v0).
     p0, p1, p2 = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
@@ -159,6 +161,10 @@ def _rasterise(pts, vals, tri, xs, ys, margin, out, bary=None, first_id: int = 0
         pair_base = v0[pair_t] + pair_l1 * dv1[pair_t] + pair_l2 * dv2[pair_t]
         # Flat grid index of each pair's first candidate pixel.
         pair_flat = pair_row * len(xs) + c_lo
+        if only is not None:
+            # The wanted pixels of each pair's columns: a contiguous stretch of ``only``.
+            first_wanted = np.searchsorted(only, pair_flat)
+            widths = np.maximum(np.searchsorted(only, pair_row * len(xs) + c_hi) - first_wanted, 0)
         for q_lo, q_hi in _chunks(widths, _PIXEL_CHUNK):
             w = widths[q_lo:q_hi]
             if not w.any():
@@ -166,7 +172,11 @@ def _rasterise(pts, vals, tri, xs, ys, margin, out, bary=None, first_id: int = 0
             q = slice(q_lo, q_hi)
             first = np.cumsum(w) - w  # where each pair's pixels start in this chunk
             step = np.arange(int(first[-1] + w[-1]), dtype=np.int64)  # pixel k of the chunk
-            col = step + np.repeat(c_lo[q] - first, w)
+            if only is not None:
+                at_only = step + np.repeat(first_wanted[q] - first, w)  # positions in ``only``
+                col = only[at_only] - np.repeat(pair_row[q] * len(xs), w)
+            else:
+                col = step + np.repeat(c_lo[q] - first, w)
             dx = xs[col]
             dx -= np.repeat(pair_x0[q], w)
             l1 = np.repeat(pair_a1[q], w) * dx
@@ -176,9 +186,12 @@ def _rasterise(pts, vals, tri, xs, ys, margin, out, bary=None, first_id: int = 0
             inside = (l1 >= -_EPS) & (l2 >= -_EPS)
             if bary is not None:
                 inside &= l1 + l2 <= 1.0 + _EPS
-                flat = step
-                flat += np.repeat(pair_flat[q] - first, w)
-                at = flat[inside]
+                if only is not None:
+                    at = at_only[inside]
+                else:
+                    flat = step
+                    flat += np.repeat(pair_flat[q] - first, w)
+                    at = flat[inside]
                 bary[0][at] = np.repeat(ids[pair_t[q]], w)[inside]
                 bary[1][at] = l1[inside]
                 bary[2][at] = l2[inside]
@@ -225,15 +238,22 @@ class TriangleWeights:
         return out
 
 
-def triangle_weights(points, triangles, xs, ys) -> TriangleWeights:
+def triangle_weights(points, triangles, xs, ys, only=None) -> TriangleWeights:
     """The triangle and barycentric weights of every grid point ``(xs[j], ys[i])``
     (:class:`TriangleWeights`), by the same rasteriser, tolerance and tie rule as
-    :func:`linear_on_triangles`, so ``weights.interpolate(values)`` equals it to rounding."""
+    :func:`linear_on_triangles`, so ``weights.interpolate(values)`` equals it to rounding.
+
+    With ``only``, ascending flat indices ``i * len(xs) + j`` of the grid points wanted, only those
+    are located: ``which``, ``l1`` and ``l2`` are then (len(only),) arrays in that order, equal to
+    the full grid's at those points (the same candidates tested in the same order), at the cost of
+    the points asked for rather than of the whole grid."""
     pts = np.asarray(points, dtype=np.float64)
     tri = np.asarray(triangles).reshape(-1, 3).astype(np.int64)
     xs = np.asarray(xs, dtype=np.float64)
     ys = np.asarray(ys, dtype=np.float64)
-    n = len(xs) * len(ys)
+    if only is not None:
+        only = np.asarray(only, dtype=np.int64)
+    n = len(xs) * len(ys) if only is None else len(only)
     which = np.full(n, -1, dtype=np.int64)
     l1 = np.zeros(n)
     l2 = np.zeros(n)
@@ -241,8 +261,8 @@ def triangle_weights(points, triangles, xs, ys) -> TriangleWeights:
         scale = max(float(np.abs(pts).max(initial=0.0)), float(np.abs(xs).max()), float(np.abs(ys).max()), 1e-300)
         margin = 1e-9 * scale
         for lo in range(0, len(tri), _TRIANGLE_CHUNK):
-            _rasterise(pts, None, tri[lo : lo + _TRIANGLE_CHUNK], xs, ys, margin, None, (which, l1, l2), lo)
-    shape = (len(ys), len(xs))
+            _rasterise(pts, None, tri[lo : lo + _TRIANGLE_CHUNK], xs, ys, margin, None, (which, l1, l2), lo, only)
+    shape = (len(ys), len(xs)) if only is None else (n,)
     return TriangleWeights(tri, which.reshape(shape), l1.reshape(shape), l2.reshape(shape))
 
 

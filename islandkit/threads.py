@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from contextlib import contextmanager
-from contextvars import ContextVar
+from contextvars import ContextVar, copy_context
 from typing import Callable, Iterator
 
 __all__ = ["island_threads", "limit_threads", "island_executor", "THREADS_ENV"]
@@ -58,8 +58,17 @@ class _Inline(Executor):
         return future
 
 
+class _ContextPool(ThreadPoolExecutor):
+    """A thread pool whose calls run in a copy of the submitting thread's context variables: the
+    export's memoized products, progress callback and thread limit reach the worker threads."""
+
+    def submit(self, fn: Callable, /, *args, **kwargs) -> Future:
+        return super().submit(copy_context().run, fn, *args, **kwargs)
+
+
 def island_executor(max_workers: int) -> Executor:
     """A thread pool of at most ``max_workers`` threads, or an inline executor when the island may
-    use one thread only. Use it as a context manager, like ``ThreadPoolExecutor``."""
+    use one thread only. Use it as a context manager, like ``ThreadPoolExecutor``; each call runs
+    in a copy of the caller's context (so :func:`islandkit.formats.memoized` results are shared)."""
     threads = min(max_workers, island_threads())
-    return ThreadPoolExecutor(max_workers=threads) if threads > 1 else _Inline()
+    return _ContextPool(max_workers=threads) if threads > 1 else _Inline()

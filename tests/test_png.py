@@ -84,21 +84,85 @@ def test_two_writes_are_byte_identical(small_island, written, tmp_path):
 # -- which cell a pixel shows -----------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("size", [16, 100, 257, 512])
+@pytest.mark.parametrize("size", [16, 100, 257, 512, (200, 333)])
 def test_fast_cell_of_pixel_equals_the_per_pixel_query(small_island, size):
     np.testing.assert_array_equal(cell_of_pixel(small_island, size), cell_of_pixel_bruteforce(small_island, size))
-
-
-@pytest.mark.parametrize("block", [1, 2, 8, 32])
-def test_fast_cell_of_pixel_is_exact_for_any_first_block(small_island, block):
-    np.testing.assert_array_equal(cell_of_pixel(small_island, 300, block=block),
-                                  cell_of_pixel_bruteforce(small_island, 300))
 
 
 def test_fast_cell_of_pixel_is_exact_for_irregular_cells_smaller_than_pixels():
     # No Lloyd: clumped random sites, many cells far smaller than a pixel at this size.
     island = islandkit.generate(seed=11, cells=3000, lloyd=0)
     np.testing.assert_array_equal(cell_of_pixel(island, 200), cell_of_pixel_bruteforce(island, 200))
+
+
+@pytest.mark.parametrize("preset", ["reference", "large"])
+def test_fast_cell_of_pixel_is_exact_on_the_other_site_layouts(preset):
+    # Uniform random sites (reference) and a jittered hexagonal lattice (large: many near-cocircular corners).
+    island = islandkit.generate(islandkit.IslandConfig().with_preset(preset), seed=5, cells=3000, lloyd=2)
+    np.testing.assert_array_equal(cell_of_pixel(island, 384), cell_of_pixel_bruteforce(island, 384))
+
+
+def _lattice(n: int, canvas: float):
+    """An island-like object of n x n sites on a square lattice, cells exact (islandkit.cells)."""
+    from types import SimpleNamespace
+
+    from islandkit.cells import build_topology
+
+    spacing = canvas / n
+    g = (np.arange(n) + 0.5) * spacing
+    sites = np.column_stack([a.ravel() for a in np.meshgrid(g, g)])
+    topo = build_topology(sites, canvas)
+    return SimpleNamespace(sites=topo.sites, corners=topo.corners, polygon_offsets=topo.polygon_offsets,
+                           polygon_corners=topo.polygon_corners, n_cells=len(sites), canvas_size=canvas)
+
+
+def test_fast_cell_of_pixel_settles_exact_ties_as_the_kd_tree_does():
+    # 20 x 20 sites 15 apart on a 300 canvas, 10 px: every pixel centre (15, 45, ...) lies on a
+    # cell border in x and in y, equidistant from four sites. The rule: a tie goes to the site
+    # the KD-tree query returns, so the raster still equals the per-pixel query exactly.
+    lattice = _lattice(20, 300.0)
+    xs, _ = texture.pixel_centres(lattice, 10)
+    d, _ = cKDTree(lattice.sites).query(np.column_stack([xs, xs]), k=4)
+    assert np.all(d[:, 0] == d[:, 3])  # the ties are real
+    np.testing.assert_array_equal(cell_of_pixel(lattice, 10), cell_of_pixel_bruteforce(lattice, 10))
+    # Centres on the x borders only (two-way ties), and none at all (odd multiples of 7.5 vs 15 k).
+    for size in ((10, 40), 20, 37):
+        np.testing.assert_array_equal(cell_of_pixel(lattice, size), cell_of_pixel_bruteforce(lattice, size))
+
+
+def test_fast_cell_of_pixel_scans_and_queries_only_pixels_on_borders(small_island, monkeypatch):
+    # The scan conversion fills the rows; the KD-tree settles only centres within about 1e-6 of
+    # the canvas of a border, a tiny share of the pixels (the old per-block refinement queried
+    # every block).
+    from exporters import raster
+
+    asked = []
+
+    class CountingTree(cKDTree):
+        def query(self, x, *args, **kwargs):
+            asked.append(len(x))
+            return super().query(x, *args, **kwargs)
+
+    monkeypatch.setattr(raster, "cKDTree", CountingTree)
+    cells = cell_of_pixel(small_island, 1024)
+    monkeypatch.undo()
+    assert sum(asked) < 1e-3 * cells.size
+    np.testing.assert_array_equal(cells, cell_of_pixel_bruteforce(small_island, 1024))
+
+
+def test_cell_raster_is_computed_once_per_export(small_island, monkeypatch):
+    from exporters import raster
+    from islandkit.formats import shared_work
+
+    calls = []
+    real = raster.cell_of_pixel
+    monkeypatch.setattr(raster, "cell_of_pixel", lambda *a: calls.append(a) or real(*a))
+    with shared_work():
+        first = raster.cell_raster(small_island, 128)
+        assert raster.cell_raster(small_island, 128) is first and not first.flags.writeable
+        assert raster.texture_cells(small_island, ExportOptions(texture_size=128)) is first
+        assert raster.cell_raster(small_island, (64, 128)).shape == (64, 128)
+    assert len(calls) == 2
 
 
 # -- biome texture ----------------------------------------------------------------------------------

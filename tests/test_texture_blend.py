@@ -36,17 +36,24 @@ def _texture(island, **options) -> np.ndarray:
         return np.asarray(im.convert("RGB")).astype(np.int64)
 
 
-# sha256 of texture_png on main before --texture-blend existed (commit 0512fa0, Pillow and zlib of
-# this environment), for the two islands below: blend 0 must give these very bytes. Both are
-# islands whose arrays that commit made too (the reference and natural presets; the default
-# uplift island's shape lattice changed since).
-MAIN_TEXTURE_SHA256 = {
-    "seed7-600": "4de5ed2595040c2a42335ed4a61707e890530e32ccf1542a03f9b731ab12c6ea",
-    "natural3-2000-shallow40": "92c362d099b964079601431bb0c639c6169ad8f4360b956ce7e47f19854092f3",
+# sha256 of the decoded RGB pixels of texture_png on main before --texture-blend existed (commit
+# 0512fa0; its bytes, sha256 4de5ed25... and 92c362d0..., were Pillow's level-6 encoding; since
+# the PNG encoder changed, exporters.pngfile, only the pixels are pinned), for the two islands
+# below: blend 0 must give these very pixels. Both are islands whose arrays that commit made too
+# (the reference and natural presets; the default uplift island's shape lattice changed since).
+MAIN_TEXTURE_PIXELS_SHA256 = {
+    "seed7-600": "224cb1311bd9b36f00dd9cfc8acd0a82bafed7f44d12b1b68629f7fcffa4b9f0",
+    "natural3-2000-shallow40": "3b6ce03b096059753812aa779914ee1281b1b19fae95853adebdc76d36c27fa5",
 }
 
 
-def test_blend_zero_is_byte_identical_to_the_texture_before_blending():
+def _pixels_sha256(data: bytes) -> str:
+    with Image.open(io.BytesIO(data)) as im:
+        assert im.mode == "RGB"
+        return hashlib.sha256(np.asarray(im).tobytes()).hexdigest()
+
+
+def test_blend_zero_is_pixel_identical_to_the_texture_before_blending():
     # The seed's island as the test fixtures made it at 0512fa0 (seed 7, 600 cells, 10 Lloyd steps).
     seed7 = islandkit.generate(islandkit.IslandConfig().with_preset("reference"), seed=7, cells=600, lloyd=10)
     with shared_work():
@@ -54,8 +61,8 @@ def test_blend_zero_is_byte_identical_to_the_texture_before_blending():
     natural = islandkit.generate(islandkit.IslandConfig().with_preset("natural").replace(seed=3, cells=2000))
     with shared_work():
         b = texture_png(natural, ExportOptions(texture_size=512, shallow_water=40.0, texture_blend=0.0))
-    assert hashlib.sha256(a).hexdigest() == MAIN_TEXTURE_SHA256["seed7-600"]
-    assert hashlib.sha256(b).hexdigest() == MAIN_TEXTURE_SHA256["natural3-2000-shallow40"]
+    assert _pixels_sha256(a) == MAIN_TEXTURE_PIXELS_SHA256["seed7-600"]
+    assert _pixels_sha256(b) == MAIN_TEXTURE_PIXELS_SHA256["natural3-2000-shallow40"]
     # And by its definition: every pixel the colour of the nearest site's cell, water painted over.
     options = ExportOptions(texture_size=512, texture_blend=0.0)
     rgb = cell_colors(seed7)[cell_of_pixel_bruteforce(seed7, 512)]

@@ -269,6 +269,40 @@ def png_bytes(image: np.ndarray, text: dict[str, str] | None = None, *, level: i
     return pngfile.encode_png(image, text, level=level, strategy=strategy)
 
 
+def _biome_boxes(island, size: int, present: np.ndarray) -> dict[int, tuple[int, int, int, int]]:
+    """Pixel rows [r0, r1) and columns [c0, c1) that hold every pixel of each biome, from the
+    polygons of its cells (a pixel lies in its cell's polygon; one pixel of slack for rounding)."""
+    corners = np.asarray(island.corners, dtype=np.float64) * (size / island.canvas_size) - 0.5
+    offsets = np.asarray(island.polygon_offsets)
+    ring = corners[np.asarray(island.polygon_corners)]
+    lo = np.minimum.reduceat(ring, offsets[:-1], axis=0)  # (n, 2): x, y of each cell's box
+    hi = np.maximum.reduceat(ring, offsets[:-1], axis=0)
+    biome = np.asarray(island.biome)
+    boxes = {}
+    for b in present.tolist():
+        mine = biome == b
+        (x0, y0), (x1, y1) = lo[mine].min(axis=0), hi[mine].max(axis=0)
+        boxes[b] = (int(np.clip(np.floor(y0) - 1, 0, size)), int(np.clip(np.ceil(y1) + 2, 0, size)),
+                    int(np.clip(np.floor(x0) - 1, 0, size)), int(np.clip(np.ceil(x1) + 2, 0, size)))
+    return boxes
+
+
+def _blur_5x5(onehot: np.ndarray) -> np.ndarray:
+    """:data:`MASK_KERNEL` over ``onehot`` ((h + 4, w + 4) uint8, 0 or 1): (h, w) uint8, the valid part.
+
+    Separable 1 4 6 4 1 taps, then the centre lowered by one; uint8 arithmetic wraps modulo 256,
+    which leaves the result exact because the true result is at most 255."""
+    h, w = onehot.shape[0] - 4, onehot.shape[1] - 4
+    rows = onehot[:, 0:w] + onehot[:, 4 : w + 4]
+    rows += (onehot[:, 1 : w + 1] + onehot[:, 3 : w + 3]) * np.uint8(4)
+    rows += onehot[:, 2 : w + 2] * np.uint8(6)
+    out = rows[0:h] + rows[4 : h + 4]
+    out += (rows[1 : h + 1] + rows[3 : h + 3]) * np.uint8(4)
+    out += rows[2 : h + 2] * np.uint8(6)
+    out -= onehot[2 : h + 2, 2 : w + 2]
+    return out
+
+
 def mask_channel_names(island) -> list[str]:
     """Biome name of every mask channel, file by file (R, G, B, A), ``"unused"`` past the last biome."""
     names = list(island.biome_names)
@@ -302,11 +336,22 @@ def biome_masks(island, size: int | None = None, *, cells: np.ndarray | None = N
     padded = np.pad(biome_px, 2, mode="edge")
     present = np.flatnonzero(np.bincount(biome_px.ravel(), minlength=n_biomes))
     masks = np.zeros((n_files, size, size, _CHANNELS), dtype=np.uint8)
-    taps = np.array([1, 4, 6, 4, 1], dtype=np.uint16)
+    # A biome's weight is 0 farther than 2 px from its bounding box, so each is blurred over that
+    # box only; the biome whose box is largest (the sea, mostly) is 255 minus all the others, as
+    # the weights sum to exactly 255. uint8 arithmetic wraps, and every true sum here is 0..255
+    # (the row sums at most 16), so the wrapped results are the exact weights.
+    boxes = {}
+    for b, (r0, r1, c0, c1) in _biome_boxes(island, size, present).items():
+        boxes[b] = (max(r0 - 2, 0), min(r1 + 2, size), max(c0 - 2, 0), min(c1 + 2, size))  # the blur's reach
+    rest = max(present.tolist(), key=lambda b: ((boxes[b][1] - boxes[b][0]) * (boxes[b][3] - boxes[b][2]), -b))
+    others = np.zeros((size, size), dtype=np.uint8)
     for b in present.tolist():
-        onehot = (padded == b).astype(np.uint16)
-        rows = sum(int(w) * onehot[:, k : k + size] for k, w in enumerate(taps))  # (size + 4, size)
-        blurred = sum(int(w) * rows[k : k + size, :] for k, w in enumerate(taps))  # (size, size), <= 256
-        blurred -= onehot[2:-2, 2:-2]  # the centre tap is 35, not 36
-        masks[b // _CHANNELS, :, :, b % _CHANNELS] = blurred
+        if b == rest:
+            continue
+        r0, r1, c0, c1 = boxes[b]
+        onehot = (padded[r0 : r1 + 4, c0 : c1 + 4] == b).view(np.uint8)  # padded rows r0 .. r1 + 3
+        blurred = _blur_5x5(onehot)
+        masks[b // _CHANNELS, r0:r1, c0:c1, b % _CHANNELS] = blurred
+        others[r0:r1, c0:c1] += blurred
+    masks[rest // _CHANNELS, :, :, rest % _CHANNELS] = np.uint8(255) - others
     return masks

@@ -128,7 +128,11 @@ def _river_strokes(rivers, size: int, canvas: float, meters_per_unit: float) -> 
     w, h = (hi - lo) * SUPERSAMPLE
     scale = px * SUPERSAMPLE  # fine pixels per canvas unit
     image = Image.new("L", (int(w), int(h)), 0)
-    draw = ImageDraw.Draw(image)
+    # ImageDraw's ellipse() and line() parse their colour on every call, half the drawing time
+    # for the ten thousand strokes of an island; their own core calls, with the ink parsed once,
+    # draw the same pixels (ellipse(fill=255) is draw_ellipse(xy, ink, 1), line() draw_lines).
+    core = ImageDraw.Draw(image).draw
+    ink = core.draw_ink(255)
     origin = lo * SUPERSAMPLE
     for river in rivers:
         # Pixel centres sit at (k + 0.5) / size of the canvas, so canvas x maps to x * scale - 0.5.
@@ -136,12 +140,12 @@ def _river_strokes(rivers, size: int, canvas: float, meters_per_unit: float) -> 
         at_points = np.maximum(np.asarray(river.width, dtype=np.float64) / meters_per_unit * scale, SUPERSAMPLE)
         # Round caps at every point, so consecutive strokes meet without notches (and a one-point
         # river is a dot); segments take the mean width of their ends; at least one texture pixel.
-        for (x, y), wd in zip(points.tolist(), at_points.tolist()):
-            r = 0.5 * max(1, int(round(wd)))
-            draw.ellipse([x - r, y - r, x + r, y + r], fill=255)
-        widths = 0.5 * (at_points[:-1] + at_points[1:])
-        for (x0, y0), (x1, y1), wd in zip(points[:-1].tolist(), points[1:].tolist(), widths.tolist()):
-            draw.line([(x0, y0), (x1, y1)], fill=255, width=max(1, int(round(wd))))
+        radius = 0.5 * np.maximum(1, np.round(at_points)).astype(np.int64)
+        for x0, y0, x1, y1 in np.column_stack([points - radius[:, None], points + radius[:, None]]).tolist():
+            core.draw_ellipse((x0, y0, x1, y1), ink, 1)
+        widths = np.maximum(1, np.round(0.5 * (at_points[:-1] + at_points[1:]))).astype(np.int64)
+        for x0, y0, x1, y1, wd in zip(*points[:-1].T.tolist(), *points[1:].T.tolist(), widths.tolist()):
+            core.draw_lines(((x0, y0), (x1, y1)), ink, wd)
     coverage[lo[1]:hi[1], lo[0]:hi[0]] = np.asarray(image.reduce(SUPERSAMPLE), dtype=np.uint8)
     return coverage
 

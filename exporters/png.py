@@ -52,7 +52,7 @@ from .texture import (
     PaletteOptions, TextureOptions, biome_masks, mask_channel_names, png_bytes, texture_cells, texture_png,
 )
 from .normalmap import NORMAL_SUFFIX, normal_map, normal_png, normal_text, rgb16_png_bytes
-from .water import WaterOptions, water_coverage
+from .water import WaterOptions, river_coverage, water_coverage
 
 __all__ = ["write", "FORMAT"]
 
@@ -103,8 +103,11 @@ def write(island, folder: Path, name: str, options) -> list[Path]:
     with island_executor(max_workers=2) as pool:
         # One task: the normal map reads the heightmap's grid of metres, made once.
         height = pool.submit(lambda: (height_files(), normal_png(island, options)))
+        rivers = pool.submit(river_coverage, island, options)  # needs no cell raster: drawn meanwhile
+        cells = texture_cells(island, options)
+        rivers.result()
         paths = [_write(folder / f"{name}.png", texture_png(island, options))]
-        masks = biome_masks(island, cells=texture_cells(island, options))
+        masks = biome_masks(island, cells=cells)
         mask_texts = _mask_texts(island, masks)
         steps = 2 + masks.shape[0]
         report("export png", 1, steps + 1)  # the texture is done; heightmap and masks follow

@@ -100,20 +100,21 @@ def linear_on_triangles(points, values, triangles, xs, ys) -> np.ndarray:
     return grid
 
 
-def _rasterise(pts, vals, tri, xs, ys, margin, out, bary=None, first_id: int = 0, only=None) -> None:
+def _rasterise(pts, vals, tri, xs, ys, margin, out, bary=None, first_id: int = 0, only=None, tri_ids=None) -> None:
     """Write the value of every grid pixel inside one of ``tri`` into ``out`` (the flat grid, a view).
 
     With ``bary = (tri_out, l1_out, l2_out)`` (flat grids) it writes, instead of a value, the index
     of the pixel's triangle (``first_id`` + its row in ``tri``) and its barycentric l1, l2. With
     ``only`` (ascending flat pixel indices) as well, only those pixels are tested and ``bary``'s
-    arrays are indexed like ``only``: the same pairs in the same order, so the same results there."""
+    arrays are indexed like ``only``: the same pairs in the same order, so the same results there.
+    ``tri_ids`` (ascending) replaces ``first_id`` + row as the triangles' indices."""
     # Per-triangle affine maps, vertex 0 as origin: barycentric l1 = a1*dx + b1*dy,
     # l2 = a2*dx + b2*dy with (dx, dy) = p - p0; value = v0 + l1*(v1 - v0) + l2*(v2 - v0).
     p0, p1, p2 = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
     e1, e2 = p1 - p0, p2 - p0
     det = e1[:, 0] * e2[:, 1] - e2[:, 0] * e1[:, 1]
     ok = (det != 0.0) & np.isfinite(det)
-    ids = np.arange(first_id, first_id + len(tri))
+    ids = np.arange(first_id, first_id + len(tri)) if tri_ids is None else tri_ids
     if not ok.all():
         ids = ids[ok]
         tri, p0, p1, p2, e1, e2, det = tri[ok], p0[ok], p1[ok], p2[ok], e1[ok], e2[ok], det[ok]
@@ -260,10 +261,37 @@ def triangle_weights(points, triangles, xs, ys, only=None) -> TriangleWeights:
     if len(tri) and n:
         scale = max(float(np.abs(pts).max(initial=0.0)), float(np.abs(xs).max()), float(np.abs(ys).max()), 1e-300)
         margin = 1e-9 * scale
-        for lo in range(0, len(tri), _TRIANGLE_CHUNK):
-            _rasterise(pts, None, tri[lo : lo + _TRIANGLE_CHUNK], xs, ys, margin, None, (which, l1, l2), lo, only)
+        ids = np.arange(len(tri))
+        if only is not None:
+            ids = ids[_boxes_meet(pts, tri, xs, ys, margin, only)]  # the others cannot hold a point asked for
+        for lo in range(0, len(ids), _TRIANGLE_CHUNK):
+            part = ids[lo : lo + _TRIANGLE_CHUNK]
+            _rasterise(pts, None, tri[part], xs, ys, margin, None, (which, l1, l2), 0, only, part)
     shape = (len(ys), len(xs)) if only is None else (n,)
     return TriangleWeights(tri, which.reshape(shape), l1.reshape(shape), l2.reshape(shape))
+
+
+#: Side in grid points of the blocks :func:`_boxes_meet` counts the points asked for in.
+_BLOCK = 16
+
+
+def _boxes_meet(pts, tri, xs, ys, margin, only) -> np.ndarray:
+    """(t,) bool: whether each triangle's bounding box (widened by ``margin``, as the rasteriser's)
+    meets a block of the grid holding a point of ``only``; the others can skip rasterising."""
+    nx = len(xs)
+    blocks_y, blocks_x = -(-len(ys) // _BLOCK), -(-nx // _BLOCK)
+    occupied = np.zeros((blocks_y + 1, blocks_x + 1), dtype=np.int64)
+    rows, cols = np.divmod(only, nx)
+    occupied[1:, 1:][rows // _BLOCK, cols // _BLOCK] = 1
+    integral = occupied.cumsum(axis=0).cumsum(axis=1)  # integral[i, j]: blocks above-left of (i, j)
+    tx, ty = pts[tri, 0], pts[tri, 1]
+    r0 = np.searchsorted(ys, ty.min(axis=1) - margin, side="left") // _BLOCK
+    r1 = (np.maximum(np.searchsorted(ys, ty.max(axis=1) + margin, side="right"), 1) - 1) // _BLOCK + 1
+    c0 = np.searchsorted(xs, tx.min(axis=1) - margin, side="left") // _BLOCK
+    c1 = (np.maximum(np.searchsorted(xs, tx.max(axis=1) + margin, side="right"), 1) - 1) // _BLOCK + 1
+    r0, c0 = np.minimum(r0, blocks_y), np.minimum(c0, blocks_x)
+    r1, c1 = np.maximum(r1, r0), np.maximum(c1, c0)
+    return (integral[r1, c1] - integral[r0, c1] - integral[r1, c0] + integral[r0, c0]) > 0
 
 
 def linear_on_delaunay(tri, values, xs, ys) -> np.ndarray:

@@ -22,7 +22,7 @@ from islandkit.options import OptionSpec, option
 from .heights import UnitsOptions
 from .raster import TextureOptions, texture_cells
 
-__all__ = ["WaterOptions", "RiverPath", "river_paths", "water_coverage", "paint_water", "lake_colors", "RIVER_COLOR", "LAKE_COLOR",
+__all__ = ["WaterOptions", "RiverPath", "river_paths", "water_coverage", "river_coverage", "paint_water", "lake_colors", "RIVER_COLOR", "LAKE_COLOR",
            "SUPERSAMPLE"]
 
 #: sRGB colours of rivers and lakes on the texture (one each, whatever the biome beneath).
@@ -99,15 +99,27 @@ def water_coverage(island, options) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _coverage(island, options) -> tuple[np.ndarray, np.ndarray]:
-    texture, units = options.spec(TextureOptions), options.spec(UnitsOptions)
+    texture = options.spec(TextureOptions)
     size = texture.texture_size
     cells = texture_cells(island, texture)
     lake = island.cell_data["lake"] if "lake" in island.cell_data else None
     lakes = (lake[cells] >= 0) if lake is not None else np.zeros((size, size), dtype=bool)
     lakes.flags.writeable = False
-    rivers = _river_strokes(river_paths(island), size, float(island.canvas_size), units.meters_per_unit)
+    return river_coverage(island, options), lakes
+
+
+def river_coverage(island, options) -> np.ndarray:
+    """How much of each texture pixel a river covers, computed once per export: (size, size) uint8,
+    0..255, read-only. It needs no cell raster, so the png format draws it while the raster is made."""
+    return shared(island, "river_coverage", _rivers, options, (TextureOptions, UnitsOptions))
+
+
+def _rivers(island, options) -> np.ndarray:
+    units = options.spec(UnitsOptions)
+    rivers = _river_strokes(river_paths(island), options.spec(TextureOptions).texture_size,
+                            float(island.canvas_size), units.meters_per_unit)
     rivers.flags.writeable = False
-    return rivers, lakes
+    return rivers
 
 
 def _river_strokes(rivers, size: int, canvas: float, meters_per_unit: float) -> np.ndarray:

@@ -68,6 +68,56 @@ def filtered_rows(image: np.ndarray) -> np.ndarray:
     return out
 
 
+#: Rows per independently deflated stretch of a run-length stream (:func:`_deflate_runs`); fixed,
+#: so the bytes never depend on the machine.
+SEGMENT_ROWS = 32
+_ADLER = 65521
+
+
+def _repeats_row_above(image: np.ndarray) -> np.ndarray:
+    """(h,) bool: whether each row equals the one above it (row 0: whether it is all zero), i.e.
+    whether its Up-filtered bytes are all zero."""
+    rows = np.ascontiguousarray(image).view(np.uint8).reshape(image.shape[0], -1)
+    same = np.empty(len(rows), dtype=bool)
+    same[0] = not rows[0].any()
+    same[1:] = ~(rows[1:] != rows[:-1]).any(axis=1)
+    return same
+
+
+def _deflate_runs(raw: np.ndarray, same: np.ndarray, level: int) -> bytes:
+    """The zlib stream of ``raw`` ((h, 1 + row bytes) filtered rows) deflated with run-length
+    matching, stretch by stretch of :data:`SEGMENT_ROWS` rows, each ended by a full flush.
+
+    Run-length matches reach one byte back, so cutting the stream at full flushes (where the
+    deflater forgets its history) costs a few bytes per stretch; in exchange a stretch of rows
+    that all repeat the row above (all zero after the Up filter: the sea in a mask, the blank
+    rows of the water mask) is deflated once per call and its bytes reused, and its share of the
+    Adler-32 checksum computed in closed form. Most of a mask file is such stretches."""
+    h, width = raw.shape
+    deflate = zlib.compressobj(level, zlib.DEFLATED, -15, 8, RUNS)
+    out = [b"\x78\x01"]  # zlib header: deflate, 32 kB window, "fastest" level flags
+    a, b = 1, 0  # Adler-32 of the data so far
+    blank = None
+    for r0 in range(0, h, SEGMENT_ROWS):
+        r1 = min(r0 + SEGMENT_ROWS, h)
+        if r1 - r0 == SEGMENT_ROWS and same[r0:r1].all():
+            if blank is None:
+                stretch = zlib.compressobj(level, zlib.DEFLATED, -15, 8, RUNS)
+                blank = stretch.compress(memoryview(raw[r0:r1]).cast("B")) + stretch.flush(zlib.Z_FULL_FLUSH)
+            out.append(blank)
+            # The stretch is SEGMENT_ROWS rows of a filter byte 2 and zeros.
+            k, length = SEGMENT_ROWS, SEGMENT_ROWS * width
+            a, b = (a + 2 * k) % _ADLER, (b + length * a + 2 * (k * length - width * k * (k - 1) // 2)) % _ADLER
+            continue
+        chunk = memoryview(raw[r0:r1]).cast("B")
+        out.append(deflate.compress(chunk) + deflate.flush(zlib.Z_FULL_FLUSH))
+        adler = zlib.adler32(chunk, (b << 16) | a)
+        a, b = adler & 0xFFFF, adler >> 16
+    out.append(deflate.flush(zlib.Z_FINISH))
+    out.append(struct.pack(">I", (b << 16) | a))
+    return b"".join(out)
+
+
 def encode_png(image: np.ndarray, text: dict[str, str] | None = None, *, level: int = RUNS_LEVEL,
                strategy: int = RUNS) -> bytes:
     """``image`` as PNG bytes: IHDR, one text chunk per ``text`` item, one IDAT, IEND.
@@ -90,9 +140,12 @@ def encode_png(image: np.ndarray, text: dict[str, str] | None = None, *, level: 
     h, w = image.shape[:2]
     depth = 8 * image.dtype.itemsize
     raw = filtered_rows(image)
-    deflate = zlib.compressobj(level, zlib.DEFLATED, 15, 8, strategy)
-    # compress() takes the array's buffer without a copy and runs outside the GIL.
-    data = deflate.compress(memoryview(raw).cast("B")) + deflate.flush()
+    if strategy == RUNS:
+        data = _deflate_runs(raw, _repeats_row_above(image), level)
+    else:
+        deflate = zlib.compressobj(level, zlib.DEFLATED, 15, 8, strategy)
+        # compress() takes the array's buffer without a copy and runs outside the GIL.
+        data = deflate.compress(memoryview(raw).cast("B")) + deflate.flush()
     out = [_SIGNATURE, _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, depth, _COLOUR_TYPE[channels], 0, 0, 0))]
     out.extend(text_chunk(key, value) for key, value in (text or {}).items())
     out.append(_chunk(b"IDAT", data))

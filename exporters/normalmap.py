@@ -32,7 +32,7 @@ from . import pngfile
 from .heightmap import HeightmapOptions, shared_heightmap_metres
 from .heights import HeightOptions, UnitsOptions
 
-__all__ = ["NormalTextureOptions", "up_normals", "vertex_tangents", "texture_normal_png", "normals_of_heights", "encode_normals", "decode_normals", "rgb16_png_bytes", "normal_map",
+__all__ = ["NormalTextureOptions", "up_normals", "vertex_tangents", "texture_normal_png", "normals_of_heights", "encoded_normals_of_heights", "encode_normals", "decode_normals", "rgb16_png_bytes", "normal_map",
            "normal_png", "normal_text", "NORMAL_SUFFIX"]
 
 #: What follows NAME in the normal map's file name.
@@ -130,6 +130,28 @@ def normals_of_heights(metres: np.ndarray, spacing: float) -> np.ndarray:
     return n
 
 
+def encoded_normals_of_heights(metres: np.ndarray, spacing: float) -> np.ndarray:
+    """``encode_normals(normals_of_heights(metres, spacing))`` without the (h, w, 3) float64
+    intermediates: the same operations per component (the norm is sqrt((dx^2 + dy^2) + 1), as
+    ``np.linalg.norm`` sums), so the same values, in about half the time: (h, w, 3) uint16."""
+    dy, dx = np.gradient(np.asarray(metres, dtype=np.float64), spacing)
+    norm = dx * dx
+    norm += dy * dy
+    norm += 1.0
+    np.sqrt(norm, out=norm)
+    out = np.empty(dx.shape + (3,), dtype=np.uint16)
+    for k, component in enumerate((np.negative(dx, out=dx), dy, None)):
+        if component is None:
+            component = np.divide(1.0, norm, out=dy)  # dy is encoded already
+        else:
+            component /= norm
+        np.clip(component, -1.0, 1.0, out=component)
+        component += 1.0
+        component *= 65535.0 / 2.0
+        out[..., k] = np.rint(component, out=component)
+    return out
+
+
 def encode_normals(normals: np.ndarray) -> np.ndarray:
     """(h, w, 3) unit normals in [-1, 1] as (h, w, 3) uint16, ``round((n + 1) / 2 * 65535)``."""
     return np.rint((np.clip(normals, -1.0, 1.0) + 1.0) * (65535.0 / 2.0)).astype(np.uint16)
@@ -174,7 +196,7 @@ def _normal_map(island, options) -> np.ndarray:
     size = options.spec(HeightmapOptions).heightmap_size
     metres = shared_heightmap_metres(island, options)  # the heightmap files' own grid
     spacing = float(island.canvas_size) * options.spec(UnitsOptions).meters_per_unit / (size - 1)
-    values = encode_normals(normals_of_heights(metres, spacing))
+    values = encoded_normals_of_heights(metres, spacing)
     values.flags.writeable = False
     return values
 

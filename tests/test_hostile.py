@@ -227,24 +227,41 @@ def _unshare_works() -> str | None:
     return None
 
 
+#: A live owner of a staging folder: islandkit's own staging_dir, held until stdin closes. (A real
+#: export's folder lives only while it writes, which a fast format makes shorter than the other
+#: namespace's export takes to start: the test raced.)
+_HOLD_STAGE = """
+import sys
+from pathlib import Path
+from islandkit.publish import staging_dir
+with staging_dir(Path(sys.argv[1])) as stage:
+    print(stage, flush=True)
+    sys.stdin.read()
+"""
+
+
 def test_an_export_in_another_pid_namespace_keeps_a_live_staging_folder(tmp_path):
     why = _unshare_works()
     if why is not None:
         pytest.skip(why)
     out = tmp_path / "out"
-    first = islandkit("export", "-f", "png", "-f", "json", "--seed", "2", *BIG, "--out", str(out), "--name", "big",
-                      "-q")
-    wait_for(lambda: any((s / OWNER_FILE).exists() for s in out.glob(f"{STAGING_PREFIX}*")), what="the staging folder")
-    stage = next(out.glob(f"{STAGING_PREFIX}*"))
-    # The same command in a fresh PID namespace: there the first export's pid does not exist.
-    other = subprocess.run(["unshare", "--user", "--pid", "--fork", "--map-root-user", sys.executable, "-m",
-                            "islandkit", "export", "-f", "json", *SMALL, "--out", str(out), "--name", "small"],
-                           capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(REPO)}, timeout=180)
-    assert other.returncode == 0, other.stderr
-    assert stage.exists(), "the live export's staging folder was taken for an orphan"
-    out_text, err = first.communicate(timeout=300)
-    assert first.returncode == 0, err
-    assert (out / "big.png").is_file() and (out / "big.regions.json").is_file()
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    holder = subprocess.Popen([sys.executable, "-c", _HOLD_STAGE, str(out)], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        stage = Path(holder.stdout.readline().strip())
+        assert (stage / OWNER_FILE).is_file()
+        # An export in a fresh PID namespace: there the holder's pid does not exist.
+        other = subprocess.run(["unshare", "--user", "--pid", "--fork", "--map-root-user", sys.executable, "-m",
+                                "islandkit", "export", "-f", "json", *SMALL, "--out", str(out), "--name", "small"],
+                               capture_output=True, text=True, env=env, timeout=180)
+        assert other.returncode == 0, other.stderr
+        assert stage.exists(), "the live export's staging folder was taken for an orphan"
+        assert (out / "small.regions.json").is_file()
+    finally:
+        holder.stdin.close()
+        holder.wait(timeout=60)
+    assert holder.returncode == 0 and not stage.exists()  # its owner removed it on the way out
 
 
 def test_staging_folders_of_dead_owners_go_and_of_other_hosts_stay(tmp_path):

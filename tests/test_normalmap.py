@@ -12,7 +12,8 @@ from PIL import Image
 import exporters
 import islandkit
 from exporters import ExportOptions
-from exporters.normalmap import decode_normals, encode_normals, normals_of_heights, rgb16_png_bytes
+from exporters.normalmap import (decode_normals, encode_normals, encoded_normals_of_heights, normals_of_heights,
+                                 rgb16_png_bytes)
 from helpers import assert_usd_valid, blender_summary, gltf_validator_report, read_accessor, read_glb
 
 png = pytest.importorskip("png", reason="pypng (a 16-bit PNG reader independent of the writer) is not installed")
@@ -24,6 +25,17 @@ def read16(data_or_path) -> np.ndarray:
     w, h, rows, info = reader.read()
     assert info["bitdepth"] == 16 and info["planes"] == 3 and not info.get("alpha")
     return np.array([np.asarray(r, dtype=np.uint16) for r in rows]).reshape(h, w, 3)
+
+
+def test_the_fused_encoding_equals_normals_then_encode(small_island):
+    # What NAME.normal.png holds is computed without the float64 (h, w, 3) normals; bit for bit the same.
+    from exporters.heightmap import heightmap_metres
+
+    rng = np.random.default_rng(2)
+    for heights, spacing in ((heightmap_metres(small_island, 129, ExportOptions()), 11.7),
+                             (rng.normal(size=(40, 61)) * 300.0, 0.25), (np.zeros((3, 4)), 1.0)):
+        np.testing.assert_array_equal(encoded_normals_of_heights(heights, spacing),
+                                      encode_normals(normals_of_heights(heights, spacing)))
 
 
 @pytest.mark.parametrize("degrees, towards", [(10.0, 0.0), (30.0, 90.0), (45.0, 217.0), (60.0, 300.0), (1.0, 45.0)])

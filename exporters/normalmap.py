@@ -14,14 +14,12 @@ setting) want G flipped: ``G' = 65535 - G`` (Unreal's texture setting "Flip Gree
 on import). Seen as a flat square in the ground (tangent +X east, bitangent up the image), it is
 also the tangent-space normal map of any mesh whose shading normals point straight up.
 
-Pillow writes 16-bit PNG only as grayscale, so :func:`rgb16_png_bytes` writes the file itself:
-IHDR (16-bit, colour type 2), tEXt, one zlib IDAT with PNG's "Up" filter on every row, IEND.
+Pillow writes 16-bit PNG only as grayscale; :func:`rgb16_png_bytes` writes it with
+:func:`exporters.pngfile.encode_png` (16-bit, colour type 2, PNG's "Up" filter on every row).
 """
 from __future__ import annotations
 
 import dataclasses
-import struct
-import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,10 +28,11 @@ from islandkit import provenance
 from islandkit.formats import shared
 from islandkit.options import OptionSpec, option
 
-from .heightmap import HeightmapOptions, heightmap_metres
+from . import pngfile
+from .heightmap import HeightmapOptions, shared_heightmap_metres
 from .heights import HeightOptions, UnitsOptions
 
-__all__ = ["NormalTextureOptions", "up_normals", "vertex_tangents", "texture_normal_png", "normals_of_heights", "encode_normals", "decode_normals", "rgb16_png_bytes", "normal_map",
+__all__ = ["NormalTextureOptions", "up_normals", "vertex_tangents", "texture_normal_png", "normals_of_heights", "encoded_normals_of_heights", "encode_normals", "decode_normals", "rgb16_png_bytes", "normal_map",
            "normal_png", "normal_text", "NORMAL_SUFFIX"]
 
 #: What follows NAME in the normal map's file name.
@@ -131,6 +130,28 @@ def normals_of_heights(metres: np.ndarray, spacing: float) -> np.ndarray:
     return n
 
 
+def encoded_normals_of_heights(metres: np.ndarray, spacing: float) -> np.ndarray:
+    """``encode_normals(normals_of_heights(metres, spacing))`` without the (h, w, 3) float64
+    intermediates: the same operations per component (the norm is sqrt((dx^2 + dy^2) + 1), as
+    ``np.linalg.norm`` sums), so the same values, in about half the time: (h, w, 3) uint16."""
+    dy, dx = np.gradient(np.asarray(metres, dtype=np.float64), spacing)
+    norm = dx * dx
+    norm += dy * dy
+    norm += 1.0
+    np.sqrt(norm, out=norm)
+    out = np.empty(dx.shape + (3,), dtype=np.uint16)
+    for k, component in enumerate((np.negative(dx, out=dx), dy, None)):
+        if component is None:
+            component = np.divide(1.0, norm, out=dy)  # dy is encoded already
+        else:
+            component /= norm
+        np.clip(component, -1.0, 1.0, out=component)
+        component += 1.0
+        component *= 65535.0 / 2.0
+        out[..., k] = np.rint(component, out=component)
+    return out
+
+
 def encode_normals(normals: np.ndarray) -> np.ndarray:
     """(h, w, 3) unit normals in [-1, 1] as (h, w, 3) uint16, ``round((n + 1) / 2 * 65535)``."""
     return np.rint((np.clip(normals, -1.0, 1.0) + 1.0) * (65535.0 / 2.0)).astype(np.uint16)
@@ -142,28 +163,14 @@ def decode_normals(values: np.ndarray) -> np.ndarray:
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
-def _chunk(kind: bytes, data: bytes) -> bytes:
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
-
-
 def rgb16_png_bytes(image: np.ndarray, text: dict[str, str] | None = None) -> bytes:
     """A (h, w, 3) uint16 array as a 16-bit RGB PNG (deterministic: no timestamp), with tEXt chunks."""
     image = np.asarray(image)
     if image.dtype != np.uint16 or image.ndim != 3 or image.shape[2] != 3:
         raise ValueError(f"rgb16_png_bytes: needs an (h, w, 3) uint16 array, not {image.shape} {image.dtype}")
-    h, w, _ = image.shape
-    rows = np.ascontiguousarray(image.astype(">u2")).view(np.uint8).reshape(h, w * 6)
-    # PNG filter 2 ("Up"): each byte minus the byte above it, modulo 256 (uint8 arithmetic wraps).
-    # Smooth normals change little from row to row, so this compresses far better than no filter.
-    filtered = rows.copy()
-    filtered[1:] -= rows[:-1]
-    raw = np.concatenate([np.full((h, 1), 2, dtype=np.uint8), filtered], axis=1)
-    out = [b"\x89PNG\r\n\x1a\n", _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 16, 2, 0, 0, 0))]
-    for key, value in (text or {}).items():
-        out.append(_chunk(b"tEXt", key.encode("latin-1") + b"\x00" + value.encode("latin-1", "replace")))
-    out.append(_chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)))
-    out.append(_chunk(b"IEND", b""))
-    return b"".join(out)
+    # Up-filtered, run-length deflated: smaller than level 6 on these maps, at level 1's speed
+    # (docs/benchmarks.md, "PNG encoding").
+    return pngfile.encode_png(image, text, level=pngfile.RUNS_LEVEL, strategy=pngfile.RUNS)
 
 
 def normal_map(island, options) -> np.ndarray:
@@ -187,9 +194,9 @@ def normal_text(island) -> dict[str, str]:
 
 def _normal_map(island, options) -> np.ndarray:
     size = options.spec(HeightmapOptions).heightmap_size
-    metres = heightmap_metres(island, size, options)
+    metres = shared_heightmap_metres(island, options)  # the heightmap files' own grid
     spacing = float(island.canvas_size) * options.spec(UnitsOptions).meters_per_unit / (size - 1)
-    values = encode_normals(normals_of_heights(metres, spacing))
+    values = encoded_normals_of_heights(metres, spacing)
     values.flags.writeable = False
     return values
 

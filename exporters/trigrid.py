@@ -100,18 +100,21 @@ def linear_on_triangles(points, values, triangles, xs, ys) -> np.ndarray:
     return grid
 
 
-def _rasterise(pts, vals, tri, xs, ys, margin, out, bary=None, first_id: int = 0) -> None:
+def _rasterise(pts, vals, tri, xs, ys, margin, out, bary=None, first_id: int = 0, only=None, tri_ids=None) -> None:
     """Write the value of every grid pixel inside one of ``tri`` into ``out`` (the flat grid, a view).
 
     With ``bary = (tri_out, l1_out, l2_out)`` (flat grids) it writes, instead of a value, the index
-    of the pixel's triangle (``first_id`` + its row in ``tri``) and its barycentric l1, l2."""
+    of the pixel's triangle (``first_id`` + its row in ``tri``) and its barycentric l1, l2. With
+    ``only`` (ascending flat pixel indices) as well, only those pixels are tested and ``bary``'s
+    arrays are indexed like ``only``: the same pairs in the same order, so the same results there.
+    ``tri_ids`` (ascending) replaces ``first_id`` + row as the triangles' indices."""
     # Per-triangle affine maps, vertex 0 as origin: barycentric l1 = a1*dx + b1*dy,
     # l2 = a2*dx + b2*dy with (dx, dy) = p - p0; value = v0 + l1*(v1 - v0) + l2*(v2 - v0).
     p0, p1, p2 = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
     e1, e2 = p1 - p0, p2 - p0
     det = e1[:, 0] * e2[:, 1] - e2[:, 0] * e1[:, 1]
     ok = (det != 0.0) & np.isfinite(det)
-    ids = np.arange(first_id, first_id + len(tri))
+    ids = np.arange(first_id, first_id + len(tri)) if tri_ids is None else tri_ids
     if not ok.all():
         ids = ids[ok]
         tri, p0, p1, p2, e1, e2, det = tri[ok], p0[ok], p1[ok], p2[ok], e1[ok], e2[ok], det[ok]
@@ -159,6 +162,10 @@ def _rasterise(pts, vals, tri, xs, ys, margin, out, bary=None, first_id: int = 0
         pair_base = v0[pair_t] + pair_l1 * dv1[pair_t] + pair_l2 * dv2[pair_t]
         # Flat grid index of each pair's first candidate pixel.
         pair_flat = pair_row * len(xs) + c_lo
+        if only is not None:
+            # The wanted pixels of each pair's columns: a contiguous stretch of ``only``.
+            first_wanted = np.searchsorted(only, pair_flat)
+            widths = np.maximum(np.searchsorted(only, pair_row * len(xs) + c_hi) - first_wanted, 0)
         for q_lo, q_hi in _chunks(widths, _PIXEL_CHUNK):
             w = widths[q_lo:q_hi]
             if not w.any():
@@ -166,7 +173,11 @@ def _rasterise(pts, vals, tri, xs, ys, margin, out, bary=None, first_id: int = 0
             q = slice(q_lo, q_hi)
             first = np.cumsum(w) - w  # where each pair's pixels start in this chunk
             step = np.arange(int(first[-1] + w[-1]), dtype=np.int64)  # pixel k of the chunk
-            col = step + np.repeat(c_lo[q] - first, w)
+            if only is not None:
+                at_only = step + np.repeat(first_wanted[q] - first, w)  # positions in ``only``
+                col = only[at_only] - np.repeat(pair_row[q] * len(xs), w)
+            else:
+                col = step + np.repeat(c_lo[q] - first, w)
             dx = xs[col]
             dx -= np.repeat(pair_x0[q], w)
             l1 = np.repeat(pair_a1[q], w) * dx
@@ -176,9 +187,12 @@ def _rasterise(pts, vals, tri, xs, ys, margin, out, bary=None, first_id: int = 0
             inside = (l1 >= -_EPS) & (l2 >= -_EPS)
             if bary is not None:
                 inside &= l1 + l2 <= 1.0 + _EPS
-                flat = step
-                flat += np.repeat(pair_flat[q] - first, w)
-                at = flat[inside]
+                if only is not None:
+                    at = at_only[inside]
+                else:
+                    flat = step
+                    flat += np.repeat(pair_flat[q] - first, w)
+                    at = flat[inside]
                 bary[0][at] = np.repeat(ids[pair_t[q]], w)[inside]
                 bary[1][at] = l1[inside]
                 bary[2][at] = l2[inside]
@@ -225,25 +239,59 @@ class TriangleWeights:
         return out
 
 
-def triangle_weights(points, triangles, xs, ys) -> TriangleWeights:
+def triangle_weights(points, triangles, xs, ys, only=None) -> TriangleWeights:
     """The triangle and barycentric weights of every grid point ``(xs[j], ys[i])``
     (:class:`TriangleWeights`), by the same rasteriser, tolerance and tie rule as
-    :func:`linear_on_triangles`, so ``weights.interpolate(values)`` equals it to rounding."""
+    :func:`linear_on_triangles`, so ``weights.interpolate(values)`` equals it to rounding.
+
+    With ``only``, ascending flat indices ``i * len(xs) + j`` of the grid points wanted, only those
+    are located: ``which``, ``l1`` and ``l2`` are then (len(only),) arrays in that order, equal to
+    the full grid's at those points (the same candidates tested in the same order), at the cost of
+    the points asked for rather than of the whole grid."""
     pts = np.asarray(points, dtype=np.float64)
     tri = np.asarray(triangles).reshape(-1, 3).astype(np.int64)
     xs = np.asarray(xs, dtype=np.float64)
     ys = np.asarray(ys, dtype=np.float64)
-    n = len(xs) * len(ys)
+    if only is not None:
+        only = np.asarray(only, dtype=np.int64)
+    n = len(xs) * len(ys) if only is None else len(only)
     which = np.full(n, -1, dtype=np.int64)
     l1 = np.zeros(n)
     l2 = np.zeros(n)
     if len(tri) and n:
         scale = max(float(np.abs(pts).max(initial=0.0)), float(np.abs(xs).max()), float(np.abs(ys).max()), 1e-300)
         margin = 1e-9 * scale
-        for lo in range(0, len(tri), _TRIANGLE_CHUNK):
-            _rasterise(pts, None, tri[lo : lo + _TRIANGLE_CHUNK], xs, ys, margin, None, (which, l1, l2), lo)
-    shape = (len(ys), len(xs))
+        ids = np.arange(len(tri))
+        if only is not None:
+            ids = ids[_boxes_meet(pts, tri, xs, ys, margin, only)]  # the others cannot hold a point asked for
+        for lo in range(0, len(ids), _TRIANGLE_CHUNK):
+            part = ids[lo : lo + _TRIANGLE_CHUNK]
+            _rasterise(pts, None, tri[part], xs, ys, margin, None, (which, l1, l2), 0, only, part)
+    shape = (len(ys), len(xs)) if only is None else (n,)
     return TriangleWeights(tri, which.reshape(shape), l1.reshape(shape), l2.reshape(shape))
+
+
+#: Side in grid points of the blocks :func:`_boxes_meet` counts the points asked for in.
+_BLOCK = 16
+
+
+def _boxes_meet(pts, tri, xs, ys, margin, only) -> np.ndarray:
+    """(t,) bool: whether each triangle's bounding box (widened by ``margin``, as the rasteriser's)
+    meets a block of the grid holding a point of ``only``; the others can skip rasterising."""
+    nx = len(xs)
+    blocks_y, blocks_x = -(-len(ys) // _BLOCK), -(-nx // _BLOCK)
+    occupied = np.zeros((blocks_y + 1, blocks_x + 1), dtype=np.int64)
+    rows, cols = np.divmod(only, nx)
+    occupied[1:, 1:][rows // _BLOCK, cols // _BLOCK] = 1
+    integral = occupied.cumsum(axis=0).cumsum(axis=1)  # integral[i, j]: blocks above-left of (i, j)
+    tx, ty = pts[tri, 0], pts[tri, 1]
+    r0 = np.searchsorted(ys, ty.min(axis=1) - margin, side="left") // _BLOCK
+    r1 = (np.maximum(np.searchsorted(ys, ty.max(axis=1) + margin, side="right"), 1) - 1) // _BLOCK + 1
+    c0 = np.searchsorted(xs, tx.min(axis=1) - margin, side="left") // _BLOCK
+    c1 = (np.maximum(np.searchsorted(xs, tx.max(axis=1) + margin, side="right"), 1) - 1) // _BLOCK + 1
+    r0, c0 = np.minimum(r0, blocks_y), np.minimum(c0, blocks_x)
+    r1, c1 = np.maximum(r1, r0), np.maximum(c1, c0)
+    return (integral[r1, c1] - integral[r0, c1] - integral[r1, c0] + integral[r0, c0]) > 0
 
 
 def linear_on_delaunay(tri, values, xs, ys) -> np.ndarray:

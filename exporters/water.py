@@ -22,7 +22,7 @@ from islandkit.options import OptionSpec, option
 from .heights import UnitsOptions
 from .raster import TextureOptions, texture_cells
 
-__all__ = ["WaterOptions", "RiverPath", "river_paths", "water_coverage", "paint_water", "lake_colors", "RIVER_COLOR", "LAKE_COLOR",
+__all__ = ["WaterOptions", "RiverPath", "river_paths", "water_coverage", "river_coverage", "paint_water", "lake_colors", "RIVER_COLOR", "LAKE_COLOR",
            "SUPERSAMPLE"]
 
 #: sRGB colours of rivers and lakes on the texture (one each, whatever the biome beneath).
@@ -109,15 +109,27 @@ def water_coverage(island, options) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _coverage(island, options) -> tuple[np.ndarray, np.ndarray]:
-    texture, units = options.spec(TextureOptions), options.spec(UnitsOptions)
+    texture = options.spec(TextureOptions)
     size = texture.texture_size
     cells = texture_cells(island, texture)
     lake = island.cell_data["lake"] if "lake" in island.cell_data else None
     lakes = (lake[cells] >= 0) if lake is not None else np.zeros((size, size), dtype=bool)
     lakes.flags.writeable = False
-    rivers = _river_strokes(river_paths(island), size, float(island.canvas_size), units.meters_per_unit)
+    return river_coverage(island, options), lakes
+
+
+def river_coverage(island, options) -> np.ndarray:
+    """How much of each texture pixel a river covers, computed once per export: (size, size) uint8,
+    0..255, read-only. It needs no cell raster, so the png format draws it while the raster is made."""
+    return shared(island, "river_coverage", _rivers, options, (TextureOptions, UnitsOptions))
+
+
+def _rivers(island, options) -> np.ndarray:
+    units = options.spec(UnitsOptions)
+    rivers = _river_strokes(river_paths(island), options.spec(TextureOptions).texture_size,
+                            float(island.canvas_size), units.meters_per_unit)
     rivers.flags.writeable = False
-    return rivers, lakes
+    return rivers
 
 
 def _river_strokes(rivers, size: int, canvas: float, meters_per_unit: float) -> np.ndarray:
@@ -138,7 +150,11 @@ def _river_strokes(rivers, size: int, canvas: float, meters_per_unit: float) -> 
     w, h = (hi - lo) * SUPERSAMPLE
     scale = px * SUPERSAMPLE  # fine pixels per canvas unit
     image = Image.new("L", (int(w), int(h)), 0)
-    draw = ImageDraw.Draw(image)
+    # ImageDraw's ellipse() and line() parse their colour on every call, half the drawing time
+    # for the ten thousand strokes of an island; their own core calls, with the ink parsed once,
+    # draw the same pixels (ellipse(fill=255) is draw_ellipse(xy, ink, 1), line() draw_lines).
+    core = ImageDraw.Draw(image).draw
+    ink = core.draw_ink(255)
     origin = lo * SUPERSAMPLE
     for river in rivers:
         # Pixel centres sit at (k + 0.5) / size of the canvas, so canvas x maps to x * scale - 0.5.
@@ -146,12 +162,12 @@ def _river_strokes(rivers, size: int, canvas: float, meters_per_unit: float) -> 
         at_points = np.maximum(np.asarray(river.width, dtype=np.float64) / meters_per_unit * scale, SUPERSAMPLE)
         # Round caps at every point, so consecutive strokes meet without notches (and a one-point
         # river is a dot); segments take the mean width of their ends; at least one texture pixel.
-        for (x, y), wd in zip(points.tolist(), at_points.tolist()):
-            r = 0.5 * max(1, int(round(wd)))
-            draw.ellipse([x - r, y - r, x + r, y + r], fill=255)
-        widths = 0.5 * (at_points[:-1] + at_points[1:])
-        for (x0, y0), (x1, y1), wd in zip(points[:-1].tolist(), points[1:].tolist(), widths.tolist()):
-            draw.line([(x0, y0), (x1, y1)], fill=255, width=max(1, int(round(wd))))
+        radius = 0.5 * np.maximum(1, np.round(at_points)).astype(np.int64)
+        for x0, y0, x1, y1 in np.column_stack([points - radius[:, None], points + radius[:, None]]).tolist():
+            core.draw_ellipse((x0, y0, x1, y1), ink, 1)
+        widths = np.maximum(1, np.round(0.5 * (at_points[:-1] + at_points[1:]))).astype(np.int64)
+        for x0, y0, x1, y1, wd in zip(*points[:-1].T.tolist(), *points[1:].T.tolist(), widths.tolist()):
+            core.draw_lines(((x0, y0), (x1, y1)), ink, wd)
     coverage[lo[1]:hi[1], lo[0]:hi[0]] = np.asarray(image.reduce(SUPERSAMPLE), dtype=np.uint8)
     return coverage
 

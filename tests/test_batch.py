@@ -342,7 +342,9 @@ from islandkit.batch import _undo_frozen_mmap_threshold
 def faults():  # page faults of 50 texture-sized arrays made and dropped
     before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     for _ in range(50):
-        a = np.ones(1 << 19)
+        # Just under 4 MiB: from 4 MiB numpy asks for transparent huge pages, and whether it gets them
+        # (2 faults an array) depends on where mmap happened to place it, not on malloc.
+        a = np.ones((1 << 19) - 4096)
         small = np.ones(10)
         del a
     return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before

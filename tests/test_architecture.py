@@ -207,7 +207,8 @@ def test_a_new_stage_needs_no_edit_anywhere_else(with_glow, tmp_path):
     island = islandkit.generate(config)
     assert island.glow.shape == (300,) and island.cell_data.spec("glow").unit == "lm"
     assert "glow" in island.stage_seconds
-    paths = exporters.export(island, "all", tmp_path, "g", texture_size=64, heightmap_size=33, preview_size=128)
+    paths = exporters.export(island, "all", tmp_path, "g", texture_size=64, heightmap_size=33, preview_size=128,
+                             scatter_max=500)
     regions = json.loads((tmp_path / "g.regions.json").read_text())
     assert [r["glow"] for r in regions["regions"]] == np.round(island.glow, 4).tolist()
     features = json.loads((tmp_path / "g.geojson").read_text())["features"]

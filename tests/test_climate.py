@@ -497,7 +497,7 @@ def test_natural_islands_are_identical_across_processes():
 
 def test_a_natural_export_validates_everywhere(natural, tmp_path):
     written = exporters.export(natural, "all", tmp_path, "nat", texture_size=128, heightmap_size=65,
-                               preview_size=128)
+                               preview_size=128, scatter_max=500)
     names = {p.name for p in written}
     assert {"nat.regions.json", "nat.geojson", "nat.glb"} <= names
     doc = json.loads((tmp_path / "nat.regions.json").read_text(encoding="utf-8"))

@@ -181,8 +181,8 @@ def test_a_plugin_returning_a_bad_path_publishes_nothing(tmp_path, small_island,
 
 def test_kill_9_in_the_publish_window_is_rolled_forward_by_the_next_run(tmp_path):
     out, reference = tmp_path / "out", tmp_path / "reference"
-    common = ["-f", "all", "--cells", "300", "--lloyd", "2", "--texture-size", "64", "--preview-size", "128", "--name",
-              "isle", "-q"]
+    common = ["-f", "all", "--cells", "300", "--lloyd", "2", "--texture-size", "64", "--preview-size", "128",
+              "--scatter-max", "500", "--name", "isle", "-q"]
     assert run_cli("export", "--seed", "1", *common, "--out", str(out)).returncode == 0
     assert run_cli("export", "--seed", "2", *common, "--out", str(reference)).returncode == 0
     old, new = files_below(out), files_below(reference)

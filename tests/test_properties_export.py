@@ -141,7 +141,8 @@ def _digests(args: list[str], out: Path, in_process: bool = False) -> dict[str, 
 @pytest.mark.parametrize("seed, style", [(3, "terraced"), (4, "smooth")])
 def test_every_format_is_byte_identical_across_processes(seed, style, tmp_path):
     args = ["--seed", str(seed), "--cells", "500", "--lloyd", "5", "--texture-size", "128",
-            "--heightmap-size", "65", "--preview-size", "256", "--mesh-style", style, "--sea"]
+            "--heightmap-size", "65", "--preview-size", "256", "--scatter-max", "2000", "--mesh-style", style,
+            "--sea"]
     first = _digests(args, tmp_path / "a")
     second = _digests(args, tmp_path / "b")
     assert first == second

@@ -49,12 +49,14 @@ def final_files(out: Path) -> dict[str, bytes]:
 def test_sigkill_mid_export_leaves_old_files_whole_and_no_truncated_ones(tmp_path):
     out = tmp_path / "out"
     first = islandkit("export", "-f", "all", "--seed", "1", "--cells", "300", "--lloyd", "2",
-                      "--texture-size", "64", "--preview-size", "128", "--out", str(out), "--name", "isle", "-q")
+                      "--texture-size", "64", "--preview-size", "128", "--scatter-max", "500", "--out", str(out),
+                      "--name", "isle", "-q")
     assert first.wait(timeout=120) == 0, first.stderr.read()
     before = final_files(out)
     # Held by the test hook with three formats staged, so the kill lands mid-export every time.
     victim = islandkit("export", "-f", "all", "--seed", "2", "--cells", "300", "--lloyd", "2", "--texture-size", "64",
-                       "--preview-size", "128", "--out", str(out), "--name", "isle", "-q", env={_HOOK_STAGE_STALL: "3"})
+                       "--preview-size", "128", "--scatter-max", "500", "--out", str(out), "--name", "isle", "-q",
+                       env={_HOOK_STAGE_STALL: "3"})
     line = victim.stderr.readline()
     assert "stalled after 3 formats" in line, line
     wait_for_staged_file(out)

@@ -19,7 +19,7 @@ def test_sample_configs_load_and_export(path, tmp_path):
     small = config.replace(cells=min(config.sites.cells, 800), lloyd=min(config.sites.lloyd_iterations, 5))
     island = islandkit.generate(small)
     written = exporters.export(island, "all", tmp_path, path.stem, texture_size=64, heightmap_size=33,
-                               preview_size=128)
+                               preview_size=128, scatter_max=500)
     assert {p.name for p in written} >= {f"{path.stem}.png", f"{path.stem}.regions.json", f"{path.stem}.glb"}
     assert island.is_land.any() and not island.is_land.all()
 

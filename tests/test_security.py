@@ -15,7 +15,7 @@ from islandkit import config as config_module
 def test_exported_files_hold_no_absolute_paths(small_island, tmp_path):
     out = tmp_path / "deep" / "folder"
     exporters.export(small_island, "all", out, "isle", texture_size=64, heightmap_size=33, sea=True,
-                     preview_size=128)
+                     preview_size=128, scatter_max=500)
     exporters.export(small_island, "gltf", out, "sep", texture_size=64, gltf_separate=True)
     machine = [str(tmp_path), str(Path.home()), str(Path.cwd())]
     texts = {p: p.read_bytes() for p in out.rglob("*") if p.suffix in (".json", ".geojson", ".usda", ".gltf")}

@@ -192,7 +192,7 @@ def test_the_uplift_preset_exports_every_format_and_each_validates(tmp_path):
     isl = islandkit.generate(config)
     assert isl.products["landscape_report"]["method"] == "steady state" and isl.rivers
     written = {p.name: p for p in exporters.export(isl, "all", tmp_path, "u", texture_size=256, heightmap_size=129,
-                                                   preview_size=256)}
+                                                   preview_size=256, scatter_max=500)}
     regions = json.loads(written["u.regions.json"].read_text(encoding="utf-8"))
     assert list(regions_validator().iter_errors(regions)) == []
     assert regions["config"]["terrain"]["landscape"] == "uplift"

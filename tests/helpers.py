@@ -11,6 +11,8 @@ one is called, and the calling test is skipped, saying what is missing, when it 
 """
 from __future__ import annotations
 
+import copy
+import functools
 import hashlib
 import io
 import json
@@ -261,7 +263,13 @@ def _jsonschema():
 
 def _schemas() -> dict[str, dict]:
     """The shipped schemas by file name, each checked against the 2020-12 meta-schema by the
-    reference implementation (``jsonschema``)."""
+    reference implementation (``jsonschema``): read and checked once a process (the check takes
+    about half a second, and many tests make validators), a fresh copy for each caller."""
+    return copy.deepcopy(_checked_schemas())
+
+
+@functools.lru_cache(maxsize=None)
+def _checked_schemas() -> dict[str, dict]:
     from exporters import regions
 
     meta = _jsonschema().Draft202012Validator

@@ -81,8 +81,8 @@ def _surface_height(vertices: np.ndarray, faces: np.ndarray, xz: np.ndarray) -> 
     with np.errstate(divide="ignore", invalid="ignore"):
         u = (v2[..., 0] * v1[..., 1] - v2[..., 1] * v1[..., 0]) / det
         v = (v0[..., 0] * v2[..., 1] - v0[..., 1] * v2[..., 0]) / det
-    inside = (det != 0) & (u >= -1e-7) & (v >= -1e-7) & (u + v <= 1 + 1e-7)
-    y = a[..., 1] + u * (b[..., 1] - a[..., 1]) + v * (c[..., 1] - a[..., 1])
+        inside = (det != 0) & (u >= -1e-7) & (v >= -1e-7) & (u + v <= 1 + 1e-7)
+        y = a[..., 1] + u * (b[..., 1] - a[..., 1]) + v * (c[..., 1] - a[..., 1])  # NaN off degenerate ones
     return np.where(inside, y, -np.inf).max(axis=1)
 
 

@@ -289,32 +289,29 @@ def _fast_validator(schema: dict, **kwargs):
     return jsonschema_rs.Draft202012Validator(schema, validate_formats=True, **kwargs)
 
 
-def regions_validator(reference: bool = False):
-    """A draft 2020-12 validator (with format checks) for the shipped regions.json schema, itself
-    checked; ``reference``: the ``jsonschema`` package's instead of jsonschema-rs's."""
-    schema = _schemas()["regions.schema.json"]
+def _schema_validator(file: str, reference: bool):
+    """A draft 2020-12 validator with format checks for the shipped schema ``file`` (itself checked):
+    jsonschema-rs's, or with ``reference`` the ``jsonschema`` package's."""
+    schema = _schemas()[file]
     if reference:
         validator = _jsonschema().Draft202012Validator
         return validator(schema, format_checker=validator.FORMAT_CHECKER)
     return _fast_validator(schema)
+
+
+def regions_validator(reference: bool = False):
+    """A validator for the shipped regions.json schema (:func:`_schema_validator`)."""
+    return _schema_validator("regions.schema.json", reference)
 
 
 def geojson_validator(reference: bool = False):
-    """The islandkit GeoJSON profile schema, self-contained (no other schema registered), itself checked."""
-    geojson = _schemas()["geojson.schema.json"]
-    if reference:
-        validator = _jsonschema().Draft202012Validator
-        return validator(geojson, format_checker=validator.FORMAT_CHECKER)
-    return _fast_validator(geojson)
+    """The islandkit GeoJSON profile schema, self-contained (no other schema registered)."""
+    return _schema_validator("geojson.schema.json", reference)
 
 
 def rivers_validator(reference: bool = False):
-    """A draft 2020-12 validator for the shipped rivers.json schema (self-contained), itself checked."""
-    schema = _schemas()["rivers.schema.json"]
-    if reference:
-        validator = _jsonschema().Draft202012Validator
-        return validator(schema, format_checker=validator.FORMAT_CHECKER)
-    return _fast_validator(schema)
+    """A validator for the shipped rivers.json schema (self-contained)."""
+    return _schema_validator("rivers.schema.json", reference)
 
 
 # -- USD -----------------------------------------------------------------------------------------------

@@ -199,12 +199,16 @@ def species_table(options: ScatterOptions) -> tuple[Species, ...]:
     """The species ``options`` asks for, built-ins changed by its rules file, in the order asked."""
     table = {s.name: s for s in SPECIES}
     if options.scatter_rules:
+        from islandkit.limits import MAX_TOML_BYTES
+        from islandkit.userfiles import UserFileError, read_capped
+
         path = Path(options.scatter_rules)
         try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ExportOptionError(f"scatter_rules = {str(path)!r}: cannot read it ({exc.strerror or exc})") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            # As a config file is read: a regular file only (a FIFO or device would block or never end), capped.
+            data = tomllib.loads(read_capped(path, MAX_TOML_BYTES, "scatter_rules file").decode("utf-8"))
+        except UserFileError as exc:
+            raise ExportOptionError(str(exc)) from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError, RecursionError) as exc:
             raise ExportOptionError(f"scatter_rules = {str(path)!r}: not a TOML file ({exc})") from None
         known = {f.name for f in fields(Species)} - {"name"}
         for name, rules in data.items():

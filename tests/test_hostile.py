@@ -369,7 +369,7 @@ def test_asking_for_a_skipped_plugin_says_why(plugin_path, tmp_path):
 # -- 5. bounded reads -------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("flag", ["--config", "--seeds-file"])
+@pytest.mark.parametrize("flag", ["--config", "--seeds-file", "--scatter-rules"])
 @pytest.mark.parametrize("kind", ["fifo", "/dev/zero"])
 def test_fifos_and_devices_are_refused_at_once(tmp_path, flag, kind):
     if kind == "fifo":
@@ -379,11 +379,14 @@ def test_fifos_and_devices_are_refused_at_once(tmp_path, flag, kind):
     else:
         path = Path("/dev/zero")
         expected = "is a character device; give a regular file"
-    args = ["generate", "--config", str(path)] if flag == "--config" else \
-        ["batch", "-f", "json", "--seeds-file", str(path), "--out", str(tmp_path / "out")]
+    args = {"--config": ["generate", "--config", str(path)],
+            "--seeds-file": ["batch", "-f", "json", "--seeds-file", str(path), "--out", str(tmp_path / "out")],
+            "--scatter-rules": ["export", "-f", "scatter", "--cells", "100", "--scatter-rules", str(path), "--out",
+                                str(tmp_path / "out")]}[flag]
     run = run_cli(*args, timeout=60)
     assert run.returncode == 2 and one_line(run.stderr) and expected in run.stderr and flag.lstrip("-").split("-")[0] \
         in run.stderr, run.stderr
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_100_mb_seeds_file_is_refused_at_the_limit_quickly_and_in_little_memory(tmp_path):
